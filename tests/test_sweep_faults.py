@@ -412,6 +412,21 @@ def _free_port():
         return s.getsockname()[1]
 
 
+def _wait_for_listener(host, port, process, timeout_s=60.0):
+    """Block until ``process`` accepts TCP connections on ``host:port`` (the test's 2 s connect timeout is
+    meant for the killed scheduler, not for a scheduler still starting on a busy machine)."""
+    import socket
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        assert process.poll() is None, "the Dask scheduler exited before it listened"
+        try:
+            with socket.create_connection((host, port), timeout=0.5):
+                return
+        except OSError:
+            time.sleep(0.1)
+    raise AssertionError(f"the Dask scheduler did not listen on {host}:{port} within {timeout_s} s")
+
+
 def test_a_killed_dask_scheduler_is_one_line_and_records_nothing_bogus(tmp_path, monkeypatch, capsys):
     pytest.importorskip("distributed")
     from vehsim.cli import main
@@ -430,6 +445,8 @@ def test_a_killed_dask_scheduler_is_one_line_and_records_nothing_bogus(tmp_path,
     out = tmp_path / "r.h5"
     try:
         import threading
+
+        _wait_for_listener("127.0.0.1", int(port), scheduler)   # a loaded machine starts it in > 2 s
 
         def kill_when_started():
             deadline = time.monotonic() + 60
