@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..kernels import as_record
 from .base import TireModel, is_motion_resistance
 
 __all__ = ["effect_kernel", "unsupported_effects", "numba_available", "as_record", "RecordPacker", "tire_source"]
@@ -49,23 +50,6 @@ def defining_class(cls, attribute):
         if attribute in vars(klass):
             return klass
     return None
-
-
-def as_record(record):
-    """``record`` (a NamedTuple) with every number as float and every array as a float64 array, so
-    that the compiled code sees one type per field."""
-    if not (isinstance(record, tuple) and hasattr(record, "_fields")):
-        raise TypeError(f"kernel parameters must be a typing.NamedTuple, got {type(record).__name__}")
-    values = []
-    for name, value in zip(record._fields, record):
-        if isinstance(value, (bool, np.bool_)):
-            value = float(value)
-        if np.ndim(value) == 0:
-            value = float(value)
-        else:
-            value = np.ascontiguousarray(value, dtype=np.float64)
-        values.append(value)
-    return type(record)(*values)
 
 
 def effect_kernel(effect):
