@@ -39,7 +39,7 @@ def wheel_inputs(n=4000, seed=0):
 
 
 def test_unknown_effects_are_not_compiled():
-    drag = FunctionEffect("drag", lambda kin: (-20.0 * np.ones(kin.shape), np.zeros(kin.shape)))
+    drag = FunctionEffect(lambda kin: (-20.0 * np.ones(kin.shape), np.zeros(kin.shape)), "drag")
     assert ctire.unsupported_effects(make_tire("double").with_effect(drag))
     assert ctire.unsupported_effects(make_tire("multi")) == []
     assert ctire.unsupported_effects(make_tire("magic_formula")) == []
@@ -205,7 +205,7 @@ def test_default_engines_agree_within_solver_tolerance(maneuver):
 
 
 def test_auto_falls_back_for_effects_roads_and_manoeuvres_without_kernels():
-    drag = FunctionEffect("drag", lambda kin: (-20.0 * np.ones(kin.shape), np.zeros(kin.shape)))
+    drag = FunctionEffect(lambda kin: (-20.0 * np.ones(kin.shape), np.zeros(kin.shape)), "drag")
     short = make_maneuver("sine-steer", duration_s=0.5)
     assert simulate(short, tire=make_tire("single").with_effect(drag)).attrs["engine"] == "numpy"
     assert simulate(short, tire="single").attrs["engine"] == "numba"
@@ -214,7 +214,7 @@ def test_auto_falls_back_for_effects_roads_and_manoeuvres_without_kernels():
 
 
 def test_numba_engine_on_an_uncompilable_case_says_why():
-    drag = FunctionEffect("drag", lambda kin: (-20.0 * np.ones(kin.shape), np.zeros(kin.shape)))
+    drag = FunctionEffect(lambda kin: (-20.0 * np.ones(kin.shape), np.zeros(kin.shape)), "drag")
     with pytest.raises(ValueError, match=r"drag \(FunctionEffect\)"):
         simulate(make_maneuver("sine-steer", duration_s=0.5), tire=make_tire("single").with_effect(drag),
                  engine="numba")
@@ -252,24 +252,17 @@ def test_odeint_method_refuses_events():
 
 KERNEL_FILE = """
 from dataclasses import dataclass
-from typing import NamedTuple
 import numpy as np
-
-class P(NamedTuple):
-    k: float
-
-def kernel(kin, p):
-    Fx = -{coefficient} * p.k * kin.Fz * np.tanh(kin.vx)
-    return Fx, 0.0 * Fx
+from vehsim.tires import KernelEffect
 
 @dataclass(frozen=True)
-class Drag:
+class Drag(KernelEffect):
+    k: float = 1.0
     name: str = "drag"
-    kernel = staticmethod(kernel)
-    def kernel_params(self):
-        return P(1.0)
-    def forces(self, kin):
-        return kernel(kin, self.kernel_params())
+
+    def kernel(kin, p):
+        Fx = -{coefficient} * p.k * kin.Fz * np.tanh(kin.vx)
+        return Fx, 0.0 * Fx
 """
 
 
@@ -350,7 +343,7 @@ def test_compiled_magic_formula_equals_numpy_to_1e_10_N():
     for label, mf in magic_formula_variants().items():
         expected = np.array(mf.forces(kin))
         assert np.max(np.abs(expected)) > 1000.0, label            # a real force, not zeros
-        got = compiled_forces(s, alpha, Fz, vx, ctire.as_record(mf.kernel_params()))
+        got = compiled_forces(s, alpha, Fz, vx, ctire.as_record(mf.record()))
         assert np.max(np.abs(got - expected)) <= 1e-10, label
     # the mirrored record is another tire (the shipped file has no odd-in-alpha terms: its mirror is itself)
     forces = {label: np.array(mf.forces(kin)) for label, mf in magic_formula_variants().items()}

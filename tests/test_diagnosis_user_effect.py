@@ -42,7 +42,7 @@ def test_user_effect_loaded_from_a_module_path(tmp_path, monkeypatch):
         "import numpy as np\n"
         "from vehsim.tires import FunctionEffect\n"
         "def _drag(kin, c):\n    return -c * kin.Fz, np.zeros(kin.shape)\n"
-        "DRAG = FunctionEffect('drag', _drag, {'c': 0.0}, {'c': (0.0, 0.1)})\n")
+        "DRAG = FunctionEffect(_drag, 'drag', {'c': 0.0}, {'c': (0.0, 0.1)})\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     cand = load_user_effect("my_pkg_effects:DRAG")
     assert cand.name == "drag" and cand.effect(None).fit_bounds == {"c": (0.0, 0.1)}

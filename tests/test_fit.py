@@ -56,8 +56,8 @@ def test_robust_loss_resists_outliers(data):
 def test_user_function_effect_is_fitted():
     def drag(kin, coefficient):
         return -coefficient * kin.Fz, np.zeros(kin.shape)
-    effect = FunctionEffect("drag", drag, {"coefficient": 0.0}, {"coefficient": (0.0, 0.2)})
-    truth = FunctionEffect("drag", drag, {"coefficient": 0.04}, {"coefficient": (0.0, 0.2)})
+    effect = FunctionEffect(drag, "drag", {"coefficient": 0.0}, {"coefficient": (0.0, 0.2)})
+    truth = FunctionEffect(drag, "drag", {"coefficient": 0.04}, {"coefficient": (0.0, 0.2)})
     d = make_synthetic("single", hidden=truth, tests=("longitudinal",), n_per_sweep=50, seed=8)
     fit = fit_model(d, "single", effects=[effect], starts=1)
     assert fit.params["drag.coefficient"] == pytest.approx(0.04, abs=3 * fit.stderr["drag.coefficient"] + 1e-3)
@@ -100,8 +100,7 @@ def test_parameters_of_an_effect_without_fit_bounds_are_listed_as_held():
     from vehsim.analysis.synthetic import make_synthetic
     from vehsim.tires import FunctionEffect
 
-    drag = FunctionEffect("drag", lambda kin, coefficient: (-coefficient * kin.Fz, np.zeros(kin.shape)),
-                          {"coefficient": 0.02})
+    drag = FunctionEffect(lambda kin, coefficient=0.02: (-coefficient * kin.Fz, np.zeros(kin.shape)), "drag")
     data = make_synthetic("single", n_per_sweep=30, seed=4)
     fit = fit_model(data, "single", effects=[drag], starts=1)
     assert fit.held_no_bounds == {"drag.coefficient": 0.02}

@@ -68,13 +68,13 @@ def test_friction_falls_with_sliding_speed_in_full_sliding():
 
 
 def test_replacing_an_effect_the_tire_lacks_is_an_error():
-    law = FunctionEffect("wet_snow_shear", lambda kin: (0 * kin.Fz, 0 * kin.Fz), replaces="snow_snow")
+    law = FunctionEffect(lambda kin: (0 * kin.Fz, 0 * kin.Fz), "wet_snow_shear", replaces="snow_snow")
     with pytest.raises(ValueError, match="replaces 'snow_snow', which tire 'single' does not have"):
         make_tire("single").with_effect(law)
 
 
 def test_an_effect_named_like_a_base_effect_must_declare_replaces():
-    law = FunctionEffect("rubber_snow", lambda kin: (0 * kin.Fz, 0 * kin.Fz))
+    law = FunctionEffect(lambda kin: (0 * kin.Fz, 0 * kin.Fz), "rubber_snow")
     with pytest.raises(ValueError, match="declare replaces = 'rubber_snow'"):
         make_tire("double").with_effect(law)
 

@@ -49,7 +49,7 @@ def test_magic_formula_run_reruns_from_its_file(tmp_path):
 
 
 def test_custom_tire_saves_but_does_not_rerun(tmp_path):
-    tire = make_tire("double").with_effect(FunctionEffect("drag", lambda kin: (-20.0 * np.ones(kin.shape), np.zeros(kin.shape))))
+    tire = make_tire("double").with_effect(FunctionEffect(lambda kin: (-20.0 * np.ones(kin.shape), np.zeros(kin.shape)), "drag"))
     r = simulate(make_maneuver("sine-steer", duration_s=1.0), tire=tire)
     path = save_results(tmp_path / "custom.h5", r)
     with pytest.raises(ValueError, match="custom tire"):

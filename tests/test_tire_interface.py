@@ -96,7 +96,7 @@ def test_user_effect_composes_without_touching_vehsim():
         return -coefficient * kin.Fz * np.tanh(kin.vx), np.zeros(kin.shape)
 
     base = make_tire("double")
-    tire = base.with_effect(FunctionEffect("drag", drag, {"coefficient": 0.01}, {"coefficient": (0.0, 0.1)}))
+    tire = base.with_effect(FunctionEffect(drag, "drag", {"coefficient": 0.01}, {"coefficient": (0.0, 0.1)}))
     Fx0 = base.forces(-0.05, 0.0, 4000.0, 10.0)[0]
     Fx1 = tire.forces(-0.05, 0.0, 4000.0, 10.0)[0]
     assert_allclose(Fx1 - Fx0, -0.01 * 4000.0 * np.tanh(10.0))

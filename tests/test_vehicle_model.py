@@ -139,7 +139,7 @@ def test_solver_failure_keeps_partial_result_and_explains(double):
         bad = np.where(kin.vx < 10.0, np.nan, 0.0)
         return bad, np.zeros(kin.shape)
 
-    tire = double.with_effect(FunctionEffect("broken", breaks_below_10mps))
+    tire = double.with_effect(FunctionEffect(breaks_below_10mps, "broken"))
     r = simulate(make_maneuver("brake", mode="open_loop", brake_force_N=6000.0), tire=tire, method="RK45")
     assert not r.success
     assert "t = " in r.message and "Hint" in r.message and "vx=" in r.message
@@ -209,7 +209,7 @@ def test_vehicle_from_toml_and_json(tmp_path):
 
 
 def test_snow_surface_needs_a_built_in_tire(double):
-    custom = double.with_effect(FunctionEffect("drag", lambda kin: (-10.0 * np.ones(kin.shape), np.zeros(kin.shape))))
+    custom = double.with_effect(FunctionEffect(lambda kin: (-10.0 * np.ones(kin.shape), np.zeros(kin.shape)), "drag"))
     with pytest.raises(ValueError, match="built-in"):
         simulate(make_maneuver("brake"), tire=custom, road=thesis_braking_road())
     with pytest.raises(ValueError, match="snow"):

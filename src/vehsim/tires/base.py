@@ -10,32 +10,42 @@ An *effect* is any object with
   dataclass (copied with :func:`dataclasses.replace`) or has a ``replace(**values)`` method;
 * optionally ``motion_resistance = True``: the force is a resistance acting through the wheel
   centre (like snow compaction), which the vehicle keeps out of the wheel-spin balance;
-* optionally ``kernel`` and ``kernel_params()``: the force law as a function ``kernel(kin, p)``
-  written with operations that mean the same on arrays and numbers (:mod:`vehsim.kernels`) and its
-  named parameters; ``forces`` then calls it, and the vehicle's compiled engine calls the same
-  function per wheel (:mod:`vehsim.tires.compiled`, docs/tires.md). Without it the effect runs on
-  numpy only;
+* optionally ``plausible_bounds`` (mapping parameter name -> (low, high)): the range a real tire
+  on snow has (narrower than ``fit_bounds``); a diagnosis does not name an effect that explains
+  the data only outside it (docs/tires.md, "Plausible ranges");
+* optionally a ``kernel(kin, p)``: the force law written with operations that mean the same on
+  arrays and numbers (:mod:`vehsim.kernels`), ``p`` the effect's parameter record. A
+  :class:`KernelEffect` subclass (a dataclass) gets ``forces`` and the record from its fields;
+  the vehicle's compiled engine calls the same kernel per wheel (:mod:`vehsim.tires.compiled`).
+  Without a kernel the effect runs on numpy only;
+* optionally ``with_tire_effects(effects_by_name) -> effect``: a copy consistent with the other
+  effects of the tire it is part of, applied whenever a :class:`TireModel` is built (digging takes
+  the rubber contact's friction and stiffness, so that fitting one fits both);
 * optionally ``replaces = "rubber_snow"`` (any effect's name): the effect is a different law for
   that effect (a speed-dependent rubber friction, a load-dependent mu, a temperature law), not a
   force on top of it. :meth:`TireModel.with_effect` then swaps it in place of the named effect,
   and fitting and diagnosis refit the new law's parameters with the rest of the model.
 
-No base class is needed: a user's own class (or a :class:`FunctionEffect` around a function)
-works wherever a built-in does. :class:`TireModel` checks the inputs once, at its public
+No base class is needed, but one saves writing: a :class:`FunctionEffect` around one function
+(its keyword defaults are the parameters) or a :class:`KernelEffect` dataclass (its numeric fields
+are the parameters) works wherever a built-in does, also compiled. :class:`TireModel` checks the inputs once, at its public
 methods, and sums the effects, thesis Eq. (6.1)-(6.3).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import inspect
+import warnings
 from dataclasses import dataclass, field
 from typing import Callable, Mapping, Protocol, runtime_checkable
 
 import numpy as np
 
+from ..kernels import KernelLaw, law, record_type
 from .kinematics import ContactKinematics, wheel_kinematics
 
-__all__ = ["Effect", "TireModel", "FunctionEffect", "is_motion_resistance", "replaced_effect"]
+__all__ = ["Effect", "TireModel", "KernelEffect", "FunctionEffect", "is_motion_resistance", "replaced_effect"]
 
 
 @runtime_checkable
@@ -91,6 +101,16 @@ def _check_effect(effect) -> None:
             raise ValueError(f"effect {effect.name!r}: fit_bounds[{pname!r}] = {bounds} is empty")
 
 
+def _tied(effects: tuple) -> tuple:
+    """``effects`` with each that has a ``with_tire_effects(effects_by_name)`` hook made consistent
+    with the others (digging takes the rubber contact's friction and stiffness), in one pass."""
+    if not any(callable(getattr(e, "with_tire_effects", None)) for e in effects):
+        return effects
+    named = {getattr(e, "name", None): e for e in effects}
+    return tuple(e.with_tire_effects(named) if callable(getattr(e, "with_tire_effects", None)) else e
+                 for e in effects)
+
+
 @dataclass(frozen=True)
 class TireModel:
     """A tire as the sum of its effects.
@@ -116,7 +136,7 @@ class TireModel:
     _resistance: tuple = field(init=False, repr=False, compare=False, default=())
 
     def __post_init__(self):
-        object.__setattr__(self, "effects", tuple(self.effects))
+        object.__setattr__(self, "effects", _tied(tuple(self.effects)))
         object.__setattr__(self, "_resistance", tuple(is_motion_resistance(e) for e in self.effects))
         if not self.effects:
             raise ValueError("TireModel needs at least one effect")
@@ -279,45 +299,170 @@ class TireModel:
         return TireModel(tuple(new), self.name)
 
 
-@dataclass(frozen=True)
-class FunctionEffect:
-    """Wrap a plain function as an effect, with named parameters and bounds for fitting.
+class KernelEffect(KernelLaw):
+    """Base of a tire effect that *is* its kernel: ``forces(kin) = kernel(kin, self.record())``.
 
-    Parameters
-    ----------
-    name : str
-        Effect label.
-    function : callable
-        ``function(kin, **params) -> (Fx, Fy)``, vectorised over ``kin``'s arrays.
-    params : mapping
-        Parameter values passed to ``function`` as keywords.
-    bounds : mapping
-        ``{param: (low, high)}`` for the parameters fitting may vary.
-    replaces : str, optional
-        Name of the effect this function is a different law for (see :func:`replaced_effect`).
+    A subclass is a frozen dataclass with numeric fields (its parameters, the record of
+    :class:`~vehsim.kernels.KernelLaw`), a ``name`` field, optionally ``fit_bounds`` and
+    ``plausible_bounds``, and one function ``kernel(kin, p)`` (a plain function in the class body
+    is made a static law). Quantities computed from non-numeric fields come from ``derived()``.
+    A subclass that overrides ``forces`` without a kernel of its own runs on numpy only.
 
     Examples
     --------
     >>> import numpy as np
-    >>> def rolling_drag(kin, coefficient):
-    ...     return -coefficient * kin.Fz, np.zeros(kin.shape)
-    >>> drag = FunctionEffect("rolling_drag", rolling_drag, {"coefficient": 0.01}, {"coefficient": (0, 0.1)})
+    >>> from dataclasses import dataclass
+    >>> @dataclass(frozen=True)
+    ... class Drag(KernelEffect):
+    ...     coefficient: float = 0.01
+    ...     name: str = "drag"
+    ...     fit_bounds = {"coefficient": (0.0, 0.1)}
+    ...     def kernel(kin, p):
+    ...         return -p.coefficient * kin.Fz * np.tanh(kin.vx), 0.0 * kin.Fz
+    >>> from vehsim.tires import make_tire
+    >>> Fx, Fy = make_tire("single").with_effect(Drag()).forces(0.0, 0.0, 4000.0, 10.0)
+    >>> round(float(Fx), 6)
+    -40.0
     """
 
-    name: str
-    function: Callable
-    params: Mapping[str, float] = field(default_factory=dict)
-    bounds: Mapping[str, tuple[float, float]] = field(default_factory=dict)
-    replaces: str | None = None
+    #: False for a subclass whose ``forces`` is its own (not its kernel's): numpy only.
+    kernel_compiles = True
 
-    def __post_init__(self):
-        unknown = set(self.bounds) - set(self.params)
-        if unknown:
-            raise ValueError(f"FunctionEffect {self.name!r}: bounds for unknown params {sorted(unknown)}")
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        own = vars(cls)
+        if "kernel" in own:
+            cls.kernel_compiles = True
+        elif "forces" in own:
+            cls.kernel_compiles = False
+
+    #: The force law ``kernel(kin, p) -> (Fx, Fy)``; every subclass defines its own.
+    kernel = None
+
+    def forces(self, kin):
+        """Forces [N] for checked wheel states: the kernel on arrays."""
+        return self.kernel(kin, self.record())
+
+
+_ARITY_WRAPPERS: dict = {}
+
+
+def _function_kernel(function, names: tuple):
+    """``kernel(kin, p) = function(kin, name=p.name, ...)``: a law the compiled engine can call."""
+    law(function)
+    key = (function, names)
+    if key not in _ARITY_WRAPPERS:
+        arguments = "".join(f", {n}=p.{n}" for n in names)
+        scope = {"F": function, "__name__": getattr(function, "__module__", None) or __name__}
+        exec(f"def function_kernel(kin, p):\n    return F(kin{arguments})\n", scope)  # noqa: S102
+        kernel = scope["function_kernel"]
+        kernel.__qualname__ = f"function_kernel[{getattr(function, '__qualname__', function)}]"
+        _ARITY_WRAPPERS[key] = law(kernel)
+    return _ARITY_WRAPPERS[key]
+
+
+class FunctionEffect:
+    """A tire effect from one function, lmfit-style: its keyword defaults are its parameters.
+
+    Parameters
+    ----------
+    function : callable
+        ``function(kin, a=1.0, b=2.0) -> (Fx, Fy)``: the force law, vectorised over ``kin``'s
+        arrays; every parameter after ``kin`` is a parameter of the effect, its default its value.
+        Written with the operations of :mod:`vehsim.kernels` it also runs compiled.
+    name : str, optional
+        Effect label; default the function's name.
+    params : mapping, optional
+        Values overriding the defaults (needed for parameters without one).
+    bounds : mapping, optional
+        ``{param: (low, high)}`` for the parameters fitting may vary (``fit_bounds``).
+    replaces : str, optional
+        Name of the effect this function is a different law for (see :func:`replaced_effect`).
+    plausible_bounds : mapping, optional
+        ``{param: (low, high)}``: the range a real tire on snow has (docs/tires.md).
+    motion_resistance : bool
+        Whether the force acts through the wheel centre (:func:`is_motion_resistance`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> def rolling_drag(kin, coefficient=0.01):
+    ...     return -coefficient * kin.Fz, 0.0 * kin.Fz
+    >>> drag = FunctionEffect(rolling_drag, bounds={"coefficient": (0.0, 0.1)})
+    >>> drag.name, drag.params, drag.replace(coefficient=0.02).coefficient
+    ('rolling_drag', {'coefficient': 0.01}, 0.02)
+    """
+
+    def __init__(self, function, name=None, params=None, bounds=None, replaces=None, *,
+                 plausible_bounds=None, motion_resistance=False):
+        if isinstance(function, str) and callable(name):
+            warnings.warn("FunctionEffect(name, function, params, bounds) is deprecated: write "
+                          "FunctionEffect(function, name=..., bounds=...) with the parameters as the function's "
+                          "keyword defaults", DeprecationWarning, stacklevel=2)
+            function, name = name, function
+        if not callable(function):
+            raise TypeError(f"FunctionEffect needs a function kernel(kin, param=default, ...), got {function!r}")
+        parameters = list(inspect.signature(function).parameters.values())
+        if not parameters or parameters[0].kind not in (parameters[0].POSITIONAL_ONLY,
+                                                         parameters[0].POSITIONAL_OR_KEYWORD):
+            raise TypeError(f"FunctionEffect: {getattr(function, '__qualname__', function)} must take the wheel "
+                            "state kin as its first argument")
+        given = dict(params or {})
+        values = {}
+        for p in parameters[1:]:
+            if p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
+                raise TypeError(f"FunctionEffect: {function.__qualname__} takes *{p.name}; name each parameter")
+            if p.name in given:
+                values[p.name] = given.pop(p.name)
+            elif p.default is not p.empty:
+                values[p.name] = p.default
+            else:
+                raise TypeError(f"FunctionEffect: parameter {p.name!r} of {function.__qualname__} has no default; "
+                                f"give it one (def {function.__name__}(kin, {p.name}=...))")
+        if given:
+            raise TypeError(f"FunctionEffect: {function.__qualname__} has no parameter(s) {sorted(given)}")
+        self.function = function
+        self.name = function.__name__ if name is None else name
+        self.params = values
+        self.bounds = dict(bounds or {})
+        self.replaces = replaces
+        self.plausible_bounds = dict(plausible_bounds or {})
+        self.motion_resistance = bool(motion_resistance)
+        for label, table in (("bounds", self.bounds), ("plausible_bounds", self.plausible_bounds)):
+            unknown = set(table) - set(values)
+            if unknown:
+                raise ValueError(f"FunctionEffect {self.name!r}: {label} for unknown params {sorted(unknown)}; "
+                                 f"it has {sorted(values)}")
+        self._record = None
+
+    def __repr__(self):
+        return f"FunctionEffect({getattr(self.function, '__qualname__', self.function)}, name={self.name!r}, " \
+               f"params={self.params!r})"
+
+    def __eq__(self, other):
+        return (type(other) is FunctionEffect and other.function is self.function and other.name == self.name
+                and other.params == self.params and other.bounds == self.bounds and other.replaces == self.replaces)
+
+    def __hash__(self):
+        return hash((self.function, self.name))
 
     def forces(self, kin):
         fx, fy = self.function(kin, **self.params)
         return np.broadcast_to(np.asarray(fx, float), kin.shape), np.broadcast_to(np.asarray(fy, float), kin.shape)
+
+    @property
+    def kernel(self):
+        """The function as a kernel of the parameter record (compiled per wheel by the vehicle)."""
+        return _function_kernel(self.function, tuple(self.params))
+
+    def record(self):
+        """The parameters as a named record (:func:`vehsim.kernels.record_type`)."""
+        if self._record is None:
+            f = self.function
+            owner = f"{getattr(f, '__module__', '?')}.{getattr(f, '__qualname__', '?')}"
+            values = {k: float(v) for k, v in self.params.items()}
+            self._record = record_type(owner, tuple(values))(**values)
+        return self._record
 
     @property
     def fit_bounds(self):
@@ -325,14 +470,19 @@ class FunctionEffect:
 
     def __getattr__(self, item):
         # parameters read as attributes, e.g. effect.coefficient (used by TireModel.fit_parameters)
-        params = object.__getattribute__(self, "params")
+        params = self.__dict__.get("params", {})
         if item in params:
             return params[item]
         raise AttributeError(item)
+
+    def __call__(self, **values):
+        """A copy with some parameter values changed (``ViscousShear(mu_v=0.08)``), as :meth:`replace`."""
+        return self.replace(**values)
 
     def replace(self, **values):
         """A copy with some parameter values changed."""
         unknown = set(values) - set(self.params)
         if unknown:
             raise KeyError(f"FunctionEffect {self.name!r} has no parameters {sorted(unknown)}")
-        return dataclasses.replace(self, params={**self.params, **values})
+        return FunctionEffect(self.function, self.name, {**self.params, **values}, self.bounds, self.replaces,
+                              plausible_bounds=self.plausible_bounds, motion_resistance=self.motion_resistance)

@@ -7,14 +7,15 @@ snow packed in the tread voids (Eq. 5.3-5.4, shortened contact) and the high-mu 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar, NamedTuple
+from typing import ClassVar
 
 import numpy as np
 
 from ..kernels import law, minimum
+from .base import KernelEffect
 from .kinematics import slip_direction_law
 
-__all__ = ["BrushParams", "brush_forces", "brush_law", "brush_kernel", "BrushKernelParams", "BrushEffect"]
+__all__ = ["BrushParams", "brush_forces", "brush_law", "brush_kernel", "BrushEffect"]
 
 
 @dataclass(frozen=True)
@@ -139,23 +140,16 @@ def brush_law(sigma_x, sigma_y, Fz, cos_beta, sin_beta, mu_static, mu_kinetic, C
     return Fx, Fy
 
 
-class BrushKernelParams(NamedTuple):
-    """Parameters of :func:`brush_kernel`: one contact pair, its contact-length shrink applied."""
-
-    mu_static: float
-    mu_kinetic: float
-    Cx: float          # C_x (a_s / a)^2, lumped slip stiffness per unit load [-]
-    Cy: float
-
-
-def brush_kernel(kin, p: BrushKernelParams):
-    """Kernel of :class:`BrushEffect`: :func:`brush_law` on a wheel state ``kin`` (arrays or one point)."""
+def brush_kernel(kin, p):
+    """Kernel of :class:`BrushEffect`: :func:`brush_law` on a wheel state ``kin`` (arrays or one point),
+    ``p`` its record: ``mu_static``, ``mu_kinetic`` and the slip stiffnesses ``Cx``, ``Cy`` of the
+    contact, ``C (a_s / a)^2`` (:meth:`BrushEffect.derived`)."""
     return brush_law(kin.sigma_x, kin.sigma_y, kin.Fz, kin.cos_beta, kin.sin_beta, p.mu_static, p.mu_kinetic,
                      p.Cx, p.Cy)
 
 
 @dataclass(frozen=True)
-class BrushEffect:
+class BrushEffect(KernelEffect):
     """A brush contact as a tire effect (rubber-snow, snow-snow or asphalt).
 
     Parameters
@@ -256,12 +250,10 @@ class BrushEffect:
     #: The force law, run on arrays here and compiled per wheel by the vehicle (vehsim.kernels).
     kernel = staticmethod(brush_kernel)
 
-    def kernel_params(self) -> BrushKernelParams:
-        """The named parameters :attr:`kernel` takes (as :func:`brush_forces` derives them)."""
+    def derived(self) -> dict:
+        """The record's friction and contact stiffness, from the nested :class:`BrushParams`
+        (as :func:`brush_forces` derives them)."""
         shrink = self.contact_length_ratio ** 2
         p = self.params
-        return BrushKernelParams(float(p.mu_static), float(p.mu_kinetic), float(p.stiffness_x_per_load * shrink),
-                                 float(p.stiffness_y_per_load * shrink))
-
-    def forces(self, kin):
-        return brush_kernel(kin, self.kernel_params())
+        return {"mu_static": p.mu_static, "mu_kinetic": p.mu_kinetic, "Cx": p.stiffness_x_per_load * shrink,
+                "Cy": p.stiffness_y_per_load * shrink}

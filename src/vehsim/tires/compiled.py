@@ -1,21 +1,23 @@
 r"""Which tire effects compile, and the generated code that sums their kernels for one wheel.
 
-Every effect that can run on the compiled engine declares
+Every effect that can run on the compiled engine has
 
 * ``kernel``: a function ``kernel(kin, p) -> (Fx, Fy)`` written as a law (:mod:`vehsim.kernels`),
-  which its own ``forces`` calls on arrays (``kin`` a
+  which its ``forces`` calls on arrays (``kin`` a
   :class:`~vehsim.tires.kinematics.ContactKinematics`), and which the compiled engine calls per
   wheel (``kin`` a :class:`~vehsim.tires.kinematics.PointKinematics`, same field names);
-* ``kernel_params()``: its parameters as a ``typing.NamedTuple`` (numbers and float arrays), read
-  by name inside the kernel.
+* ``record()``: its parameters as a ``typing.NamedTuple`` (numbers and float arrays), read by name
+  inside the kernel, derived from its fields (:class:`~vehsim.tires.base.KernelEffect`,
+  :class:`~vehsim.tires.base.FunctionEffect`).
 
 Nothing here switches on effect types or knows a parameter's position: :func:`effect_kernel`
 reads those two attributes, and :func:`tire_source` writes the Python source of a function that
 calls each effect's kernel in turn and sums the forces, thesis Eq. (6.1)-(6.3). The vehicle's
 compiled right-hand side (:mod:`vehsim.vehicle.compiled`) compiles that source with numba.
 
-An effect without a kernel (a user effect that provides none) makes the tire numpy-only:
-:func:`unsupported_effects` names it and why, and ``simulate(engine="numba")`` reports that.
+An effect without a kernel (a user effect that provides none, or one numba cannot type) makes
+the tire numpy-only: :func:`unsupported_effects` names it and why, and
+``simulate(engine="numba")`` reports that.
 
 Examples
 --------
@@ -26,6 +28,8 @@ Examples
 """
 
 from __future__ import annotations
+
+import warnings
 
 import numpy as np
 
@@ -45,32 +49,87 @@ def numba_available() -> bool:
 
 
 def defining_class(cls, attribute):
-    """The class in ``cls``'s MRO whose own namespace defines ``attribute`` (None if none does)."""
+    """(Used by the vehicle's manoeuvre and road checks; tire effects need none.) The class in ``cls``'s MRO whose own namespace defines ``attribute`` (None if none does)."""
     for klass in cls.__mro__:
         if attribute in vars(klass):
             return klass
     return None
 
 
+def _legacy_record(effect):
+    """The one adapter for effects written the old way (``kernel`` + ``kernel_params()``)."""
+    cls = type(effect)
+    if cls not in _WARNED:
+        _WARNED.add(cls)
+        warnings.warn(f"{cls.__module__}.{cls.__qualname__}: kernel_params() is deprecated; derive the class from "
+                      "vehsim.tires.KernelEffect (its numeric fields are the record) or wrap the law in "
+                      "FunctionEffect (docs/tires.md, 'Write your own effect')", DeprecationWarning, stacklevel=3)
+    return effect.kernel_params()
+
+
+_WARNED: set = set()
+_PROBED: dict = {}
+
+
+def _is_vehsim_law(function) -> bool:
+    return (getattr(function, "__module__", "") or "").split(".")[0] == "vehsim"
+
+
+def _probe(kernel, record):
+    """None if numba compiles ``kernel`` for one wheel state and ``record``'s types, else numba's reason
+    (first line). Run once per kernel and record type, for kernels that are not vehsim's own."""
+    key = (kernel, type(record), tuple(np.ndim(v) for v in record))
+    if key not in _PROBED:
+        import numba
+
+        from ..kernels import law, register_with_numba
+        from .kinematics import point_kinematics
+        law(kernel)
+        register_with_numba()
+
+        def probe(s, a, Fz, vx, p):
+            fx, fy = kernel(point_kinematics(s, a, Fz, vx), p)
+            return float(fx), float(fy)
+        try:
+            numba.njit(probe)(-0.05, 0.02, 4000.0, 10.0, record)
+            _PROBED[key] = None
+        except Exception as exc:  # noqa: BLE001 - numba's typing and lowering errors have no common base
+            lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+            detail = next((ln for ln in lines if not ln.startswith(("Failed in", "During:"))), type(exc).__name__)
+            _PROBED[key] = f"numba cannot compile its kernel ({detail[:200]}); it runs on numpy only"
+    return _PROBED[key]
+
+
 def effect_kernel(effect):
     """``(kernel, parameter record)`` of an effect, or a string saying why it has none.
 
-    The class that defines ``kernel`` must also define the ``forces`` the effect runs on numpy (a
-    subclass that overrides ``forces`` but inherits the kernel would compute something else).
+    The kernel is the effect's ``kernel`` and the record its ``record()`` (a
+    :class:`~vehsim.tires.base.KernelEffect` or :class:`~vehsim.tires.base.FunctionEffect`); an
+    effect written the old way (``kernel_params()``) goes through one adapter, with a
+    ``DeprecationWarning``. A kernel that is not vehsim's own is compiled once on one wheel state
+    first: if numba cannot type it, the string says so (and the engine ``auto`` keeps numpy).
     """
     cls = type(effect)
+    if not getattr(effect, "kernel_compiles", True):
+        return f"{cls.__name__} overrides forces() without a kernel of its own (numpy only; define kernel(kin, p))"
     kernel = getattr(effect, "kernel", None)
-    params = getattr(effect, "kernel_params", None)
-    if kernel is None or not callable(kernel) or not callable(params):
-        return "no kernel (give the class a 'kernel' law and a 'kernel_params()' method, docs/tires.md)"
-    owner = defining_class(cls, "kernel")
-    forces_owner = defining_class(cls, "forces")
-    if owner is not None and forces_owner is not None and forces_owner is not owner and issubclass(forces_owner, owner):
-        return f"{cls.__name__} overrides forces() but inherits the kernel of {owner.__name__}"
+    if not callable(kernel):
+        return "no kernel (write the force law as kernel(kin, p), docs/tires.md 'Write your own effect')"
     try:
-        record = as_record(params())
+        if callable(getattr(effect, "record", None)):
+            record = as_record(effect.record())
+        elif callable(getattr(effect, "kernel_params", None)):
+            record = as_record(_legacy_record(effect))
+        else:
+            return "a kernel but no parameter record (derive the class from vehsim.tires.KernelEffect)"
     except (TypeError, ValueError) as exc:
-        return f"kernel_params(): {exc}"
+        return f"parameter record: {exc}"
+    if not _is_vehsim_law(kernel):
+        if not numba_available():
+            return "numba is not installed"
+        reason = _probe(kernel, record)
+        if reason:
+            return reason
     return kernel, record
 
 

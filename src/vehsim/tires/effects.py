@@ -1,25 +1,29 @@
 """Snow effects beyond the brush contacts: snow braking, bulldozing and digging (Sec. 5.3-5.5).
 
-Each effect is a frozen dataclass with a vectorised ``forces(kin)``; the load-dependent sinkage is
-tabulated once per (snow, geometry, depth) by :func:`~vehsim.tires.penetration.penetration_table`,
-so a call costs a few interpolations, not a root find per wheel.
+Each effect is a frozen :class:`~vehsim.tires.base.KernelEffect` dataclass: its numeric fields and
+the quantities its ``derived()`` computes from the snow and the geometry are the record its kernel
+reads. The load-dependent sinkage is tabulated once per (snow, geometry, depth) by
+:func:`~vehsim.tires.penetration.penetration_table`, so a call costs a few interpolations, not a
+root find per wheel.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
-from typing import ClassVar, NamedTuple
+from typing import ClassVar
 
 import numpy as np
 
 from ..kernels import law, maximum, minimum
 from ..snow import SnowMaterial, get_snow
+from .base import KernelEffect
 from .hegedus import blade_resistance_per_slip, sidewall_bulldozing_per_slip
 from .params import DEFAULT_GEOMETRY, RUBBER_SNOW, TireGeometry
 from .penetration import _check_depth, penetration_table, uniform_lookup
 
-__all__ = ["SnowBraking", "Bulldozing", "Digging", "speed_fade", "speed_fade_law", "snow_braking_kernel",
-           "bulldozing_kernel", "digging_kernel", "SnowBrakingParams", "BulldozingParams", "DiggingParams"]
+__all__ = ["SnowBraking", "Bulldozing", "Digging", "speed_fade_law", "snow_braking_kernel", "bulldozing_kernel",
+           "digging_kernel"]
 
 
 @law
@@ -32,55 +36,22 @@ def speed_fade_law(vx, fade_speed_mps):
     return np.tanh(vx / fade_speed_mps)
 
 
-def speed_fade(vx, creep_speed_mps):
-    """:func:`speed_fade_law` on arrays (``vx`` converted to a float array)."""
-    return speed_fade_law(np.asarray(vx, float), creep_speed_mps)
-
-
-class SnowBrakingParams(NamedTuple):
-    """Parameters of :func:`snow_braking_kernel`."""
-
-    scale: float
-    creep_speed_mps: float
-    load_step_N: float
-    braking_force_N: np.ndarray   # F_b on the uniform load grid
-
-
-def snow_braking_kernel(kin, p: SnowBrakingParams):
-    """``Fx = -scale F_b(h0(F_z)) tanh(v_x / v_creep)``, ``Fy = 0``, Sec. 5.3."""
+def snow_braking_kernel(kin, p):
+    """``Fx = -scale F_b(h0(F_z)) tanh(v_x / v_creep)``, ``Fy = 0``, Sec. 5.3 (``p.braking_force_N``:
+    ``F_b`` on the uniform load grid of step ``p.load_step_N``, :meth:`SnowBraking.derived`)."""
     Fb = p.scale * uniform_lookup(p.braking_force_N, p.load_step_N, kin.Fz)
     Fx = -Fb * speed_fade_law(kin.vx, p.creep_speed_mps)
     return Fx, 0.0 * kin.Fz   # +0.0 (Fz >= 0)
 
 
-class BulldozingParams(NamedTuple):
-    """Parameters of :func:`bulldozing_kernel`."""
-
-    scale: float
-    load_step_N: float
-    per_slip_N: np.ndarray        # F_br / alpha_y on the uniform load grid [N/rad]
-
-
-def bulldozing_kernel(kin, p: BulldozingParams):
-    """``Fy = -scale K(h0(F_z)) alpha``, ``Fx = 0``, Eq. (5.18)-(5.24)."""
+def bulldozing_kernel(kin, p):
+    """``Fy = -scale K(h0(F_z)) alpha``, ``Fx = 0``, Eq. (5.18)-(5.24) (``p.per_slip_N``: ``F_br /
+    alpha_y`` [N/rad] on the uniform load grid, :meth:`Bulldozing.derived`)."""
     Fy = -p.scale * uniform_lookup(p.per_slip_N, p.load_step_N, kin.Fz) * kin.slip_angle
     return 0.0 * kin.Fz, Fy
 
 
-class DiggingParams(NamedTuple):
-    """Parameters of :func:`digging_kernel`."""
-
-    limit_slip_x: float
-    limit_slip_y: float
-    ploughing_full_sliding_N: float
-    excavation_length_m: float
-    half_length_m: float
-    stiffness_x_per_load: float
-    mu: float
-    reference_load_N: float
-
-
-def digging_kernel(kin, p: DiggingParams):
+def digging_kernel(kin, p):
     """Phase 2 ploughing (Eq. 5.25) and phase 3 excavation (Eq. 5.26-5.28) of :class:`Digging`.
 
     The ploughing region ``2 a(F_z) psi`` has the contact length ``a(F_z) = a sqrt(F_z / F_z,ref)``,
@@ -104,7 +75,7 @@ def _check_positive(owner, name, value, allow_zero=False):
 
 
 @dataclass(frozen=True)
-class _SnowLayerEffect:
+class _SnowLayerEffect(KernelEffect):
     """Common fields of the effects that depend on the tire's sinkage into the snow layer."""
 
     snow: SnowMaterial | str = "D7"
@@ -159,12 +130,9 @@ class SnowBraking(_SnowLayerEffect):
 
     kernel = staticmethod(snow_braking_kernel)
 
-    def kernel_params(self) -> SnowBrakingParams:
-        return SnowBrakingParams(float(self.scale), float(self.creep_speed_mps), self.table.load_step_N,
-                                 self.table.braking_force_N)
-
-    def forces(self, kin):
-        return snow_braking_kernel(kin, self.kernel_params())
+    def derived(self) -> dict:
+        """``F_b(h0)`` on the penetration table's uniform load grid and its step."""
+        return {"load_step_N": self.table.load_step_N, "braking_force_N": self.table.braking_force_N}
 
 
 @dataclass(frozen=True)
@@ -200,15 +168,13 @@ class Bulldozing(_SnowLayerEffect):
 
     kernel = staticmethod(bulldozing_kernel)
 
-    def kernel_params(self) -> BulldozingParams:
-        return BulldozingParams(float(self.scale), self.table.load_step_N, self._per_slip_N)
-
-    def forces(self, kin):
-        return bulldozing_kernel(kin, self.kernel_params())
+    def derived(self) -> dict:
+        """``F_br / alpha_y`` on the penetration table's uniform load grid and its step."""
+        return {"load_step_N": self.table.load_step_N, "per_slip_N": self._per_slip_N}
 
 
 @dataclass(frozen=True)
-class Digging:
+class Digging(KernelEffect):
     """Digging of sipe and block edges ("claws") into the snow, Sec. 5.5.
 
     * Phase 2, ploughing (Eq. 5.25): each claw edge in the sliding region ploughs through the snow
@@ -244,6 +210,11 @@ class Digging:
         Theoretical slips at full sliding of the rubber contact (3 mu / C, Table 5.1).
     stiffness_x_per_load, mu : float
         Rubber C_x and mu_k for phase 3.
+    rubber : str or None
+        Name of the tire's effect whose contact these four values describe (``"rubber_snow"``): a
+        :class:`~vehsim.tires.base.TireModel` holding both sets them from that effect whenever it
+        is built (:meth:`with_tire_effects`), so a tire whose rubber friction or stiffness is
+        fitted digs with the fitted values. ``None`` keeps the values given here.
     excavation_length_m : float
         Exit zone length ``l_e`` (appendix: 0.03 m); 0 switches phase 3 off.
     reference_load_N : float
@@ -263,7 +234,7 @@ class Digging:
     excavation_length_m: float = 0.03
     reference_load_N: float = 4000.0
     name: str = "digging"
-    _ploughing_N: float = field(init=False, repr=False, compare=False, default=0.0)
+    rubber: str | None = "rubber_snow"
 
     fit_bounds: ClassVar[dict] = {"edge_density_per_m": (0.0, 2000.0), "excavation_length_m": (0.0, 0.08)}
 
@@ -275,23 +246,36 @@ class Digging:
             _check_positive("Digging", name, getattr(self, name))
         if self.excavation_length_m > self.geometry.contact_length_m:
             raise ValueError("Digging.excavation_length_m cannot exceed the contact length")
+
+    def derived(self) -> dict:
+        """Phase 2 force at full sliding (from the snow and the claw geometry) and the half contact length."""
         g = self.geometry
         full_sliding = (self.edge_density_per_m * g.contact_width_m * (1 - g.void_ratio)
                         * blade_resistance_per_slip(self.claw_depth_m, self.snow, self.claw_angle_rad)
                         * g.contact_length_m)
-        object.__setattr__(self, "_ploughing_N", float(full_sliding))
+        return {"ploughing_full_sliding_N": float(full_sliding), "half_length_m": g.half_length_m}
 
     @property
     def ploughing_force_full_sliding_N(self) -> float:
         """Phase 2 force once the whole patch slides, at ``reference_load_N`` [N]."""
-        return self._ploughing_N
+        return self.record().ploughing_full_sliding_N
 
     kernel = staticmethod(digging_kernel)
 
-    def kernel_params(self) -> DiggingParams:
-        return DiggingParams(float(self.limit_slip_x), float(self.limit_slip_y), self._ploughing_N,
-                             float(self.excavation_length_m), float(self.geometry.half_length_m),
-                             float(self.stiffness_x_per_load), float(self.mu), float(self.reference_load_N))
+    def with_tire_effects(self, effects) -> "Digging":
+        """This effect with the rubber contact's limit slips, ``C_x`` and ``mu_k`` taken from the tire's
+        effect named :attr:`rubber` (``effects``: name -> effect), if it has one with a brush's
+        ``limit_slips()``, ``stiffness_x_per_load`` and ``mu_kinetic``; else unchanged."""
+        source = effects.get(self.rubber) if self.rubber else None
+        if source is None or not callable(getattr(source, "limit_slips", None)):
+            return self
+        try:
+            limit_x, limit_y = source.limit_slips()
+            values = {"limit_slip_x": float(limit_x), "limit_slip_y": float(limit_y),
+                      "stiffness_x_per_load": float(source.stiffness_x_per_load), "mu": float(source.mu_kinetic)}
+        except (AttributeError, TypeError, ValueError):
+            return self
+        if all(getattr(self, k) == v for k, v in values.items()):
+            return self
+        return dataclasses.replace(self, **values)
 
-    def forces(self, kin):
-        return digging_kernel(kin, self.kernel_params())

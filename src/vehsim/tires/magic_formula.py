@@ -44,7 +44,7 @@ Scope and conventions
 
 The equations are written once, as laws (:mod:`vehsim.kernels`: :func:`mf_slips_law`,
 :func:`mf_forces_law` and the pure-slip, weight, load, friction and stiffness laws it calls), with
-the coefficients passed by name in an :class:`MFParams` record: :class:`MagicFormula` runs them on
+the coefficients passed by name in an :meth:`MagicFormula.record`: :class:`MagicFormula` runs them on
 numpy arrays, and the compiled vehicle engine calls :func:`magic_formula_kernel` per wheel.
 """
 
@@ -59,8 +59,9 @@ from typing import ClassVar, NamedTuple
 import numpy as np
 
 from ..kernels import law, minimum, where
+from .base import KernelEffect
 
-__all__ = ["MagicFormula", "MagicFormulaParameterError", "MFForces", "MFParams", "mf_slips", "mf_slips_law",
+__all__ = ["MagicFormula", "MagicFormulaParameterError", "MFForces", "mf_slips", "mf_slips_law",
            "mf_forces_law", "magic_formula_kernel", "EXAMPLE_TIR", "FITTYP_MF52",
            "FITTYP_MF61", "TYRE_SIDES", "degressive_friction_scaling"]
 
@@ -231,7 +232,7 @@ def mf_cornering_stiffness_law(Fz, p):
 def mf_forces_law(kappa, a, Fz, p):
     """Combined-slip Magic Formula at zero camber, Eq. (4.E9)-(4.E67), as an :class:`MFForces` (a law).
 
-    Branches only on coefficients of the record ``p`` (:class:`MFParams`), to skip terms that are
+    Branches only on coefficients of the record ``p`` (:meth:`MagicFormula.record`), to skip terms that are
     exactly zero or one for them (e.g. no shift: the weight's denominator ``cos(0) = 1``); the
     inputs are numbers or arrays of one shape.
 
@@ -243,8 +244,8 @@ def mf_forces_law(kappa, a, Fz, p):
         ``alpha* = tan(alpha)`` [-] (ISO; vehsim's ``tan(slip_angle)``).
     Fz : array_like
         Vertical load [N], >= 0.
-    p : MFParams
-        The tire's coefficients (:meth:`MagicFormula.kernel_params`).
+    p : NamedTuple
+        The tire's coefficients (:meth:`MagicFormula.record`: every coefficient by its ``.tir`` name, ``Fz0``, ``LMUX_SV``, ``LMUY_SV``).
     """
     dfz = mf_load_law(Fz, p)                                                       # (4.E2a)
     mux, muy = mf_friction_law(dfz, p)                                             # (4.E13), (4.E23)
@@ -318,7 +319,7 @@ _OPTIONAL = {
 
 
 @dataclass(frozen=True, kw_only=True)
-class MagicFormula:
+class MagicFormula(KernelEffect):
     """Magic Formula 5.2 / 6.1 tire (zero camber) as a vehsim tire effect.
 
     Fields carry the ``.tir`` names and meanings (MF-Tyre manual); all are dimensionless except
@@ -525,16 +526,16 @@ class MagicFormula:
     def longitudinal_slip_stiffness(self, Fz):
         """``Kxk = Fz (PKX1 + PKX2 dfz) exp(PKX3 dfz) LKX`` [N per unit kappa], Eq. (4.E15)."""
         Fz = np.asarray(Fz, float)
-        p = self.kernel_params()
+        p = self.record()
         return mf_longitudinal_stiffness_law(Fz, mf_load_law(Fz, p), p)
 
     def cornering_stiffness(self, Fz):
         """``Kya = PKY1 Fz0' sin(PKY4 atan(Fz / (PKY2 Fz0'))) LKY`` [N/rad], Eq. (4.E25); < 0 (ISO)."""
-        return mf_cornering_stiffness_law(np.asarray(Fz, float), self.kernel_params())
+        return mf_cornering_stiffness_law(np.asarray(Fz, float), self.record())
 
     def peak_friction(self, Fz):
         """Peak factors ``(mu_x, mu_y) = ((PDX1 + PDX2 dfz) LMUX, (PDY1 + PDY2 dfz) LMUY)``, Eq. (4.E13)/(4.E23)."""
-        p = self.kernel_params()
+        p = self.record()
         dfz = mf_load_law(np.asarray(Fz, float), p)
         mux, muy = mf_friction_law(dfz, p)
         return mux + 0.0 * dfz, muy + 0.0 * dfz       # the shape of Fz also where mu is load-independent
@@ -561,28 +562,17 @@ class MagicFormula:
         """
         kappa, a, Fz = np.broadcast_arrays(np.asarray(kappa, float), np.asarray(alpha_star, float),
                                            np.asarray(Fz, float))
-        return mf_forces_law(kappa, a, Fz, self.kernel_params())
+        return mf_forces_law(kappa, a, Fz, self.record())
 
     #: The force law, run on arrays here and compiled per wheel by the vehicle (vehsim.kernels).
     kernel = staticmethod(magic_formula_kernel)
 
-    def kernel_params(self) -> "MFParams":
-        """The coefficients :attr:`kernel` reads, by name (:class:`MFParams`; built once per tire).
-
-        A mirrored tire (:meth:`mirrored`) is another record; the version (``FITTYP``) enters as
-        the friction scaling of the vertical shifts, :attr:`shift_friction_scaling`.
-        """
-        record = self.__dict__.get("_record")
-        if record is None:
-            shift_x, shift_y = self.shift_friction_scaling
-            record = MFParams(Fz0=self.nominal_load_N, LMUX_SV=shift_x, LMUY_SV=shift_y,
-                              **{name: getattr(self, name) for name in _COEFFICIENTS})
-            self.__dict__["_record"] = record            # frozen dataclass: cache outside the fields
-        return record
-
-    def forces(self, kin):
-        """Combined-slip forces [N] for checked wheel states (the effect interface)."""
-        return magic_formula_kernel(kin, self.kernel_params())
+    def derived(self) -> dict:
+        """``Fz0 = LFZO FNOMIN`` and the friction scaling of the vertical shifts (``lambda'_mu`` in
+        MF 6.1, ``lambda_mu`` in MF 5.2, :attr:`shift_friction_scaling`): what the version adds to
+        the coefficients. A mirrored tire (:meth:`mirrored`) is another record."""
+        shift_x, shift_y = self.shift_friction_scaling
+        return {"Fz0": self.nominal_load_N, "LMUX_SV": shift_x, "LMUY_SV": shift_y}
 
     # -- construction ------------------------------------------------------------------------------
     @classmethod
@@ -654,16 +644,6 @@ class MagicFormula:
             line = tir.line_of(err.parameter, section)
             where = f", line {line}" if line else f" (default of {err.parameter}, not set in the file)"
             raise TirFormatError(f"{tir.path}{where}: {err}") from None
-
-
-#: The coefficients of :class:`MagicFormula` that enter the forces (every field but the version,
-#: side and name), in field order.
-_COEFFICIENTS = tuple(f.name for f in dataclasses.fields(MagicFormula) if f.name not in ("FITTYP", "TYRESIDE", "name"))
-
-#: Parameters of :func:`mf_forces_law`: ``Fz0 = LFZO FNOMIN`` [N], the friction scaling of the
-#: vertical shifts ``LMUX_SV``/``LMUY_SV`` (``lambda'_mu`` in MF 6.1, ``lambda_mu`` in MF 5.2) and
-#: every coefficient by its ``.tir`` name (a ``typing.NamedTuple``, compiled as a struct).
-MFParams = NamedTuple("MFParams", [(name, float) for name in ("Fz0", "LMUX_SV", "LMUY_SV") + _COEFFICIENTS])
 
 
 def _fittyp(tir) -> int:

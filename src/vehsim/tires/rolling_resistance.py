@@ -10,15 +10,15 @@ not pushed backwards.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar, NamedTuple
+from typing import ClassVar
 
 import numpy as np
 
 from ..kernels import law
+from .base import KernelEffect
 from .effects import speed_fade_law
 
-__all__ = ["FADE_SPEED_MPS", "rolling_resistance_law", "RollingResistance", "RollingResistanceParams",
-           "rolling_resistance_kernel"]
+__all__ = ["FADE_SPEED_MPS", "rolling_resistance_law", "RollingResistance", "rolling_resistance_kernel"]
 
 #: Speed below which the rolling resistance fades out smoothly [m/s] (the vehicle's default
 #: low-speed regularisation; at 0.5 m/s the force is 76 % of ``f_r F_z``, above 1.5 m/s > 99.5 %).
@@ -31,21 +31,14 @@ def rolling_resistance_law(Fz, vx, coefficient, fade_speed_mps):
     return -coefficient * Fz * speed_fade_law(vx, fade_speed_mps)
 
 
-class RollingResistanceParams(NamedTuple):
-    """Parameters of :func:`rolling_resistance_kernel`."""
-
-    coefficient: float
-    fade_speed_mps: float
-
-
-def rolling_resistance_kernel(kin, p: RollingResistanceParams):
+def rolling_resistance_kernel(kin, p):
     """Kernel of :class:`RollingResistance`: longitudinal only."""
     Fx = rolling_resistance_law(kin.Fz, kin.vx, p.coefficient, p.fade_speed_mps)
     return Fx, 0.0 * kin.Fz   # +0.0 (Fz >= 0)
 
 
 @dataclass(frozen=True)
-class RollingResistance:
+class RollingResistance(KernelEffect):
     """Rolling resistance as a tire effect, :func:`rolling_resistance_law`, a motion resistance.
 
     Parameters
@@ -66,8 +59,6 @@ class RollingResistance:
         if not (np.isfinite(self.coefficient) and self.coefficient >= 0):
             raise ValueError(f"RollingResistance.coefficient must be a finite number >= 0, got {self.coefficient!r}")
 
-    def kernel_params(self) -> RollingResistanceParams:
-        return RollingResistanceParams(float(self.coefficient), FADE_SPEED_MPS)
-
-    def forces(self, kin):
-        return rolling_resistance_kernel(kin, self.kernel_params())
+    def derived(self) -> dict:
+        """The fade speed, :data:`FADE_SPEED_MPS` (the vehicle's, not a parameter of the effect)."""
+        return {"fade_speed_mps": FADE_SPEED_MPS}
