@@ -11,6 +11,9 @@ The shims exist because ``np.where``, ``np.minimum`` and ``np.maximum`` allocate
 inside numba, and an array index needs an integer: each is ``np.where``/``np.minimum``/
 ``np.maximum``/``astype(intp)`` here, and its numba overload is the scalar branch
 (:func:`register_with_numba`, called by the compiler, so importing vehsim never imports numba).
+The scalar branches give numpy's result bit for bit, NaN, infinities and the sign of zero
+included (``tests/test_kernels.py`` compiles each shim and compares); :func:`to_index` is defined
+for finite values >= 0 only, as ``astype(intp)`` is. :data:`SHIMS` lists them.
 
 A law that calls another law (or a shim) is marked with :func:`law`; the compiler registers
 every marked function with ``numba.extending.register_jitable`` before compiling, so it stays
@@ -33,7 +36,7 @@ import typing
 
 import numpy as np
 
-__all__ = ["law", "where", "minimum", "maximum", "clip", "to_index", "register_with_numba", "KernelLaw",
+__all__ = ["law", "where", "minimum", "maximum", "clip", "to_index", "SHIMS", "register_with_numba", "KernelLaw",
            "record_of", "record_type", "as_record"]
 
 _LAWS: list = []
@@ -73,6 +76,10 @@ def to_index(u):
     return np.asarray(u).astype(np.intp)
 
 
+#: Every shim: a numpy function here, a scalar branch when compiled.
+SHIMS = (where, minimum, maximum, clip, to_index)
+
+
 def register_with_numba() -> None:
     """Give the shims their scalar numba overloads and make every :func:`law` jitable (idempotent)."""
     from numba.extending import overload, register_jitable
@@ -82,13 +89,15 @@ def register_with_numba() -> None:
         def _where(condition, a, b):
             return lambda condition, a, b: a if condition else b
 
+        # numpy's scalar rule, NaN and the sign of zero included: a NaN in either operand gives NaN,
+        # and of two equal operands (0.0 and -0.0) the second is returned
         @overload(minimum)
         def _minimum(a, b):
-            return lambda a, b: a if a < b else b
+            return lambda a, b: a if (a < b or a != a) else b
 
         @overload(maximum)
         def _maximum(a, b):
-            return lambda a, b: a if a > b else b
+            return lambda a, b: a if (a > b or a != a) else b
 
         @overload(to_index)
         def _to_index(u):
