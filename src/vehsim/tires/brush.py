@@ -15,7 +15,16 @@ from ..kernels import law, minimum
 from .base import KernelEffect
 from .kinematics import slip_direction_law
 
-__all__ = ["BrushParams", "brush_forces", "brush_law", "brush_kernel", "BrushEffect"]
+__all__ = ["BrushParams", "brush_forces", "brush_law", "brush_kernel", "BrushEffect", "PLAUSIBLE_BRUSH"]
+
+#: Ranges a real tire has, per contact (the brush effect's name), docs/tires.md "Plausible ranges":
+#: rubber-snow around Table 5.1 (mu_k 0.31, C_x 9.3-12.6, C_y 8.1-8.2), snow-snow around Table 5.2
+#: (mu_k 0.19-0.21, C 0.97-1.46), asphalt around the dry-road values of passenger tires.
+PLAUSIBLE_BRUSH = {
+    "rubber_snow": {"mu_kinetic": (0.1, 0.6), "stiffness_x_per_load": (3.0, 30.0), "stiffness_y_per_load": (3.0, 25.0)},
+    "snow_snow": {"mu_kinetic": (0.05, 0.5), "stiffness_x_per_load": (0.3, 6.0), "stiffness_y_per_load": (0.2, 5.0)},
+    "asphalt": {"mu_kinetic": (0.6, 1.4), "stiffness_x_per_load": (10.0, 40.0), "stiffness_y_per_load": (8.0, 30.0)},
+}
 
 
 @dataclass(frozen=True)
@@ -186,6 +195,12 @@ class BrushEffect(KernelEffect):
         "stiffness_x_per_load": (0.1, 60.0),
         "stiffness_y_per_load": (0.1, 60.0),
     }
+
+    @property
+    def plausible_bounds(self) -> dict:
+        """The range a real tire has for each fitted parameter, by the contact this brush models
+        (its name, :data:`PLAUSIBLE_BRUSH`); none for a contact vehsim has no reference for."""
+        return dict(PLAUSIBLE_BRUSH.get(self.name, {}))
 
     def __post_init__(self):
         if not isinstance(self.params, BrushParams):

@@ -121,6 +121,8 @@ class SnowBraking(_SnowLayerEffect):
     creep_speed_mps: float = 0.1
 
     fit_bounds: ClassVar[dict] = {"scale": (0.0, 50.0)}
+    #: The thesis's compaction model within a factor 5 (docs/tires.md, "Plausible ranges").
+    plausible_bounds: ClassVar[dict] = {"scale": (0.2, 5.0)}
     #: Acts on the car through the axle like rolling resistance, not on the wheel spin (Sec. 6.5).
     motion_resistance: ClassVar[bool] = True
 
@@ -155,6 +157,8 @@ class Bulldozing(_SnowLayerEffect):
     _per_slip_N: np.ndarray = field(init=False, repr=False, compare=False, default=None)
 
     fit_bounds: ClassVar[dict] = {"scale": (0.0, 500.0)}
+    #: Hegedus's sidewall model within a factor 5 (docs/tires.md, "Plausible ranges").
+    plausible_bounds: ClassVar[dict] = {"scale": (0.2, 5.0)}
 
     def __post_init__(self):
         super().__post_init__()
@@ -237,6 +241,9 @@ class Digging(KernelEffect):
     rubber: str | None = "rubber_snow"
 
     fit_bounds: ClassVar[dict] = {"edge_density_per_m": (0.0, 2000.0), "excavation_length_m": (0.0, 0.08)}
+    #: An edge every 12.5-50 mm (the thesis: 25 mm, 40 per m); an exit zone of 1-6 cm of the
+    #: 16 cm patch (appendix: 3 cm). docs/tires.md, "Plausible ranges".
+    plausible_bounds: ClassVar[dict] = {"edge_density_per_m": (20.0, 80.0), "excavation_length_m": (0.01, 0.06)}
 
     def __post_init__(self):
         object.__setattr__(self, "snow", get_snow(self.snow))

@@ -433,6 +433,8 @@ class MagicFormula(KernelEffect):
     name: str = "magic_formula"
 
     fit_bounds: ClassVar[dict] = {"LMUX": (0.05, 3.0), "LMUY": (0.05, 3.0), "LKX": (0.05, 10.0), "LKY": (0.05, 10.0)}
+    #: Scalings of the shipped snow .tir within a factor 2 (docs/tires.md, "Plausible ranges").
+    plausible_bounds: ClassVar[dict] = {"LMUX": (0.5, 2.0), "LMUY": (0.5, 2.0), "LKX": (0.5, 2.0), "LKY": (0.5, 2.0)}
 
     def __post_init__(self):
         side = self.TYRESIDE.upper() if isinstance(self.TYRESIDE, str) else self.TYRESIDE

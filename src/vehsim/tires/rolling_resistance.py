@@ -51,6 +51,8 @@ class RollingResistance(KernelEffect):
     name: str = "rolling_resistance"
 
     fit_bounds: ClassVar[dict] = {"coefficient": (0.0, 0.3)}
+    #: Passenger-car tires from asphalt (0.01) to deep snow (docs/tires.md, "Plausible ranges").
+    plausible_bounds: ClassVar[dict] = {"coefficient": (0.005, 0.1)}
     #: Acts on the car through the axle, not on the wheel spin (as the vehicle's own term).
     motion_resistance: ClassVar[bool] = True
     kernel = staticmethod(rolling_resistance_kernel)

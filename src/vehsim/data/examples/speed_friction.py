@@ -12,6 +12,10 @@ declares ``replaces = "rubber_snow"``: vehsim swaps it in for the built-in brush
 ``v_ref -> inf`` it is the thesis's brush again. The brush formulas are vehsim's own
 (:func:`vehsim.tires.brush_law`, Eq. 4.24-4.29), called with one friction coefficient per state.
 
+It is written as a :class:`vehsim.tires.KernelEffect`: the dataclass's numeric fields are the
+parameters, ``kernel(kin, p)`` is the force law (it reads them as ``p.mu_0``, ...), and both the
+numpy and the compiled engine run that one function.
+
 Use it without editing vehsim::
 
     vehsim diagnose data.csv --base double --effect speed_friction.py:SpeedFriction
@@ -25,11 +29,12 @@ from typing import ClassVar
 
 import numpy as np
 
-from vehsim.tires import brush_law
+from vehsim.tires import KernelEffect, brush_law
+from vehsim.tires.kinematics import rolling_speed_law
 
 
 @dataclass(frozen=True)
-class SpeedFriction:
+class SpeedFriction(KernelEffect):
     """Rubber-snow brush with ``mu_k = mu_0 / (1 + v_s / v_ref)``; replaces ``rubber_snow``.
 
     Parameters
@@ -53,18 +58,19 @@ class SpeedFriction:
     # the parameters vehsim may fit, with their physical bounds
     fit_bounds: ClassVar[dict] = {"mu_0": (0.01, 1.5), "v_ref_mps": (0.5, 500.0),
                                   "stiffness_x_per_load": (0.1, 60.0), "stiffness_y_per_load": (0.1, 60.0)}
+    # optional: the range a real rubber-snow contact has (as the built-in rubber_snow's)
+    plausible_bounds: ClassVar[dict] = {"mu_0": (0.1, 0.6), "v_ref_mps": (1.0, 500.0),
+                                        "stiffness_x_per_load": (3.0, 30.0), "stiffness_y_per_load": (3.0, 25.0)}
 
     def __post_init__(self):
         for field in ("mu_0", "v_ref_mps", "stiffness_x_per_load", "stiffness_y_per_load"):
             if not getattr(self, field) > 0:
                 raise ValueError(f"SpeedFriction.{field} must be > 0, got {getattr(self, field)!r}")
 
-    def forces(self, kin):
-        """Forces [N] for a :class:`vehsim.tires.ContactKinematics` (all arrays, one shape)."""
-        s = kin.slip_ratio
-        # rolling speed R_e w of the contact from the practical slip, Eq. (4.3)
-        rolling = np.where(s < 0, kin.vx * np.maximum(1.0 + s, 1e-12), kin.vx / np.maximum(1.0 - s, 1e-12))
-        sliding_speed = np.hypot(kin.sigma_x, kin.sigma_y) * rolling          # |v_s|, Eq. (4.5)-(4.7)
-        mu_kinetic = self.mu_0 / (1.0 + sliding_speed / self.v_ref_mps)
-        return brush_law(kin.sigma_x, kin.sigma_y, kin.Fz, kin.cos_beta, kin.sin_beta, self.mu_0, mu_kinetic,
-                         self.stiffness_x_per_load, self.stiffness_y_per_load)
+    def kernel(kin, p):
+        """Forces [N] for a wheel state ``kin`` (arrays, or one wheel when compiled)."""
+        rolling = rolling_speed_law(kin.slip_ratio, kin.vx)                   # R_e w, Eq. (4.3)
+        sliding_speed = np.hypot(kin.sigma_x, kin.sigma_y) * rolling         # |v_s|, Eq. (4.5)-(4.7)
+        mu_kinetic = p.mu_0 / (1.0 + sliding_speed / p.v_ref_mps)
+        return brush_law(kin.sigma_x, kin.sigma_y, kin.Fz, kin.cos_beta, kin.sin_beta, p.mu_0, mu_kinetic,
+                         p.stiffness_x_per_load, p.stiffness_y_per_load)
