@@ -43,6 +43,7 @@ import numpy as np
 
 from ..snow import get_snow
 from ..tires.base import TireModel, _check_effect, replaced_effect
+from ..tires.plugin import PluginError
 from ..tires.effects import Bulldozing, Digging, SnowBraking
 from ..tires.rolling_resistance import RollingResistance
 from ..tires.models import make_tire, multi_effects, snow_snow
@@ -50,7 +51,7 @@ from ..tires.models import make_tire, multi_effects, snow_snow
 __all__ = [
     "Condition", "Candidate", "SensorOffset", "RollingResistance", "BUILTIN_CANDIDATES",
     "DEFAULT_CANDIDATES", "get_candidates", "load_user_effect", "model_builder", "add_candidates",
-    "composed_name", "check_candidate_fits_base", "applicable_candidates",
+    "composed_name", "check_candidate_fits_base", "applicable_candidates", "unknown_replacement",
 ]
 
 
@@ -171,13 +172,19 @@ def _import_object(spec: str):
         sys.modules[module_name] = module  # dataclasses need the module registered
         try:
             module_spec.loader.exec_module(module)
-        except Exception as exc:  # the user's file: its error is the message
+        except (Exception, SystemExit) as exc:  # the user's file: its error is the message; an exit is an error
             sys.modules.pop(module_name, None)
             where = f" (line {exc.lineno})" if isinstance(exc, SyntaxError) and exc.lineno else ""
-            raise ValueError(f"user effect file {path} failed to load{where}: {type(exc).__name__}: {exc}") from exc
+            detail = "; ".join(line.strip() for line in str(exc).splitlines() if line.strip())
+            raise PluginError(f"user effect file {path} failed to load{where}: {type(exc).__name__}"
+                              f"{': ' + detail if detail else ''}"
+                              + (" (a plug-in must not call sys.exit)" if isinstance(exc, SystemExit) else "")) from exc
     else:
         try:
             module = importlib.import_module(target)
+        except SystemExit as exc:
+            raise PluginError(f"user effect module {target!r} raised SystemExit({exc.code!r}) while imported "
+                              "(a plug-in must not call sys.exit)") from exc
         except ImportError as exc:
             raise ValueError(f"user effect {spec!r}: cannot import {target!r} ({exc}); give FILE.py:NAME or an "
                              "importable package.module:NAME") from exc
@@ -203,8 +210,23 @@ def _factory(obj):
 
     def build(condition: Condition):
         kwargs = {k: v for k, v in condition._asdict().items() if takes_all or k in parameters}
-        return obj(**kwargs)
+        try:
+            return obj(**kwargs)
+        except (Exception, SystemExit) as exc:  # noqa: BLE001 - the user's constructor failed
+            detail = "; ".join(line.strip() for line in str(exc).splitlines() if line.strip())
+            raise PluginError(f"{_code_label(obj)} could not be called to build an effect ({type(exc).__name__}"
+                              f"{': ' + detail if detail else ''}); give an effect object, a class or a factory "
+                              "taking the keywords tire, snow, depth_m") from exc
     return build
+
+
+def _code_label(obj) -> str:
+    """``file.py:Name`` of a user's class or function."""
+    try:
+        path = inspect.getsourcefile(obj)
+    except TypeError:
+        path = None
+    return f"{Path(path).name if path else getattr(obj, '__module__', '?')}:{getattr(obj, '__qualname__', obj)}"
 
 
 def load_user_effect(spec) -> Candidate:
@@ -224,19 +246,16 @@ def load_user_effect(spec) -> Candidate:
         build = lambda condition, effect=effect: effect  # noqa: E731
     elif callable(obj):
         build = _factory(obj)
-        try:
-            effect = build(Condition())
-        except Exception as exc:
-            raise ValueError(f"user effect {source!r} is {obj!r}, which could not be called to build an effect "
-                             f"({type(exc).__name__}: {exc}); give an effect object, a class or a factory taking "
-                             "the keywords tire, snow, depth_m") from exc
+        effect = build(Condition())
         if not _is_effect(effect):
-            raise ValueError(f"user effect {source!r} returned {effect!r}, which is not an effect: it needs a str "
-                             "'name' and 'forces(kin) -> (Fx, Fy)'")
+            raise PluginError(f"{_code_label(obj)} returned {type(effect).__name__}, which is not an effect: it needs a "
+                              "str 'name' and 'forces(kin) -> (Fx, Fy)' (derive it from vehsim.tires.KernelEffect)")
         _check_effect(effect)
     else:
-        raise ValueError(f"user effect {source!r} is {obj!r}: give an effect object, class or factory function")
-    doc = (inspect.getdoc(obj if not _is_effect(obj) else type(obj)) or "").split("\n")[0]
+        raise PluginError(f"user effect {source!r} is a {type(obj).__name__}: give an effect object, class or "
+                          "factory function")
+    described = getattr(obj, "function", None) if type(obj).__name__ == "FunctionEffect" else None
+    doc = (inspect.getdoc(described or (obj if not _is_effect(obj) else type(obj))) or "").split("\n")[0]
     return Candidate(effect.name, build, doc or f"user effect from {source}", source, replaced_effect(effect))
 
 
@@ -324,11 +343,14 @@ def check_candidate_fits_base(candidate: Candidate, base_effects, base_name: str
     Raises
     ------
     ValueError
-        For a user effect named like a base effect that does not declare ``replaces``.
+        For a user effect named like a base effect that does not declare ``replaces``, or that
+        replaces an effect the base does not have (:func:`unknown_replacement`).
     """
     base_effects = tuple(base_effects)
     if candidate.replaces is not None:
         if candidate.replaces not in base_effects:
+            if candidate.source != "built-in":
+                raise PluginError(unknown_replacement(candidate, base_effects, base_name))
             return (f"it replaces {candidate.replaces!r}, which the base model {base_name!r} does not have "
                     f"(it has {', '.join(base_effects)})")
         return None
@@ -340,3 +362,14 @@ def check_candidate_fits_base(candidate: Candidate, base_effects, base_name: str
             f"{base_name!r}; to test your law instead of the built-in one, give it its own name and declare "
             f"replaces = {candidate.name!r} (docs/diagnosis.md, 'Effects that replace a built-in')")
     return None
+
+
+def unknown_replacement(candidate: Candidate, base_effects, base_name: str) -> str:
+    """The one message for a user effect whose ``replaces`` names an effect the base does not have
+    (refused by fit, diagnose and compare-measured alike)."""
+    import difflib
+    base_effects = tuple(base_effects)
+    close = difflib.get_close_matches(candidate.replaces, base_effects, n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    return (f"user effect {candidate.name!r} ({candidate.source}) replaces {candidate.replaces!r}, which the base "
+            f"model {base_name!r} does not have{hint}; it has {', '.join(base_effects)}")

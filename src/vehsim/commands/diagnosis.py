@@ -295,7 +295,7 @@ def _run_ladder(args):
 
 
 def _run_compare_measured(args):
-    from ..analysis.candidates import Condition, load_user_effect
+    from ..analysis.candidates import Condition, load_user_effect, unknown_replacement
     from ..measurements import MeasurementError
     from ..measurements.vehicle import compare_vehicle, plot_vehicle_comparison, read_vehicle_measurements
     from ..tires import make_tire
@@ -308,6 +308,9 @@ def _run_compare_measured(args):
     for spec in args.effect:
         candidate = load_user_effect(spec)
         effect = candidate.effect(Condition())
+        if candidate.replaces is not None and not any(candidate.replaces in t.effect_names for t in tires.values()):
+            raise _user_error(unknown_replacement(candidate, sorted({n for t in tires.values() for n in t.effect_names}),
+                                                  args.models))
         for name in list(tires):
             if candidate.replaces is not None and candidate.replaces not in tires[name].effect_names:
                 continue            # e.g. a law replacing snow_snow has no place in the single model

@@ -44,6 +44,7 @@ import numpy as np
 
 from ..kernels import KernelLaw, law, record_type
 from .kinematics import ContactKinematics, wheel_kinematics
+from .plugin import PluginError, check_bounds, checked_forces, is_plugin, plugin_label
 
 __all__ = ["Effect", "TireModel", "KernelEffect", "FunctionEffect", "is_motion_resistance", "replaced_effect"]
 
@@ -80,25 +81,28 @@ def replaced_effect(effect) -> str | None:
     if replaces is None:
         return None
     if not isinstance(replaces, str) or not replaces:
-        raise TypeError(f"effect {getattr(effect, 'name', effect)!r}: 'replaces' must be the name of the effect it "
-                        f"replaces (a str such as 'rubber_snow'), got {replaces!r}")
+        raise PluginError(f"{plugin_label(effect, 'replaces')} = {replaces!r}; it must be the name of the effect it "
+                          "replaces (a str such as 'rubber_snow'), or leave it out")
     return replaces
 
 
 def _check_effect(effect) -> None:
-    if not isinstance(getattr(effect, "name", None), str) or not callable(getattr(effect, "forces", None)):
-        raise TypeError(
-            f"{effect!r} is not a tire effect: it needs a str attribute 'name' and a method "
-            "'forces(kin) -> (Fx, Fy)'")
-    for pname, bounds in dict(getattr(effect, "fit_bounds", {}) or {}).items():
-        if not (dataclasses.is_dataclass(effect) or callable(getattr(effect, "replace", None))):
-            raise TypeError(f"effect {effect.name!r} declares fit_bounds but is neither a dataclass"
-                            " nor has a replace(**values) method")
-        if not hasattr(effect, pname):
-            raise TypeError(f"effect {effect.name!r}: fit_bounds names unknown parameter {pname!r}")
-        low, high = bounds
-        if not low < high:
-            raise ValueError(f"effect {effect.name!r}: fit_bounds[{pname!r}] = {bounds} is empty")
+    """The effect contract, checked once per tire: a non-empty str ``name``, a callable ``forces``,
+    ``fit_bounds``/``plausible_bounds`` naming parameters the effect has, a valid ``replaces``."""
+    name = getattr(effect, "name", None)
+    if not isinstance(name, str) or not callable(getattr(effect, "forces", None)):
+        raise PluginError(
+            f"{plugin_label(effect)} is not a tire effect: it needs a str attribute 'name' and a method "
+            "'forces(kin) -> (Fx, Fy)' (or derive it from vehsim.tires.KernelEffect, docs/tires.md)")
+    if not name.strip() or name != name.strip() or "." in name:
+        raise PluginError(f"{plugin_label(effect, 'name')} = {name!r}; give the effect a non-empty name without "
+                          "dots or surrounding spaces, e.g. name = 'claw'")
+    bounds = check_bounds(effect, "fit_bounds")
+    if bounds and not (dataclasses.is_dataclass(effect) or callable(getattr(effect, "replace", None))):
+        raise PluginError(f"{plugin_label(effect, 'fit_bounds')}: the effect declares fit_bounds but is neither a "
+                          "dataclass nor has a replace(**values) method, so vehsim cannot set fitted values")
+    check_bounds(effect, "plausible_bounds")
+    replaced_effect(effect)
 
 
 def _tied(effects: tuple) -> tuple:
@@ -134,6 +138,7 @@ class TireModel:
     effects: tuple
     name: str = "custom"
     _resistance: tuple = field(init=False, repr=False, compare=False, default=())
+    _plugin: tuple = field(init=False, repr=False, compare=False, default=())
 
     def __post_init__(self):
         object.__setattr__(self, "effects", _tied(tuple(self.effects)))
@@ -143,6 +148,7 @@ class TireModel:
         names = [getattr(e, "name", None) for e in self.effects]
         for effect in self.effects:
             _check_effect(effect)
+        object.__setattr__(self, "_plugin", tuple(is_plugin(e) for e in self.effects))
         duplicates = {n for n in names if names.count(n) > 1}
         if duplicates:
             raise ValueError(f"effect names must be unique, repeated: {sorted(duplicates)}")
@@ -180,8 +186,8 @@ class TireModel:
         Fx = np.zeros(kin.shape)
         Fy = np.zeros(kin.shape)
         Fr = 0.0
-        for effect, resistance in zip(self.effects, self._resistance):
-            fx, fy = effect.forces(kin)
+        for effect, resistance, plugin in zip(self.effects, self._resistance, self._plugin):
+            fx, fy = checked_forces(effect, kin) if plugin else effect.forces(kin)
             Fx = Fx + fx
             Fy = Fy + fy
             if resistance:
@@ -195,8 +201,8 @@ class TireModel:
     def components_from_kinematics(self, kin: ContactKinematics) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """:meth:`components` for already checked inputs."""
         out = {}
-        for effect in self.effects:
-            fx, fy = effect.forces(kin)
+        for effect, plugin in zip(self.effects, self._plugin):
+            fx, fy = checked_forces(effect, kin) if plugin else effect.forces(kin)
             out[effect.name] = (np.broadcast_to(fx, kin.shape).astype(float),
                                 np.broadcast_to(fy, kin.shape).astype(float))
         return out
