@@ -315,3 +315,87 @@ FILES = _file_cases()
 @pytest.mark.parametrize("case", FILES, ids=[c[0] for c in FILES])
 def test_every_file_argument_rejects_missing_directory_binary_and_empty_files(case, workdir, capsys):
     test_bad_input_is_one_line_exit_2_and_nothing_is_lost(case, workdir, capsys)
+
+
+# -- the plug-in boundary (issue 16 item 2): a user effect's mistake is named as the plug-in's -------------
+_PLUGIN_HEAD = """
+import sys
+from dataclasses import dataclass
+from typing import ClassVar
+import numpy as np
+from vehsim.tires import FunctionEffect, KernelEffect
+"""
+
+
+def _plugin_class(body, base="", fields="    k: float = 1.0\n    name: str = 'claw'\n"):
+    return _PLUGIN_HEAD + f"\n@dataclass(frozen=True)\nclass Claw({base}):\n{fields}{body}"
+
+
+_FORCES = "    def forces(self, kin):\n        {}\n"
+_KERNEL = "    def kernel(kin, p):\n        {}\n"
+
+#: (id, plug-in file text, command, a phrase the one line must contain). Every row: exit 2, one line
+#: naming the file claw.py, the class (or function) and the method.
+PLUGIN_BAD = [
+    ("forces-raises", _plugin_class(_FORCES.format("raise RuntimeError('boom')")), "fit",
+     "claw.py:Claw.forces raised RuntimeError: boom"),
+    ("forces-returns-none", _plugin_class(_FORCES.format("return None")), "fit",
+     "claw.py:Claw.forces returned NoneType, not a pair"),
+    ("forces-returns-three", _plugin_class(_FORCES.format("return kin.Fz, kin.Fz, kin.Fz")), "fit",
+     "claw.py:Claw.forces returned 3 values; it must return (Fx, Fy) arrays of the input's length"),
+    ("forces-returns-one", _plugin_class(_FORCES.format("return (kin.Fz,)")), "fit", "returned 1 values"),
+    ("forces-returns-strings", _plugin_class(_FORCES.format("return 'a', 'b'")), "fit",
+     "claw.py:Claw.forces returned Fx of type str"),
+    ("forces-wrong-length", _plugin_class(_FORCES.format("return np.zeros(3), np.zeros(3)")), "fit",
+     "claw.py:Claw.forces returned Fx of shape (3,)"),
+    ("forces-exits", _plugin_class(_FORCES.format("sys.exit(3)")), "fit", "claw.py:Claw.forces raised SystemExit"),
+    ("kernel-raises", _plugin_class(_KERNEL.format("raise ZeroDivisionError('k')"), "KernelEffect"), "fit",
+     "claw.py:Claw.kernel raised ZeroDivisionError"),
+    ("kernel-returns-nan", _plugin_class(_KERNEL.format("return np.nan * kin.Fz, 0.0 * kin.Fz"), "KernelEffect"),
+     "fit", "claw.py:Claw.kernel returned a non-finite Fx"),
+    ("function-raises", _PLUGIN_HEAD + "def claw(kin, k=1.0):\n    raise KeyError('x')\nClaw = FunctionEffect(claw)\n",
+     "fit", "claw.py:claw raised KeyError"),
+    ("fit-bounds-unknown", _plugin_class("    fit_bounds: ClassVar[dict] = {'nope': (0, 1)}\n"
+                                         + _FORCES.format("return 0 * kin.Fz, 0 * kin.Fz")), "fit",
+     "claw.py:Claw.fit_bounds names 'nope', which is not a parameter of the effect"),
+    ("fit-bounds-list", _plugin_class("    fit_bounds: ClassVar[list] = ['k']\n"
+                                      + _FORCES.format("return 0 * kin.Fz, 0 * kin.Fz")), "fit",
+     "claw.py:Claw.fit_bounds is a list; it must be a dict"),
+    ("fit-bounds-empty-range", _plugin_class("    fit_bounds: ClassVar[dict] = {'k': (1, 0)}\n"
+                                             + _FORCES.format("return 0 * kin.Fz, 0 * kin.Fz")), "fit",
+     "claw.py:Claw.fit_bounds['k'] = (1, 0) is empty"),
+    ("replaces-not-a-name", _plugin_class("    replaces: ClassVar[int] = 3\n"
+                                          + _FORCES.format("return 0 * kin.Fz, 0 * kin.Fz")), "fit",
+     "claw.py:Claw.replaces = 3"),
+    ("name-empty", _plugin_class(_FORCES.format("return 0 * kin.Fz, 0 * kin.Fz"),
+                                 fields="    k: float = 1.0\n    name: str = ''\n"), "fit", "claw.py:Claw.name = ''"),
+    ("import-exits", "import sys\nsys.exit(3)\n", "fit", "claw.py failed to load: SystemExit: 3"),
+    ("replaces-unknown-compare-measured",
+     _plugin_class("    replaces: ClassVar[str] = 'rubber_snowy'\n" + _FORCES.format("return 0 * kin.Fz, 0 * kin.Fz")),
+     "compare-measured", "replaces 'rubber_snowy', which the base model 'single' does not have (did you mean "
+                         "'rubber_snow'?)"),
+    ("replaces-unknown-diagnose",
+     _plugin_class("    replaces: ClassVar[str] = 'rubber_snowy'\n" + _FORCES.format("return 0 * kin.Fz, 0 * kin.Fz")),
+     "diagnose", "replaces 'rubber_snowy', which the base model 'single' does not have"),
+]
+
+_PLUGIN_COMMANDS = {
+    "fit": ["fit", RIG, "--model", "single", "--starts", "1", "--effect", "claw.py:Claw"],
+    "diagnose": ["diagnose", RIG, "--base", "single", "--candidates", "offset", "--effect", "claw.py:Claw"],
+    "compare-measured": ["compare-measured", RUN, "--models", "single", "--effect", "claw.py:Claw"],
+}
+
+
+@pytest.mark.parametrize("case", PLUGIN_BAD, ids=[c[0] for c in PLUGIN_BAD])
+def test_a_plugin_mistake_is_named_as_the_plugins_in_one_line_exit_2(case, workdir, capsys):
+    _, text, command, phrase = case
+    (workdir / "claw.py").write_text(text)
+    before = _snapshot(workdir)
+    code = main(_PLUGIN_COMMANDS[command])
+    captured = capsys.readouterr()
+    lines = [line for line in captured.err.splitlines() if line.strip()]
+    assert code == 2, (code, captured.err)
+    assert len(lines) == 1 and lines[0].startswith("vehsim: error:"), captured.err
+    assert phrase in lines[0], lines[0]
+    assert "claw.py" in lines[0] and "internal error" not in lines[0] and "Traceback" not in captured.err
+    assert _snapshot(workdir) == before

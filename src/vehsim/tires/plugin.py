@@ -58,7 +58,7 @@ def _describe(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
-def call_plugin(effect, method: str, function, *args, **kwargs):
+def call_plugin(effect, method: str | None, function, *args, **kwargs):
     """``function(*args, **kwargs)``, a call into ``effect``'s code: any exception (``SystemExit``
     included) becomes a :class:`PluginError` naming ``effect``'s ``method``."""
     try:
@@ -84,7 +84,7 @@ def checked_forces(effect, kin):
     shape, finite. Returns ``(Fx, Fy)`` as float arrays of ``kin.shape``."""
     method = _forces_method(effect)
     label = plugin_label(effect, method or None)
-    out = call_plugin(effect, method or "forces", effect.forces, kin)
+    out = call_plugin(effect, method or None, effect.forces, kin)
     what = "its kernel" if method == "kernel" else "it"
     rule = f"{what} must return (Fx, Fy) arrays of the input's length ({kin.shape[0] if kin.shape else 1})"
     if not isinstance(out, (tuple, list)):
