@@ -18,7 +18,7 @@ for finite values >= 0 only, as ``astype(intp)`` is. :data:`SHIMS` lists them.
 A law that calls another law (or a shim) is marked with :func:`law`; the compiler registers
 every marked function with ``numba.extending.register_jitable`` before compiling, so it stays
 an ordinary Python function for numpy. A user's kernel follows the same rule (docs/tires.md,
-"A compiled kernel for your effect").
+"Write your own effect").
 
 Parameters travel by name: a law receives a *record* (a ``typing.NamedTuple`` instance, which
 numba compiles as a struct), never a vector of slots. :class:`KernelLaw` is the one base that

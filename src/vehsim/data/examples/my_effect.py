@@ -31,13 +31,12 @@ from vehsim.tires.kinematics import rolling_speed_law
 
 
 def viscous_shear(kin, mu_v=0.05, v_ref_mps=2.0):
-    """``F = -mu_v Fz tanh(v_s / v_ref) (cos beta, sin beta)`` for a wheel state ``kin``.
+    """F = -mu_v Fz tanh(v_s / v_ref) against the sliding velocity (v_s: sliding speed, Eq. 4.5-4.7).
 
-    mu_v: friction share gained at high sliding speed [-]; v_ref_mps: sliding speed at which
-    76 % of it is reached [m/s].
+    mu_v: friction share gained at high sliding speed [-]; v_ref_mps: sliding speed at which 76 % of
+    it is reached [m/s]. The rolling speed R_e w comes from the practical slip, Eq. (4.3).
     """
-    rolling = rolling_speed_law(kin.slip_ratio, kin.vx)                     # R_e w, Eq. (4.3)
-    sliding_speed = np.hypot(kin.sigma_x, kin.sigma_y) * rolling           # |v_s|, Eq. (4.5)-(4.7)
+    sliding_speed = np.hypot(kin.sigma_x, kin.sigma_y) * rolling_speed_law(kin.slip_ratio, kin.vx)
     magnitude = mu_v * kin.Fz * np.tanh(sliding_speed / v_ref_mps)
     return -kin.cos_beta * magnitude, -kin.sin_beta * magnitude
 
