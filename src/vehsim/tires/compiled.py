@@ -29,6 +29,7 @@ Examples
 
 from __future__ import annotations
 
+import os
 import warnings
 
 import numpy as np
@@ -80,6 +81,10 @@ def _probe(kernel, record):
     (first line). Run once per kernel and record type, for kernels that are not vehsim's own."""
     key = (kernel, type(record), tuple(np.ndim(v) for v in record))
     if key not in _PROBED:
+        stamp = _probe_stamp(kernel, record)
+        if stamp is not None and stamp.exists():
+            _PROBED[key] = stamp.read_text() or None
+            return _PROBED[key]
         import numba
 
         from ..kernels import law, register_with_numba
@@ -97,7 +102,46 @@ def _probe(kernel, record):
             lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
             detail = next((ln for ln in lines if not ln.startswith(("Failed in", "During:"))), type(exc).__name__)
             _PROBED[key] = f"numba cannot compile its kernel ({detail[:200]}); it runs on numpy only"
+        if stamp is not None:
+            try:
+                tmp = stamp.with_suffix(f".{os.getpid()}.tmp")
+                tmp.write_text(_PROBED[key] or "")
+                os.replace(tmp, stamp)
+            except OSError:
+                pass                   # a read-only cache: probe again next time
     return _PROBED[key]
+
+
+def _probe_stamp(kernel, record):
+    """Where the verdict of :func:`_probe` is kept between processes (next to the compiled right-hand
+    sides, ``$VEHSIM_CACHE_DIR/kernels``), keyed on the kernel's code and file text, the record's
+    fields and numba's version; None if the kernel has no file."""
+    import inspect
+
+    function = getattr(kernel, "__globals__", {}).get("F", kernel)     # a FunctionEffect's own function
+    try:
+        path = inspect.getsourcefile(function)
+    except TypeError:
+        path = None
+    if not path or not os.path.exists(path):
+        return None
+    import hashlib
+
+    import numba
+    digest = hashlib.sha256()
+    for part in (numba.__version__, getattr(kernel, "__qualname__", ""), repr(kernel.__code__.co_code),
+                 repr(record._fields), repr([np.ndim(v) for v in record])):
+        digest.update(part.encode())
+    digest.update(open(path, "rb").read())
+    root = os.environ.get("VEHSIM_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "vehsim")
+    folder = os.path.join(root, "kernels")
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except OSError:
+        return None
+    from pathlib import Path
+    return Path(folder) / f"probe_{digest.hexdigest()[:20]}.txt"
 
 
 def effect_kernel(effect):
