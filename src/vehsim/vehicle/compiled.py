@@ -52,8 +52,8 @@ from .laws import AIR_DENSITY_KG_M3
 from .road import ResolvedRoad
 from .two_track import TwoTrackSystem
 
-__all__ = ["ENGINES", "CompiledRhs", "compile_system", "not_compilable_reason", "select_engine", "cache_dir",
-           "VehicleRecord", "BodyState", "fd_jacobian"]
+__all__ = ["ENGINES", "CompiledRhs", "compile_system", "select_engine", "cache_dir", "prune_cache",
+           "CACHE_ENTRIES", "CompileError", "EngineFallbackWarning", "VehicleRecord", "BodyState", "fd_jacobian"]
 
 #: Values of ``simulate(..., engine=...)``.
 ENGINES = ("auto", "numpy", "numba")
@@ -257,10 +257,80 @@ def _cache_key(source: str, functions) -> tuple:
 
 _KEYS = {}
 _COMPILED = {}
+#: Generated right-hand sides kept in the cache directory (the most recently used; older ones and
+#: numba's files of them are deleted when a new one is written, :func:`prune_cache`).
+CACHE_ENTRIES = 64
+
+
+class CompileError(RuntimeError):
+    """numba could not compile a generated right-hand side (a kernel it cannot type); the message
+    is numba's reason, first line first."""
+
+
+def prune_cache(directory: Path | None = None, keep: int | None = None) -> list:
+    """Delete all but the ``keep`` most recently used generated modules (and numba's cache files of
+    them) from ``directory``; returns the keys deleted. "Used" is the module file's mtime, which
+    :func:`_compile` touches on every load."""
+    directory = cache_dir() if directory is None else Path(directory)
+    keep = CACHE_ENTRIES if keep is None else int(keep)
+    entries = []
+    for path in directory.glob("vehsim_rhs_*.py"):
+        try:
+            entries.append((path.stat().st_mtime_ns, path))
+        except FileNotFoundError:           # pruned by another process meanwhile
+            continue
+    entries.sort(reverse=True)
+    removed = []
+    for _, path in entries[keep:]:
+        stem = path.stem
+        for victim in [path, *(directory / "__pycache__").glob(f"{stem}.*")]:
+            try:
+                victim.unlink()
+            except FileNotFoundError:
+                pass
+        removed.append(stem[len("vehsim_rhs_"):])
+    return removed
+
+
+def _importable(functions) -> None:
+    """Make the module of every function findable by name, as numba's cache needs to rebuild a
+    compiled function's environment in a later process (``importlib.import_module(__module__)``).
+
+    A user's file loaded with ``importlib.util.spec_from_file_location`` + ``exec_module`` is not in
+    ``sys.modules``: numba then names its functions' module ``<dynamic>`` and the cached entry can
+    never be loaded again. Such a module is registered under its own ``__name__`` (only if that
+    name is free), holding the function's globals, so the same entry loads in every process that
+    loads the file the same way.
+    """
+    import types
+
+    for function in functions:
+        name = getattr(function, "__module__", None)
+        if not name or name in sys.modules:
+            continue
+        module = types.ModuleType(name)
+        module.__dict__.update(function.__globals__)
+        sys.modules[name] = module
+
+
+def _load(path: Path, name: str, bindings: dict):
+    """A fresh module object of the generated file with ``bindings`` injected, in ``sys.modules``."""
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    module.__dict__.update(bindings)
+    spec.loader.exec_module(module)
+    sys.modules[name] = module
+    return module
 
 
 def _compile(source: str, bindings: dict):
-    """``(rhs, jac)`` njit functions of a generated source (in-process and on-disk cached)."""
+    """``(rhs, jac)`` njit functions of a generated source (in-process and on-disk cached).
+
+    Raises
+    ------
+    CompileError
+        numba cannot compile it (its reason in the message).
+    """
     import numba
 
     for function in bindings.values():
@@ -271,28 +341,49 @@ def _compile(source: str, bindings: dict):
     from ..tires import kinematics
 
     # what the generated code calls: the template's laws and the bound kernels, and all they call
-    roots = [getattr(vehicle_laws, n) for n in vehicle_laws.__all__ if n != "AIR_DENSITY_KG_M3"]
+    roots = [getattr(vehicle_laws, n) for n in vehicle_laws.__all__ if callable(getattr(vehicle_laws, n))]
     roots += [kinematics.point_kinematics] + [f for f in bindings.values() if inspect.isfunction(f)]
-    key = _cache_key(source, _reachable(roots))
+    reachable = _reachable(roots)
+    key = _cache_key(source, reachable)
     if key in _COMPILED:
         return _COMPILED[key]
+    _importable(reachable)
     path = cache_dir() / f"vehsim_rhs_{key}.py"
-    if not path.exists():
+    if path.exists():
+        os.utime(path)                      # most recently used (prune_cache)
+    else:
         tmp = path.with_suffix(f".{os.getpid()}.tmp")
         tmp.write_text(source)
         os.replace(tmp, path)
+        prune_cache(path.parent)
     name = f"vehsim_rhs_{key}"
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    module.__dict__.update(bindings)
-    spec.loader.exec_module(module)
-    sys.modules[name] = module
     try:
-        rhs, jac = _jit(numba, module, cache=True)
-    except Exception:  # noqa: BLE001 - an unloadable cache entry (e.g. a kernel's module renamed): recompile
-        rhs, jac = _jit(numba, module, cache=False)
+        try:
+            rhs, jac = _jit(numba, _load(path, name, bindings), cache=True)
+        except numba.core.errors.NumbaError:
+            raise
+        except Exception:  # noqa: BLE001 - an unloadable cache entry: compile again, from a fresh module
+            rhs, jac = _jit(numba, _load(path, name, bindings), cache=False)
+    except numba.core.errors.NumbaError as exc:
+        raise CompileError(f"numba cannot compile it: {_numba_reason(exc)}") from exc
     _COMPILED[key] = (rhs, jac)
     return rhs, jac
+
+
+_NUMBA_FRAMES = ("Failed in", "During:", "File ", "<source elided>", "raised from", "No implementation", "There are",
+                 "- Of which", "Overload in", "With argument", "Rejected as", ">>>", "TypingError:", "^")
+
+
+def _numba_reason(exc) -> str:
+    """The line of a numba error that says what is wrong, with the user's file and line (numba's
+    message nests the failing call chain through the generated code around it)."""
+    import re
+
+    lines = [re.sub(r"\x1b\[[0-9;]*m", "", line).strip() for line in str(exc).splitlines()]
+    reason = next((line for line in lines if line and not line.startswith(_NUMBA_FRAMES)), type(exc).__name__)
+    where = next((m.groups() for m in (re.match(r'File "(.+)", line (\d+)', line) for line in lines)
+                  if m and "vehsim_rhs_" not in m.group(1)), None)
+    return f"{reason} ({where[0]}, line {where[1]})" if where else reason
 
 
 def _jit(numba, module, cache):
@@ -453,11 +544,6 @@ def _road_blend(road: ResolvedRoad):
         return f"road {cls.__name__}: weight_params(): {exc}"
 
 
-def not_compilable_reason(system: TwoTrackSystem) -> str | None:
-    """Why ``system`` has no compiled right-hand side (None: it has one)."""
-    return _pack(system)[0]
-
-
 def fd_jacobian(fun, t, y, f0=None):
     """Forward-difference Jacobian of a vectorised ``fun(t, y)`` in one call, the compiled engine's
     step ``sqrt(eps) max(|y_j|, 1e-3)`` (so both engines hand the solver the same Jacobian)."""
@@ -520,7 +606,8 @@ class CompiledRhs:
         return J
 
 def compile_system(system: TwoTrackSystem) -> CompiledRhs | str:
-    """A :class:`CompiledRhs` for ``system``, or a string saying why it cannot be compiled.
+    """A :class:`CompiledRhs` for ``system``, or a string saying why it cannot be compiled (the
+    case is not one the generator handles, or numba cannot compile a kernel: numba's reason).
 
     Raises
     ------
@@ -530,31 +617,43 @@ def compile_system(system: TwoTrackSystem) -> CompiledRhs | str:
     reason, packed = _pack(system)
     if reason:
         return reason
-    return CompiledRhs(system, *packed)
+    try:
+        return CompiledRhs(system, *packed)
+    except CompileError as exc:
+        return str(exc)
 
 
-def select_engine(engine: str, system: TwoTrackSystem) -> CompiledRhs | None:
-    """The compiled right-hand side ``simulate(engine=...)`` should use, or None for numpy.
+class EngineFallbackWarning(UserWarning):
+    """``simulate(engine="auto")`` ran numpy because the case does not compile (the reason is the message)."""
 
-    ``"auto"``: compiled if numba imports and the case compiles; ``"numpy"``: never;
-    ``"numba"``: compiled, else a ValueError naming why (an ImportError without numba).
+
+def select_engine(engine: str, system: TwoTrackSystem) -> tuple:
+    """``(compiled right-hand side or None for numpy, note)`` for ``simulate(engine=...)``.
+
+    ``"auto"``: compiled if numba imports and the case compiles, else numpy with ``note`` saying
+    why (also issued as an :class:`EngineFallbackWarning` when numba itself failed); ``"numpy"``:
+    never; ``"numba"``: compiled, else a ValueError naming why (an ImportError without numba).
+    ``note`` is "" when the requested engine runs.
     """
     if engine not in ENGINES:
         raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
     if engine == "numpy":
-        return None
+        return None, ""
     if not ctire.numba_available():
         if engine == "numba":
             raise ImportError("engine='numba' needs numba (a dependency of vehsim: pip install numba>=0.59), "
                               "or use engine='auto'/'numpy'")
-        return None
+        return None, "numba is not installed"
     compiled = compile_system(system)
     if isinstance(compiled, str):
         if engine == "numba":
             raise ValueError(f"engine='numba' cannot compile this case: {compiled}. Use engine='auto' (falls back "
                              "to numpy) or engine='numpy'")
-        return None
-    return compiled
+        if compiled.startswith("numba cannot compile"):
+            import warnings
+            warnings.warn(f"engine='auto' runs numpy: {compiled}", EngineFallbackWarning, stacklevel=3)
+        return None, compiled
+    return compiled, ""
 
 
 def warm_up() -> float:

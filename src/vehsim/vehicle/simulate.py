@@ -245,7 +245,7 @@ def simulate(maneuver, tire=None, vehicle: VehicleParams | None = None, road=Non
     t_eval = t_eval[t_eval <= t_end]
     manoeuvre_events = tuple(prepared.events())
     events = [_EventAdapter(e, system.layout) for e in manoeuvre_events]
-    compiled = select_engine(engine, system)
+    compiled, engine_note = select_engine(engine, system)
     # the engine picks the right-hand side only: same method, tolerances and Jacobian rule either way
     rhs = _SafeRhs(system) if compiled is None else compiled
     start = time.perf_counter()
@@ -271,6 +271,8 @@ def simulate(maneuver, tire=None, vehicle: VehicleParams | None = None, road=Non
                    "or check the tire model for NaN/inf at this state. The samples up to the failure are kept.")
     attrs = run_attrs(prepared, vehicle, tire, road, method, rtol, atol)
     attrs["engine"] = "numpy" if compiled is None else "numba"
+    if engine_note:
+        attrs["engine_note"] = engine_note
     return finish_result(system, prepared, t, Y, event_times, success, message, attrs, contributions,
                          nfev=int(rhs.nfev), wall_time_s=wall)
 
