@@ -225,11 +225,10 @@ def steering_metrics(result) -> dict:
     if len(result.t) == 0:
         return {}
     vx = result.states["vx"]
-    beta = np.arctan2(result.states["vy"], np.maximum(vx, 1e-9))
     return {
         "peak_lateral_accel_mps2": float(np.max(np.abs(s["ay"]))),
         "peak_yaw_rate_radps": float(np.max(np.abs(result.states["yaw_rate"]))),
-        "peak_sideslip_rad": float(np.max(np.abs(beta))),
+        "peak_sideslip_rad": float(np.max(np.abs(s["sideslip"]))),    # vehicle.laws.sideslip_law
         "final_speed_mps": float(vx[-1]),
         "final_lateral_position_m": float(result.states["Y"][-1]),
     }

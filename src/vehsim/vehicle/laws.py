@@ -12,11 +12,21 @@ import numpy as np
 from ..kernels import clip, law, maximum
 from ..tires.rolling_resistance import FADE_SPEED_MPS, rolling_resistance_law
 
-__all__ = ["AIR_DENSITY_KG_M3", "wheel_velocity_law", "wheel_position_law", "slip_law", "relaxation_rate_law", "wheel_load_law",
-           "wheel_spin_law", "road_force_law", "to_body_law", "drag_law", "body_law"]
+__all__ = ["AIR_DENSITY_KG_M3", "FD_STEP", "wheel_steer_law", "wheel_velocity_law", "wheel_position_law", "slip_law",
+           "relaxation_rate_law", "slip_lag_law", "wheel_load_law", "load_filter_law", "tire_speed_law",
+           "surface_blend_law", "contact_shear_law", "wheel_spin_law", "road_force_law", "to_body_law",
+           "yaw_moment_law", "drag_law", "body_law", "sideslip_law", "fd_step_law", "fd_quotient_law"]
 
 #: Air density for the drag term [kg/m^3].
 AIR_DENSITY_KG_M3 = 1.25
+#: Relative step of the forward-difference Jacobian, ``sqrt(eps)`` (:func:`fd_step_law`).
+FD_STEP = 1.4901161193847656e-08
+
+
+@law
+def wheel_steer_law(front, steer):
+    """Road-wheel angle of a wheel [rad]: the manoeuvre's steer on a front wheel (``front = 1``), 0 on a rear."""
+    return front * steer
 
 
 @law
@@ -61,6 +71,40 @@ def relaxation_rate_law(vxw, v_reg, relaxation_length_m):
 
 
 @law
+def slip_lag_law(vxw, v_reg, relaxation_length_m, slip_ratio, slip_angle, lag_ratio, lag_angle):
+    """First-order slip lag ``d lag / dt = rate (slip - lag)`` (:func:`relaxation_rate_law`) for
+    ``(slip ratio, slip angle)``; the tire then sees the lagged slips."""
+    rate = relaxation_rate_law(vxw, v_reg, relaxation_length_m)
+    return rate * (slip_ratio - lag_ratio), rate * (slip_angle - lag_angle)
+
+
+@law
+def load_filter_law(ax, ay, ax_filtered, ay_filtered, time_constant_s):
+    """First-order filter of the CG accelerations the load transfer reads, ``d a_f / dt = (a - a_f) / tau``."""
+    return (ax - ax_filtered) / time_constant_s, (ay - ay_filtered) / time_constant_s
+
+
+@law
+def tire_speed_law(vxw):
+    """The forward speed the tire model sees, ``max(v_xw, 0)`` [m/s] (its laws are written for v >= 0)."""
+    return maximum(vxw, 0.0)
+
+
+@law
+def surface_blend_law(weight, force_0, force_1):
+    """Force under a wheel on a road blending two surfaces: ``(1 - w) F_0 + w F_1``, ``w`` the road's
+    share of surface 1 at the contact point (its ``weight_kernel``)."""
+    return (1.0 - weight) * force_0 + weight * force_1
+
+
+@law
+def contact_shear_law(Fx, Fx_resistance):
+    """The part of the tire's Fx that turns the wheel: the contact shear. Motion resistances (snow
+    compaction, :func:`vehsim.tires.is_motion_resistance`) act through the axle like rolling resistance."""
+    return Fx - Fx_resistance
+
+
+@law
 def wheel_load_law(Fz_static, dFz_dax, dFz_day, ax_filtered, ay_filtered):
     """Wheel load with quasi-static load transfer from the filtered accelerations, >= 0 [N]."""
     return maximum(Fz_static + dFz_dax * ax_filtered + dFz_day * ay_filtered, 0.0)
@@ -86,17 +130,47 @@ def to_body_law(Fx, Fy, cos_d, sin_d):
 
 
 @law
+def yaw_moment_law(x, y, Fxb, Fyb):
+    """Yaw moment about the CG of a body-axes force at ``(x, y)`` from it, ``x F_yb - y F_xb`` [N m]."""
+    return x * Fyb - y * Fxb
+
+
+@law
 def drag_law(vx, half_rho_CdA):
     """Aerodynamic drag ``rho/2 C_d A v |v|`` [N] (``half_rho_CdA = rho C_d A / 2``)."""
     return half_rho_CdA * vx * np.abs(vx)
 
 
 @law
-def body_law(Fx_total, Fy_total, Mz, vx, vy, yaw_rate, heading, mass_kg, yaw_inertia_kgm2):
-    """Body derivatives ``(dvx, dvy, dr, dX, dY, dpsi)`` and the CG accelerations ``(ax, ay)``."""
-    ax = Fx_total / mass_kg
-    ay = Fy_total / mass_kg
+def body_law(Fx_wheels, Fy_wheels, Mz, vx, vy, yaw_rate, heading, mass_kg, yaw_inertia_kgm2, half_rho_CdA):
+    """Body derivatives ``(dvx, dvy, dr, dX, dY, dpsi)`` and the CG accelerations ``(ax, ay)``.
+
+    ``Fx_wheels, Fy_wheels, Mz``: the sums over the wheels of the body-axes forces and their yaw
+    moments; the drag (:func:`drag_law`) is subtracted here.
+    """
+    ax = (Fx_wheels - drag_law(vx, half_rho_CdA)) / mass_kg
+    ay = Fy_wheels / mass_kg
     cos_h = np.cos(heading)
     sin_h = np.sin(heading)
     return (ax + vy * yaw_rate, ay - vx * yaw_rate, Mz / yaw_inertia_kgm2, vx * cos_h - vy * sin_h,
             vx * sin_h + vy * cos_h, yaw_rate, ax, ay)
+
+
+@law
+def sideslip_law(vx, vy):
+    """Side slip angle of the CG, ``arctan2(v_y, max(|v_x|, 1e-9))`` [rad] (0 at standstill)."""
+    return np.arctan2(vy, maximum(np.abs(vx), 1e-9))
+
+
+@law
+def fd_step_law(y):
+    """``(y + h, h)`` of a forward difference in ``y``: ``h = sqrt(eps) max(|y|, 1e-3)``, then the
+    step actually representable (``(y + h) - y``), for both engines' Jacobians."""
+    perturbed = y + FD_STEP * maximum(np.abs(y), 1e-3)
+    return perturbed, perturbed - y
+
+
+@law
+def fd_quotient_law(f_perturbed, f0, h):
+    """Forward-difference quotient ``(f(y + h) - f(y)) / h``."""
+    return (f_perturbed - f0) / h

@@ -13,6 +13,7 @@ from .params import WHEELS, VehicleParams
 from .road import resolve_road, road_from_attrs, tire_from_spec, tire_spec
 from .compiled import fd_jacobian, select_engine
 from .integrate import METHODS, integrate
+from .laws import sideslip_law, surface_blend_law
 from .two_track import TwoTrackSystem
 
 __all__ = ["simulate", "SimulationResult", "WHEEL_QUANTITIES", "SIGNAL_UNITS", "METHODS"]
@@ -341,26 +342,33 @@ def _assemble(system: TwoTrackSystem, maneuver, t, Y, with_contributions) -> Sim
     wheels = {k: np.ascontiguousarray(np.asarray(out[k], float).T) for k in WHEEL_QUANTITIES}
     signals = {"ax": np.asarray(out["ax"], float), "ay": np.asarray(out["ay"], float),
                "Mz": np.asarray(out["Mz"], float), "speed": np.hypot(states["vx"], states["vy"]),
-               "sideslip": np.arctan2(states["vy"], np.maximum(np.abs(states["vx"]), 1e-9))}
+               "sideslip": sideslip_law(states["vx"], states["vy"])}
     contributions = _contributions(system, t, Y, out) if with_contributions else {}
     return SimulationResult(t, states, wheels, contributions, signals, {}, True, "")
 
 
 def _contributions(system, t, Y, out):
-    """{effect: (Fx, Fy)} per wheel (n, 4), blended over road surfaces like the forces."""
+    """{effect: (Fx, Fy)} per wheel (n, 4), blended over road surfaces like the forces
+    (:func:`~vehsim.vehicle.laws.surface_blend_law`; an effect absent from a surface adds 0 there)."""
     from ..tires.kinematics import kinematics_unchecked
 
     shape = out["Fx"].shape
     kin_all = (out["slip_ratio"], out["slip_angle"], out["Fz"], out["vx_tire"])
-    weights = system.surface_weights(t, Y)
-    totals = {}
-    for k, wheel_tires in enumerate(system.road.surfaces):
-        w = 1.0 if weights is None else weights[k]
+    per_surface = []
+    for wheel_tires in system.road.surfaces:
+        parts = {}
         for i, tire in enumerate(wheel_tires):
             kin = kinematics_unchecked(*(np.asarray(np.broadcast_to(a, shape)[i], float) for a in kin_all))
             for name, (fx, fy) in tire.components_from_kinematics(kin).items():
-                Fx, Fy = totals.setdefault(name, (np.zeros(shape), np.zeros(shape)))
-                wi = w if np.ndim(w) == 0 else w[i]
-                Fx[i] += wi * fx
-                Fy[i] += wi * fy
+                Fx, Fy = parts.setdefault(name, (np.zeros(shape), np.zeros(shape)))
+                Fx[i], Fy[i] = fx, fy
+        per_surface.append(parts)
+    if len(per_surface) == 1:
+        totals = per_surface[0]
+    else:
+        weight = system.surface_weight(t, Y)
+        zero = (np.zeros(shape), np.zeros(shape))
+        names = list(dict.fromkeys([*per_surface[0], *per_surface[1]]))
+        totals = {name: tuple(surface_blend_law(weight, f0, f1) for f0, f1 in
+                              zip(per_surface[0].get(name, zero), per_surface[1].get(name, zero))) for name in names}
     return {name: (np.ascontiguousarray(fx.T), np.ascontiguousarray(fy.T)) for name, (fx, fy) in totals.items()}

@@ -43,17 +43,19 @@ evaluation, on all its wheels at once.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
 from ..tires.kinematics import kinematics_unchecked
-from .laws import (AIR_DENSITY_KG_M3, body_law, drag_law, relaxation_rate_law, road_force_law, slip_law,
-                   to_body_law, wheel_load_law, wheel_position_law, wheel_spin_law, wheel_velocity_law)
+from .laws import (AIR_DENSITY_KG_M3, body_law, contact_shear_law, load_filter_law, road_force_law, slip_lag_law,
+                   slip_law, surface_blend_law, tire_speed_law, to_body_law, wheel_load_law, wheel_position_law,
+                   wheel_spin_law, wheel_steer_law, wheel_velocity_law, yaw_moment_law)
 from .params import WHEELS, VehicleParams
 from .road import ResolvedRoad
 
 __all__ = ["BODY_STATES", "STATE_UNITS", "StateLayout", "State", "WheelMotion", "TwoTrackSystem",
-           "AIR_DENSITY_KG_M3"]
+           "AIR_DENSITY_KG_M3", "VehicleRecord", "vehicle_record"]
 
 #: The always-present states, in this order, then the four wheel spin speeds ``omega_FL`` ...
 BODY_STATES = ("vx", "vy", "yaw_rate", "X", "Y", "heading")
@@ -70,7 +72,12 @@ STATE_UNITS = {"vx": "m/s", "vy": "m/s", "yaw_rate": "rad/s", "X": "m", "Y": "m"
 
 @dataclass(frozen=True)
 class StateLayout:
-    """Names of the state vector's rows: body, wheel spin, controller, relaxation, load filter."""
+    """Names of the state vector's rows: body, wheel spin, controller, relaxation, load filter.
+
+    The one place that knows where each group of states sits: the numpy right-hand side slices
+    with :attr:`omega_slice` ... and the generated compiled code indexes with the same starts
+    (:attr:`omega_start` ...), so no slot number is written by hand.
+    """
 
     controller: tuple = ()
     relaxation: bool = False
@@ -93,18 +100,79 @@ class StateLayout:
         return self.names.index(name)
 
     @property
+    def body_slice(self) -> slice:
+        return slice(0, len(BODY_STATES))
+
+    @property
+    def omega_start(self) -> int:
+        return len(BODY_STATES)
+
+    @property
+    def omega_slice(self) -> slice:
+        return slice(self.omega_start, self.omega_start + len(WHEELS))
+
+    @property
+    def controller_start(self) -> int:
+        return self.omega_slice.stop
+
+    @property
     def controller_slice(self) -> slice:
-        return slice(10, 10 + len(self.controller))
+        return slice(self.controller_start, self.controller_start + len(self.controller))
+
+    @property
+    def relaxation_start(self) -> int:
+        """First slip-ratio lag; the slip-angle lags follow, ``len(WHEELS)`` further on."""
+        return self.controller_slice.stop
 
     @property
     def relaxation_slice(self) -> slice:
-        start = 10 + len(self.controller)
-        return slice(start, start + (8 if self.relaxation else 0))
+        return slice(self.relaxation_start, self.relaxation_start + (2 * len(WHEELS) if self.relaxation else 0))
+
+    @property
+    def load_start(self) -> int:
+        return self.relaxation_slice.stop
 
     @property
     def load_slice(self) -> slice:
-        start = self.relaxation_slice.stop
-        return slice(start, start + (2 if self.load_transfer else 0))
+        return slice(self.load_start, self.load_start + (2 if self.load_transfer else 0))
+
+
+class VehicleRecord(NamedTuple):
+    """Constants of the vehicle the right-hand side reads by name, on both engines (per wheel:
+    arrays (4,), or (4, 1) to broadcast over a batch on numpy)."""
+
+    radius_m: float
+    v_reg: float
+    wheel_inertia_kgm2: float
+    omega_reg: float
+    mass_kg: float
+    yaw_inertia_kgm2: float
+    rolling_resistance_coefficient: float
+    half_rho_CdA: float
+    relaxation_length_m: float
+    load_transfer_time_constant_s: float
+    x: np.ndarray
+    y: np.ndarray
+    front: np.ndarray
+    Fz: np.ndarray
+    dFz_ax: np.ndarray
+    dFz_ay: np.ndarray
+
+
+def vehicle_record(v: VehicleParams, ndim: int = 1) -> VehicleRecord:
+    """The :class:`VehicleRecord` of ``v``, per-wheel arrays shaped for states of ``ndim`` dimensions."""
+    L = v.wheelbase_m
+    front = v.roll_stiffness_front_share
+    return VehicleRecord(
+        v.wheel_radius_m, v.low_speed_regularisation_mps, v.wheel_inertia_kgm2, v.brake_smoothing_radps, v.mass_kg,
+        v.yaw_inertia_kgm2, v.rolling_resistance_coefficient, 0.5 * AIR_DENSITY_KG_M3 * v.drag_area_m2,
+        v.relaxation_length_m, v.load_transfer_time_constant_s,
+        _column(v.wheel_x_m, ndim), _column(v.wheel_y_m, ndim), _column(_FRONT, ndim),
+        _column(v.static_wheel_loads_N, ndim),
+        _column(v.mass_kg * v.cg_height_m / L * np.array([-0.5, -0.5, 0.5, 0.5]), ndim),
+        _column(v.mass_kg * v.cg_height_m * np.array([-front / v.track_front_m, front / v.track_front_m,
+                                                      -(1 - front) / v.track_rear_m,
+                                                      (1 - front) / v.track_rear_m]), ndim))
 
 
 class State:
@@ -118,8 +186,8 @@ class State:
     __slots__ = ("vx", "vy", "yaw_rate", "X", "Y", "heading", "omega", "controller")
 
     def __init__(self, y, layout: StateLayout):
-        self.vx, self.vy, self.yaw_rate, self.X, self.Y, self.heading = y[0:6]
-        self.omega = y[6:10]
+        self.vx, self.vy, self.yaw_rate, self.X, self.Y, self.heading = y[layout.body_slice]
+        self.omega = y[layout.omega_slice]
         self.controller = y[layout.controller_slice]
 
     @property
@@ -182,28 +250,23 @@ class TwoTrackSystem:
         v = self.vehicle
         layout = StateLayout(tuple(self.maneuver.controller_states), v.relaxation_length_m > 0, bool(v.load_transfer))
         object.__setattr__(self, "layout", layout)
+        if len(self.road.surfaces) > 2:
+            raise ValueError(f"a road blends one or two surfaces under a wheel, got {len(self.road.surfaces)}")
         object.__setattr__(self, "_groups", tuple(_tire_groups(s) for s in self.road.surfaces))
-        L = v.wheelbase_m
-        consts = {}
-        for ndim in (1, 2):
-            consts[ndim] = dict(
-                x=_column(v.wheel_x_m, ndim), y=_column(v.wheel_y_m, ndim), front=_column(_FRONT, ndim),
-                Fz=_column(v.static_wheel_loads_N, ndim),
-                dFz_ax=_column(v.mass_kg * v.cg_height_m / L * np.array([-0.5, -0.5, 0.5, 0.5]), ndim),
-                dFz_ay=_column(v.mass_kg * v.cg_height_m * np.array(
-                    [-v.roll_stiffness_front_share / v.track_front_m, v.roll_stiffness_front_share / v.track_front_m,
-                     -(1 - v.roll_stiffness_front_share) / v.track_rear_m,
-                     (1 - v.roll_stiffness_front_share) / v.track_rear_m]), ndim))
-        object.__setattr__(self, "_consts", consts)
+        object.__setattr__(self, "_consts", {ndim: vehicle_record(v, ndim) for ndim in (1, 2)})
+
+    def record(self, ndim: int = 1) -> VehicleRecord:
+        """The vehicle's constants as the right-hand side reads them (states of ``ndim`` dimensions)."""
+        return self._consts[ndim]
 
     # -- initial state -----------------------------------------------------------------------------
     def initial_state(self, speed_mps: float) -> np.ndarray:
         """Straight running at ``speed_mps``, wheels free rolling, controller states from the manoeuvre."""
-        v = self.vehicle
-        y0 = np.zeros(self.layout.size)
-        y0[0] = speed_mps
-        y0[6:10] = speed_mps / v.wheel_radius_m
-        y0[self.layout.controller_slice] = self.maneuver.initial_controller_state(self.vehicle)
+        layout = self.layout
+        y0 = np.zeros(layout.size)
+        y0[layout.index("vx")] = speed_mps
+        y0[layout.omega_slice] = speed_mps / self.vehicle.wheel_radius_m
+        y0[layout.controller_slice] = self.maneuver.initial_controller_state(self.vehicle)
         return y0
 
     # -- right-hand side ---------------------------------------------------------------------------
@@ -215,65 +278,60 @@ class TwoTrackSystem:
         return self.evaluate(t, y, full=False)
 
     def evaluate(self, t, y, full=False):
-        """Derivatives, and with ``full=True`` a dict of every intermediate signal as well."""
-        v = self.vehicle
-        c = self._consts[y.ndim]
+        """Derivatives, and with ``full=True`` a dict of every intermediate signal as well.
+
+        The laws of :mod:`vehsim.vehicle.laws` on arrays of the four wheels; the compiled engine's
+        generated code calls the same laws per wheel (:mod:`vehsim.vehicle.compiled`).
+        """
+        V = self._consts[y.ndim]
         layout = self.layout
         s = State(y, layout)
         vx, vy, r, heading, omega = s.vx, s.vy, s.yaw_rate, s.heading, s.omega
-        R = v.wheel_radius_m
-        v_reg = v.low_speed_regularisation_mps
 
         # wheel steer angles and wheel-centre velocities in wheel axes
-        steer = c["front"] * self.maneuver.steer(t, s)
-        vxw, vyw, cos_d, sin_d = wheel_velocity_law(vx, vy, r, c["x"], c["y"], steer)
+        steer = wheel_steer_law(V.front, self.maneuver.steer(t, s))
+        vxw, vyw, cos_d, sin_d = wheel_velocity_law(vx, vy, r, V.x, V.y, steer)
 
-        # slips, regularised at low speed (module docstring)
-        slip_ratio, slip_angle = slip_law(vxw, vyw, omega, R, v_reg)
+        # slips, regularised at low speed (module docstring), lagged with relaxation
+        slip_ratio, slip_angle = slip_law(vxw, vyw, omega, V.radius_m, V.v_reg)
         if layout.relaxation:
             lag = y[layout.relaxation_slice]
-            rate = relaxation_rate_law(vxw, v_reg, v.relaxation_length_m)
-            d_relax = np.concatenate((rate * (slip_ratio - lag[0:4]), rate * (slip_angle - lag[4:8])))
-            slip_ratio, slip_angle = lag[0:4], lag[4:8]
+            d_relax = slip_lag_law(vxw, V.v_reg, V.relaxation_length_m, slip_ratio, slip_angle, lag[:4], lag[4:])
+            slip_ratio, slip_angle = lag[:4], lag[4:]
 
         # wheel loads
         if layout.load_transfer:
             ax_f, ay_f = y[layout.load_slice]
-            Fz = wheel_load_law(c["Fz"], c["dFz_ax"], c["dFz_ay"], ax_f, ay_f)
+            Fz = wheel_load_law(V.Fz, V.dFz_ax, V.dFz_ay, ax_f, ay_f)
         else:
-            Fz = c["Fz"] if y.ndim == 1 else np.broadcast_to(c["Fz"], vxw.shape)
+            Fz = V.Fz if y.ndim == 1 else np.broadcast_to(V.Fz, vxw.shape)
 
         # tire forces: each distinct tire once, on its wheels
-        vx_tire = np.maximum(vxw, 0.0)
-        Fx, Fy, Fx_resist = self._tire_forces(slip_ratio, slip_angle, Fz, vx_tire, s, c)
+        vx_tire = tire_speed_law(vxw)
+        Fx, Fy, Fx_resist = self._tire_forces(slip_ratio, slip_angle, Fz, vx_tire, s, V)
 
-        # wheel spin: the contact shear turns the wheel; motion resistances (snow compaction,
-        # vehsim.tires.is_motion_resistance) act through the axle like rolling resistance and do not
-        wheels = WheelMotion(slip_ratio, slip_angle, vxw, omega, Fz, R, v.wheel_inertia_kgm2)
+        # wheel spin: the contact shear turns the wheel
+        wheels = WheelMotion(slip_ratio, slip_angle, vxw, omega, Fz, V.radius_m, V.wheel_inertia_kgm2)
         if layout.controller:
             drive, brake, d_controller = self.maneuver.controlled_torques(t, s, wheels)
         else:
             drive, brake = self.maneuver.torques(t, s, wheels)
-        domega, brake_applied = wheel_spin_law(drive, brake, omega, v.brake_smoothing_radps, R, Fx - Fx_resist,
-                                               v.wheel_inertia_kgm2)
+        domega, brake_applied = wheel_spin_law(drive, brake, omega, V.omega_reg, V.radius_m,
+                                               contact_shear_law(Fx, Fx_resist), V.wheel_inertia_kgm2)
 
         # body
-        Fx_road = road_force_law(Fx, Fz, vxw, v.rolling_resistance_coefficient)
-        Fxb, Fyb = to_body_law(Fx_road, Fy, cos_d, sin_d)
-        Fx_total = Fxb.sum(axis=0) - drag_law(vx, 0.5 * AIR_DENSITY_KG_M3 * v.drag_area_m2)
-        Fy_total = Fyb.sum(axis=0)
-        Mz = (c["x"] * Fyb - c["y"] * Fxb).sum(axis=0)
-        *derivatives, ax, ay = body_law(Fx_total, Fy_total, Mz, vx, vy, r, heading, v.mass_kg, v.yaw_inertia_kgm2)
-        body = np.array(derivatives)
-        parts = [body, domega]
+        Fxb, Fyb = to_body_law(road_force_law(Fx, Fz, vxw, V.rolling_resistance_coefficient), Fy, cos_d, sin_d)
+        Mz = yaw_moment_law(V.x, V.y, Fxb, Fyb).sum(axis=0)
+        *derivatives, ax, ay = body_law(Fxb.sum(axis=0), Fyb.sum(axis=0), Mz, vx, vy, r, heading, V.mass_kg,
+                                        V.yaw_inertia_kgm2, V.half_rho_CdA)
+        parts = [np.array(derivatives), domega]
         if layout.controller:
             parts.append(np.asarray(d_controller, float).reshape(
                 (len(layout.controller),) + vxw.shape[1:]))
         if layout.relaxation:
-            parts.append(d_relax)
+            parts += list(d_relax)
         if layout.load_transfer:
-            tau = v.load_transfer_time_constant_s
-            parts.append(np.stack(((ax - ax_f) / tau, (ay - ay_f) / tau)))
+            parts.append(np.stack(load_filter_law(ax, ay, ax_f, ay_f, V.load_transfer_time_constant_s)))
         dy = np.concatenate(parts)
         if not full:
             return dy
@@ -283,33 +341,26 @@ class TwoTrackSystem:
                         drive_torque=np.broadcast_to(drive, vxw.shape) * 1.0,
                         brake_torque=brake_applied * 1.0, ax=ax, ay=ay, Mz=Mz)
 
-    def _tire_forces(self, slip_ratio, slip_angle, Fz, vx_tire, s, c):
+    def _tire_forces(self, slip_ratio, slip_angle, Fz, vx_tire, s, V):
         """Tire forces (Fx, Fy) and the part of Fx that is motion resistance, all (4, ...)."""
         surfaces = self._groups
         if len(surfaces) == 1:
             return _surface_forces(surfaces[0], slip_ratio, slip_angle, Fz, vx_tire)
-        Xw, Yw = self.wheel_positions(s, c)
-        weights = self.road.weights(Xw, Yw)
-        Fx = Fy = Fr = 0.0
-        for k, groups in enumerate(surfaces):
-            fx, fy, fr = _surface_forces(groups, slip_ratio, slip_angle, Fz, vx_tire)
-            Fx = Fx + weights[k] * fx
-            Fy = Fy + weights[k] * fy
-            Fr = Fr + weights[k] * fr
-        return Fx, Fy, Fr
+        weight = self.road.weights(*wheel_position_law(s.X, s.Y, s.heading, V.x, V.y))[1]
+        on_0 = _surface_forces(surfaces[0], slip_ratio, slip_angle, Fz, vx_tire)
+        on_1 = _surface_forces(surfaces[1], slip_ratio, slip_angle, Fz, vx_tire)
+        return tuple(surface_blend_law(weight, f0, f1) for f0, f1 in zip(on_0, on_1))
 
-    def wheel_positions(self, s, c=None):
+    def wheel_positions(self, s):
         """Global contact-point positions ``(Xw, Yw)`` of the four wheels [m]."""
-        if c is None:
-            c = self._consts[np.ndim(s.vx) + 1]
-        return wheel_position_law(s.X, s.Y, s.heading, c["x"], c["y"])
+        V = self._consts[np.ndim(s.vx) + 1]
+        return wheel_position_law(s.X, s.Y, s.heading, V.x, V.y)
 
-    def surface_weights(self, t, y):
-        """Share of each road surface under each wheel, ``(n_surfaces, 4, n)``, or None (uniform)."""
+    def surface_weight(self, t, y):
+        """Share of the road's second surface under each wheel, ``(4, n)``, or None (one surface)."""
         if len(self._groups) == 1:
             return None
-        s = State(y, self.layout)
-        return self.road.weights(*self.wheel_positions(s, self._consts[y.ndim]))
+        return self.road.weights(*self.wheel_positions(State(y, self.layout)))[1]
 
 
 def _surface_forces(groups, slip_ratio, slip_angle, Fz, vx_tire):
