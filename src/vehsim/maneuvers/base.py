@@ -194,6 +194,13 @@ class Maneuver:
     def events(self) -> tuple:
         return ()
 
+    def derived_fields(self) -> dict:
+        """``{field: value}`` of the private fields :meth:`prepare` derives from other fields (cached
+        arrays), rebuilt from this instance's fields. A batch of cars
+        (:class:`vehsim.vehicle.batch.BatchManeuver`) stacks the other fields and asks the stacked
+        instance for these."""
+        return {}
+
     @property
     def max_step_s(self) -> float:
         """Largest solver step [s] (inf: none). A manoeuvre whose input starts after straight running

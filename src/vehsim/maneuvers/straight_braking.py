@@ -9,6 +9,7 @@ from typing import ClassVar, NamedTuple
 import numpy as np
 
 from ..kernels import law, maximum, minimum, where
+from ..vehicle.params import WHEELS
 from .base import Event, Maneuver, Standstill, check_positive, kmh
 from .controllers import design_slip_controller, peak_slip, smooth_step
 
@@ -157,7 +158,7 @@ class StraightBraking(Maneuver):
 
     @property
     def controller_states(self):
-        return tuple(f"slip_integral_{w}" for w in ("FL", "FR", "RL", "RR")) if self.mode == "slip_control" else ()
+        return tuple(f"slip_integral_{w}" for w in WHEELS) if self.mode == "slip_control" else ()
 
     def prepare(self, vehicle, road):
         R = vehicle.wheel_radius_m
@@ -172,10 +173,18 @@ class StraightBraking(Maneuver):
             design = design_slip_controller(self.bandwidth_radps, self.damping)
             ff = [min(f, self.max_brake_torque_Nm) for f in ff]
             changes.update(_target=tuple(target), _feedforward_Nm=tuple(ff), _gains=(design.kp, design.ki))
-            # per-wheel constants shaped for (4,) and (4, n_batch) states, built once
-            changes["_arrays"] = {nd: (np.reshape(target, (4,) + (1,) * (nd - 1)), np.reshape(ff, (4,) + (1,) * (nd - 1)))
-                                  for nd in (1, 2)}
-        return dataclasses.replace(self, **changes)
+        prepared = dataclasses.replace(self, **changes)
+        return dataclasses.replace(prepared, **prepared.derived_fields())
+
+    def derived_fields(self) -> dict:
+        """``_arrays``: the per-wheel target slip and feed-forward torque shaped for (4,) and
+        (4, n_batch) wheel arrays (a stacked batch: ``_target`` of shape (4, n_cars)), built once."""
+        if self._target is None:
+            return {"_arrays": None}
+        target = np.asarray(self._target, float)
+        ff = np.asarray(self._feedforward_Nm, float)
+        return {"_arrays": {1: (target.reshape((4,) + target.shape[1:]), ff.reshape((4,) + ff.shape[1:])),
+                            2: (target.reshape(4, -1), ff.reshape(4, -1))}}
 
     # -- inputs ------------------------------------------------------------------------------------
     def _active(self, t):

@@ -59,9 +59,9 @@ import dataclasses
 import time
 
 import numpy as np
-from scipy.integrate import solve_ivp
 from scipy.sparse import csr_matrix, identity, kron
 
+from .integrate import RightHandSide, integrate
 from .params import VehicleParams
 from .road import resolve_road
 from .simulate import SimulationResult, _resolve_tire, finish_result, run_attrs, solver_settings
@@ -105,24 +105,6 @@ def _equal(a, b) -> bool:
         return False
 
 
-def _braking_arrays(stacked):
-    """``StraightBraking._arrays`` (per-wheel target slip and feed-forward torque, shaped for
-    (4, n_batch) wheels) rebuilt from the stacked ``_target`` and ``_feedforward_Nm``."""
-    if stacked._target is None:
-        return None
-    return {2: (np.reshape(np.asarray(stacked._target, float), (4, -1)),
-                np.reshape(np.asarray(stacked._feedforward_Nm, float), (4, -1)))}
-
-
-def _derived_fields(cls) -> dict:
-    """{field: builder(stacked instance)} for cached fields derived from other fields."""
-    from ..maneuvers import StraightBraking
-
-    if issubclass(cls, StraightBraking):
-        return {"_arrays": _braking_arrays}
-    return {}
-
-
 class BatchManeuver:
     """Stacked parameters of prepared manoeuvres of one class, as one instance of that class.
 
@@ -159,7 +141,7 @@ class BatchManeuver:
                              f"{cls.__name__} is not one")
         self.cls = cls
         self.size = len(prepared)
-        derived = _derived_fields(cls)
+        derived = tuple(prepared[0].derived_fields())
         common, varying = {}, {}
         for f in dataclasses.fields(cls):
             if f.name in derived:
@@ -190,26 +172,23 @@ class BatchManeuver:
                 object.__setattr__(obj, name, value)
             for name, value in self.varying.items():
                 object.__setattr__(obj, name, np.repeat(value, k, axis=-1) if k > 1 else value)
-            for name, build in self.derived.items():
-                object.__setattr__(obj, name, build(obj))
+            for name, value in obj.derived_fields().items():
+                object.__setattr__(obj, name, value)
             self._cache[k] = obj
         return self._cache[k]
 
 
-class _BatchRhs:
-    """Flat car-major state -> flat derivative through the batched :class:`TwoTrackSystem`.
-
-    ``y`` of shape (N,) or, from a vectorised finite-difference Jacobian, (N, k). A non-finite
-    derivative or an exception in the model turns into NaN (the solver then fails cleanly and
-    keeps its partial solution) and is recorded with the cars that caused it.
+class _BatchRhs(RightHandSide):
+    """Flat car-major state -> flat derivative through the batched :class:`TwoTrackSystem`: the
+    :class:`~vehsim.vehicle.integrate.RightHandSide` of a batch (``y`` of shape (N,) or, from a
+    vectorised finite-difference Jacobian, (N, k)). :meth:`cars` names the cars of a recorded problem.
     """
 
     def __init__(self, vehicle, road, batch: BatchManeuver, cars, n_states):
+        super().__init__()
         self.vehicle, self.road, self.batch = vehicle, road, batch
         self.cars, self.n_cars, self.n_states = cars, len(cars), n_states
         self._systems = {}
-        self.nfev = 0
-        self.problem = None
 
     def system(self, k):
         if k not in self._systems:
@@ -224,27 +203,19 @@ class _BatchRhs:
         k = y.shape[1]
         return np.ascontiguousarray(y.reshape(n, ns, k).transpose(1, 0, 2).reshape(ns, n * k)), k
 
-    def __call__(self, t, y):
-        self.nfev += 1
+    def evaluate(self, t, y):
         Y, k = self.stacked(y)
-        try:
-            dY = self.system(k).evaluate(t, Y)
-        except (ValueError, FloatingPointError, ZeroDivisionError) as exc:
-            self._record(t, None, f"{type(exc).__name__}: {exc}")
-            return np.full(np.shape(y), np.nan)
-        finite = np.isfinite(dY).all(axis=0)
-        if not finite.all():
-            self._record(t, np.flatnonzero(~finite) // k, "non-finite derivative")
-            return np.full(np.shape(y), np.nan)
+        dY = self.system(k).evaluate(t, Y)
         n, ns = self.n_cars, self.n_states
         if y.ndim == 1:
-            return dY.T.ravel()
-        return dY.reshape(ns, n, k).transpose(1, 0, 2).reshape(n * ns, k)
+            return dY.T.ravel(), None
+        return dY.reshape(ns, n, k).transpose(1, 0, 2).reshape(n * ns, k), None
 
-    def _record(self, t, columns, text):
-        if self.problem is None:
-            cars = None if columns is None else sorted({int(self.cars[c]) for c in columns})
-            self.problem = (float(t), cars, text)
+    def problem_cars(self):
+        """The cars (indices into the batch's manoeuvres) whose derivative was not finite, or None."""
+        if self.problem is None or self.problem[3] is None:
+            return None
+        return sorted({int(self.cars[row // self.n_states]) for row in self.problem[3]})
 
 
 class _EventValues:
@@ -445,13 +416,9 @@ def simulate_batch(maneuvers, tire=None, vehicle: VehicleParams | None = None, r
         if t_eval.size == 0 or t_eval[-1] < t1:        # the state at t1 is needed to continue
             t_eval = np.append(t_eval, t1)
             on_grid = np.append(on_grid, False)
-        options = {}
-        if method in ("BDF", "Radau"):
-            options = {"vectorized": True, "jac_sparsity": _block_sparsity(active.size, ns)}
-        elif method == "LSODA":
-            options = {"lband": ns - 1, "uband": ns - 1}
-        sol = solve_ivp(rhs, (t0, t1), Y[:, active].T.ravel(), method=method, t_eval=t_eval,
-                        events=car_events or None, rtol=rtol, atol=atol, max_step=max_step, **options)
+        sol = integrate(rhs, (t0, t1), Y[:, active].T.ravel(), method, t_eval, events=car_events or None, rtol=rtol,
+                        atol=atol, max_step=max_step, jac_sparsity=_block_sparsity(active.size, ns),
+                        band=(ns - 1, ns - 1))
         nfev[active] += rhs.nfev
         if len(sol.t) == 0:                  # stopped before the segment's first output sample
             sol.t = np.zeros(0)
@@ -471,8 +438,9 @@ def simulate_batch(maneuvers, tire=None, vehicle: VehicleParams | None = None, r
                 if ev.terminal:
                     stopped.append((ev.j, float(te_all[-1]), np.asarray(sol.y_events[k][-1], float)))
         if sol.status == -1 or rhs.problem is not None:
-            where = rhs.problem or (float(sol.t[-1]) if sol.t.size else t0, None, sol.message)
-            cars = "" if where[1] is None else f"; cars {where[1]} gave the non-finite derivative"
+            where = rhs.problem or (float(sol.t[-1]) if sol.t.size else t0, None, sol.message, None)
+            bad = rhs.problem_cars()
+            cars = "" if bad is None else f"; cars {bad} gave the non-finite derivative"
             message = (f"simulate_batch: solver {method} failed at t = {where[0]:.4g} s ({where[2]}; {sol.message}) "
                        f"while integrating {active.size} cars{cars}. Hint: rerun these manoeuvres one by one with "
                        "vehsim.vehicle.simulate (its message names the state), or try method='LSODA' / 'Radau'. "

@@ -48,8 +48,8 @@ from .. import kernels as _kernels_module
 from ..kernels import law, register_with_numba
 from ..tires import compiled as ctire
 from ..maneuvers.base import Maneuver
-from .laws import fd_quotient_law, fd_step_law
 from .road import ResolvedRoad
+from .integrate import RightHandSide, fd_jacobian  # noqa: F401 - fd_jacobian: public here too
 from .two_track import BODY_STATES, TwoTrackSystem, VehicleRecord
 
 __all__ = ["ENGINES", "CompiledRhs", "compile_system", "select_engine", "cache_dir", "prune_cache",
@@ -504,65 +504,35 @@ def _road_blend(road: ResolvedRoad):
         return f"road {cls.__name__}: weight_params(): {exc}"
 
 
-def fd_jacobian(fun, t, y, f0=None):
-    """Forward-difference Jacobian of a vectorised ``fun(t, y)`` in one call, with the compiled
-    engine's laws (:func:`~vehsim.vehicle.laws.fd_step_law`, :func:`~vehsim.vehicle.laws.fd_quotient_law`),
-    so both engines hand the solver the same Jacobian."""
-    y = np.asarray(y, float)
-    if f0 is None:
-        f0 = fun(t, y)
-    yp, h = fd_step_law(y)
-    Y = np.repeat(y[:, None], y.size, axis=1)
-    np.fill_diagonal(Y, yp)             # column j: y with y_j stepped, as the compiled loop
-    return fd_quotient_law(fun(t, Y), f0[:, None], h)
-
-
-class CompiledRhs:
-    """Compiled right-hand side of one :class:`~vehsim.vehicle.two_track.TwoTrackSystem`.
-
-    Callable as ``rhs(t, y) -> dy/dt`` for ``solve_ivp`` (``y`` of shape (n,) or (n, k)), with
-    :meth:`jac` for the implicit methods. Like the numpy path's wrapper, a non-finite derivative
-    is returned as NaN (the solver then fails cleanly) and recorded in :attr:`problem`;
-    :attr:`nfev` counts evaluations.
+class CompiledRhs(RightHandSide):
+    """Compiled right-hand side of one :class:`~vehsim.vehicle.two_track.TwoTrackSystem`: the
+    :class:`~vehsim.vehicle.integrate.RightHandSide` whose ``evaluate`` and ``jacobian`` are the
+    generated functions (``y`` of shape (n,) or (n, k); the Jacobian is computed in compiled code).
     """
 
     def __init__(self, system: TwoTrackSystem, source, bindings, arrays):
+        super().__init__()
         self.system = system
         self.arrays = arrays
         self.n = system.layout.size
         self._rhs, self._jac = _compile(source, bindings)
-        self.problem = None
-        self.nfev = 0
-        self.njev = 0
 
-    def _record(self, t, y, text):
-        if self.problem is None:
-            self.problem = (float(t), np.array(y, copy=True), text)
-
-    def __call__(self, t, y):
-        self.nfev += 1
+    def evaluate(self, t, y):
         if y.ndim == 2:
-            return np.column_stack([self(t, np.ascontiguousarray(y[:, j])) for j in range(y.shape[1])]) \
-                if y.shape[1] else y * 1.0
+            columns = [self.evaluate(t, np.ascontiguousarray(y[:, j])) for j in range(y.shape[1])]
+            return (np.column_stack([c[0] for c in columns]) if columns else y * 1.0), all(c[1] for c in columns)
         if not (y.flags.c_contiguous and y.dtype == np.float64):   # one compiled signature only
             y = np.ascontiguousarray(y, np.float64)
         dy = np.empty(self.n)
-        if not self._rhs(float(t), y, *self.arrays, dy):
-            self._record(t, y, "non-finite derivative")
-            dy[:] = np.nan
-        return dy
+        return dy, self._rhs(float(t), y, *self.arrays, dy)
 
-    def jac(self, t, y):
-        """Forward-difference Jacobian ``d(dy/dt)/dy``, shape (n, n), computed in compiled code."""
-        self.njev += 1
+    def jacobian(self, t, y):
         y = np.ascontiguousarray(y, np.float64)
         f0 = np.empty(self.n)
         J = np.empty((self.n, self.n))
         ok = self._rhs(float(t), y, *self.arrays, f0)
-        if not (self._jac(float(t), y, f0, *self.arrays, J) and ok):
-            self._record(t, y, "non-finite Jacobian")
-            J[:] = np.nan
-        return J
+        return J, self._jac(float(t), y, f0, *self.arrays, J) and ok
+
 
 def compile_system(system: TwoTrackSystem) -> CompiledRhs | str:
     """A :class:`CompiledRhs` for ``system``, or a string saying why it cannot be compiled (the

@@ -27,7 +27,9 @@ import numpy as np
 from scipy.integrate import odeint, solve_ivp
 from scipy.optimize import OptimizeResult
 
-__all__ = ["METHODS", "JAC_METHODS", "VECTORIZED_METHODS", "integrate"]
+from .laws import fd_quotient_law, fd_step_law
+
+__all__ = ["METHODS", "JAC_METHODS", "VECTORIZED_METHODS", "integrate", "RightHandSide", "fd_jacobian"]
 
 #: Accepted ``method`` values.
 METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA", "odeint")
@@ -37,19 +39,99 @@ JAC_METHODS = ("LSODA", "odeint")
 VECTORIZED_METHODS = ("Radau", "BDF")
 
 
-def integrate(rhs, t_span, y0, method, t_eval, events=None, rtol=1e-3, atol=1e-6, max_step=np.inf):
-    """Integrate ``rhs(t, y)`` (with ``rhs.jac(t, y)``, ``rhs.problem``, ``rhs.nfev``) like ``solve_ivp``.
+def fd_jacobian(fun, t, y, f0=None):
+    """Forward-difference Jacobian of a vectorised ``fun(t, y)`` in one call, with the compiled
+    engine's laws (:func:`~vehsim.vehicle.laws.fd_step_law`, :func:`~vehsim.vehicle.laws.fd_quotient_law`),
+    so both engines hand the solver the same Jacobian."""
+    y = np.asarray(y, float)
+    if f0 is None:
+        f0 = fun(t, y)
+    yp, h = fd_step_law(y)
+    Y = np.repeat(y[:, None], y.size, axis=1)
+    np.fill_diagonal(Y, yp)             # column j: y with y_j stepped, as the compiled loop
+    return fd_quotient_law(fun(t, Y), f0[:, None], h)
+
+
+class RightHandSide:
+    """The one wrapper every integration calls: single cars on either engine and batches of cars.
+
+    ``evaluate(t, y) -> (dy, finite)`` gives the derivative of states ``y`` of shape (n,) or (n, k)
+    (columns: states, as scipy's vectorised calls and the finite-difference Jacobian make them)
+    and whether it is finite (``None``: check here). A non-finite derivative, or a ValueError,
+    FloatingPointError or ZeroDivisionError inside the model, turns into a NaN derivative (the
+    solver then fails cleanly and keeps its partial solution) and is recorded in :attr:`problem`
+    as ``(t, y, text, rows)``, ``rows`` the indices of ``y`` whose derivative was not finite (None
+    after an exception). :attr:`nfev` and :attr:`njev` count the calls.
+
+    ``jacobian(t, y) -> (J, finite)`` (optional) gives ``d(dy/dt)/dy``; without it :meth:`jac` is the
+    forward difference :func:`fd_jacobian` of this right-hand side (both
+    use the same laws, :func:`~vehsim.vehicle.laws.fd_step_law`).
+    """
+
+    def __init__(self, evaluate=None, jacobian=None):
+        if evaluate is not None:
+            self.evaluate = evaluate
+        if jacobian is not None:
+            self.jacobian = jacobian
+        self.problem = None
+        self.nfev = 0
+        self.njev = 0
+
+    def evaluate(self, t, y):  # pragma: no cover - given to __init__ or defined by a subclass
+        raise NotImplementedError
+
+    jacobian = None
+
+    def _record(self, t, y, text, rows=None):
+        if self.problem is None:
+            self.problem = (float(t), np.array(y, copy=True), text, rows)
+
+    def __call__(self, t, y):
+        self.nfev += 1
+        try:
+            dy, finite = self.evaluate(t, y)
+        except (ValueError, FloatingPointError, ZeroDivisionError) as exc:
+            self._record(t, y, f"{type(exc).__name__}: {exc}")
+            return np.full(np.shape(y), np.nan)
+        if finite is None:
+            finite = bool(np.all(np.isfinite(dy)))
+        if not finite:
+            bad = ~np.isfinite(dy)
+            self._record(t, y, "non-finite derivative", np.flatnonzero(bad.any(axis=1) if bad.ndim == 2 else bad))
+            return np.full(np.shape(y), np.nan)
+        return dy
+
+    def jac(self, t, y):
+        """``d(dy/dt)/dy``, shape (n, n) (NaN, and recorded, where it is not finite)."""
+        self.njev += 1
+        if self.jacobian is None:
+            return fd_jacobian(self, t, y)
+        J, finite = self.jacobian(t, y)
+        if not finite:
+            self._record(t, y, "non-finite Jacobian")
+            J[:] = np.nan
+        return J
+
+
+def integrate(rhs, t_span, y0, method, t_eval, events=None, rtol=1e-3, atol=1e-6, max_step=np.inf, *,
+              jac_sparsity=None, band=None):
+    """Integrate ``rhs(t, y)`` (a :class:`RightHandSide`) like ``solve_ivp``.
 
     Parameters
     ----------
-    rhs : callable
-        The engine's right-hand side object.
+    rhs : RightHandSide
+        The engine's right-hand side (one car, or a batch of cars).
     t_span, y0, t_eval, events, rtol, atol, max_step
         As for :func:`scipy.integrate.solve_ivp` (``max_step`` is odeint's ``hmax``): the largest
         step, so that the solver cannot step over a short input (a steer pulse after straight
         running, where its steps have grown to seconds) without seeing it.
     method : str
         One of :data:`METHODS`.
+    jac_sparsity : sparse matrix, optional
+        BDF/Radau: the Jacobian's sparsity for scipy's finite differences (a batch's blocks).
+    band : (int, int), optional
+        LSODA: the Jacobian's ``(lband, uband)``; LSODA then forms it by finite differences itself
+        (a batch's band) instead of calling ``rhs.jac``.
 
     Returns
     -------
@@ -67,6 +149,10 @@ def integrate(rhs, t_span, y0, method, t_eval, events=None, rtol=1e-3, atol=1e-6
             return result
         method = "LSODA"
     options = {"jac": rhs.jac} if method in JAC_METHODS else {"vectorized": True} if method in VECTORIZED_METHODS else {}
+    if band is not None and method == "LSODA":
+        options = {"lband": int(band[0]), "uband": int(band[1])}
+    if jac_sparsity is not None and method in VECTORIZED_METHODS:
+        options["jac_sparsity"] = jac_sparsity
     if np.isfinite(max_step):
         options["max_step"] = float(max_step)
     return solve_ivp(rhs, t_span, y0, method=method, t_eval=t_eval, events=events, rtol=rtol, atol=atol, **options)

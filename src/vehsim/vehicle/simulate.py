@@ -11,8 +11,8 @@ import numpy as np
 from ..tires import TireModel, make_tire
 from .params import WHEELS, VehicleParams
 from .road import resolve_road, road_from_attrs, tire_from_spec, tire_spec
-from .compiled import fd_jacobian, select_engine
-from .integrate import METHODS, integrate
+from .compiled import select_engine
+from .integrate import METHODS, RightHandSide, integrate
 from .laws import sideslip_law, surface_blend_law
 from .two_track import TwoTrackSystem
 
@@ -148,34 +148,6 @@ def simulate_from_attrs(attrs: dict) -> "SimulationResult":
                     method=attrs["method"], rtol=float(attrs["rtol"]), atol=float(attrs["atol"]))
 
 
-class _SafeRhs:
-    """Wraps the right-hand side: a non-finite derivative or an exception inside the tire turns into
-    a NaN derivative (the solver then fails cleanly and keeps its partial solution) and is recorded."""
-
-    def __init__(self, system):
-        self.system = system
-        self.problem = None
-        self.nfev = 0
-
-    def __call__(self, t, y):
-        self.nfev += 1
-        try:
-            dy = self.system.evaluate(t, y)
-        except (ValueError, FloatingPointError, ZeroDivisionError) as exc:
-            if self.problem is None:
-                self.problem = (float(t), np.array(y, copy=True), f"{type(exc).__name__}: {exc}")
-            return np.full(np.shape(y), np.nan)
-        if not np.all(np.isfinite(dy)):
-            if self.problem is None:
-                self.problem = (float(t), np.array(y, copy=True), "non-finite derivative")
-            return np.full(np.shape(y), np.nan)
-        return dy
-
-    def jac(self, t, y):
-        """Forward-difference Jacobian, one vectorised evaluation (:func:`~vehsim.vehicle.compiled.fd_jacobian`)."""
-        return fd_jacobian(self, t, y)
-
-
 class _EventAdapter:
     """``solve_ivp`` event from a manoeuvre event (which reads the named state)."""
 
@@ -248,7 +220,7 @@ def simulate(maneuver, tire=None, vehicle: VehicleParams | None = None, road=Non
     events = [_EventAdapter(e, system.layout) for e in manoeuvre_events]
     compiled, engine_note = select_engine(engine, system)
     # the engine picks the right-hand side only: same method, tolerances and Jacobian rule either way
-    rhs = _SafeRhs(system) if compiled is None else compiled
+    rhs = RightHandSide(lambda t, y: (system.evaluate(t, y), None)) if compiled is None else compiled
     start = time.perf_counter()
     sol = integrate(rhs, (0.0, t_end), y0, method=method, t_eval=t_eval, events=events or None, rtol=rtol, atol=atol,
                     max_step=float(getattr(prepared, "max_step_s", np.inf)))
