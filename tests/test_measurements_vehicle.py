@@ -7,7 +7,8 @@ import pytest
 
 from vehsim.maneuvers import make_maneuver
 from vehsim.measurements import MeasurementError
-from vehsim.measurements.vehicle import (RecordedSteer, compare_vehicle,
+from vehsim.measurements.replay import ReplayInputs
+from vehsim.measurements.vehicle import (compare_vehicle, measured_replay,
                                          plot_vehicle_comparison, read_vehicle_measurements,
                                          validate_vehicle_columns, write_vehicle_measurements)
 from vehsim.tires import make_tire
@@ -35,9 +36,10 @@ def test_replayed_steer_reproduces_the_source_run(measured):
     assert result.models["asphalt"]["rmse"]["ay_mps2"] > 3 * double["ay_mps2"]
 
 
-def test_recorded_steer_interpolates():
-    m = RecordedSteer(initial_speed_mps=10.0, duration_s=2.0, time_s=(0.0, 1.0, 2.0), steer_deg=(0.0, 2.0, 0.0))
-    assert m.steer(0.5, None) == pytest.approx(np.deg2rad(1.0))
+def test_the_replay_interpolates_the_measured_steer():
+    m = ReplayInputs.from_series((0.0, 1.0, 2.0), (0.0, 2.0, 0.0), initial_speed_mps=10.0, step_s=0.5)
+    assert m.steer(0.25, None) == pytest.approx(np.deg2rad(0.5))
+    assert m.steer(1.75, None) == pytest.approx(np.deg2rad(0.5))
 
 
 @pytest.mark.parametrize("suffix", [".csv", ".h5"])
@@ -101,18 +103,22 @@ def test_replaying_a_shipped_run_with_its_truth_leaves_only_the_sensor_noise(nam
         assert result.noise[column] == pytest.approx(noise[column], rel=0.15)   # estimated from the data
 
 
-def test_recorded_wheel_torques_are_replayed_and_brake_the_car_to_a_stop():
-    from vehsim.measurements.vehicle import RecordedSteer, read_vehicle_measurements
-    from vehsim.tires import make_tire
-    from vehsim.vehicle import simulate
+@pytest.mark.parametrize("engine", ["numpy", "numba"])
+def test_recorded_wheel_torques_are_replayed_and_brake_the_car_to_a_stop(engine):
     data = read_vehicle_measurements(_SHIPPED / "vehicle_braking_D7.csv")
-    maneuver = RecordedSteer.from_measurements(data)
-    assert len(maneuver.wheel_torque_Nm) == 4 and min(maneuver.wheel_torque_Nm[0]) < 0
-    result = simulate(maneuver, tire=make_tire("multi"))
-    assert result.success and result.states["vx"][-1] < 0.6      # stopped by the standstill event (0.3 m/s)
+    maneuver = measured_replay(data)
+    assert len(maneuver.torque_Nm) == 4 * len(maneuver.steer_rad) and min(maneuver.torque_Nm) < 0
+    result = simulate(maneuver, tire=make_tire("multi"), engine=engine, contributions=False)
+    assert result.attrs["engine"] == engine
+    assert result.success and result.states["vx"][-1] < 0.6      # the file ends near standstill (0.3 m/s)
+    # held past the file's end (inputs are held at the ends), the brakes stop the car at the event
+    longer = simulate(maneuver.replace(duration_s=maneuver.duration_s + 1.0), tire=make_tire("multi"), engine=engine,
+                      contributions=False)
+    assert longer.events["standstill"].size == 1 and longer.t[-1] < maneuver.duration_s + 0.5
+    assert longer.t[-1] == longer.events["standstill"][0] and abs(longer.states["vx"][-1] - 0.3) < 1e-6
     # the brakes, not coasting, stop the car: the coasting car is still above 40 km/h at the end
-    coasting = simulate(RecordedSteer(initial_speed_mps=maneuver.initial_speed_mps, duration_s=result.t[-1],
-                                      time_s=maneuver.time_s, steer_deg=maneuver.steer_deg), tire=make_tire("multi"))
+    coasting = simulate(maneuver.replace(torque_Nm=(), duration_s=result.t[-1]), tire=make_tire("multi"),
+                        engine=engine, contributions=False)
     assert coasting.states["vx"][-1] > 40 / 3.6
 
 

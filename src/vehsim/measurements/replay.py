@@ -1,4 +1,4 @@
-"""Replay a vehicle test: its measured steer and wheel torques on the two-track model, compiled.
+"""Replay measured inputs on the two-track model, compiled: the one replay of vehsim.
 
 :class:`ReplayInputs` is a manoeuvre whose steer and net wheel torques are the measured series,
 resampled to a uniform time step and interpolated linearly by one law (:func:`sampled_input`)
@@ -6,12 +6,15 @@ that runs on numpy arrays and compiles under numba (:mod:`vehsim.kernels`), so a
 the compiled engine whenever the tire's effects have kernels (``engine="auto"``), and on numpy
 otherwise. Each run starts from its measured initial speed (a line fitted to the first 0.25 s,
 :func:`~vehsim.measurements.vehicle.initial_speed`), driving straight with the wheels free
-rolling; no driver model acts.
+rolling; no driver model acts. With ``stop_at_standstill`` a run that brakes ends at standstill
+(a terminal event; ``compare-measured`` replays this way, :func:`vehsim.measurements.vehicle.measured_replay`);
+vehicle tests (:mod:`vehsim.measurements.vehicle_tests`) replay their whole time base.
 
-:func:`replay_residuals` compares speed, ax, ay, yaw rate and (when measured) the four wheel
-speeds on the measured time base, each divided by its sensor noise, so that a perfect model has
-a normalised RMS residual of about 1 whatever the signal's unit. After a terminal standstill
-the simulated car stands: its speed, accelerations, yaw rate and wheel speeds are 0.
+:data:`COMPARED_SIGNALS` is the one table of the signals a replay is compared on (measured column
+-> simulated quantity); :func:`simulated_signals` evaluates it on the measured time base and
+:func:`replay_residuals` divides by each signal's sensor noise, so that a perfect model has a
+normalised RMS residual of about 1 whatever the signal's unit. After a terminal standstill the
+simulated car stands: its speed, accelerations, yaw rate and wheel speeds are 0.
 """
 
 from __future__ import annotations
@@ -23,14 +26,35 @@ from typing import ClassVar, NamedTuple
 import numpy as np
 
 from ..kernels import clip, law, minimum, to_index
-from ..maneuvers.base import Maneuver
+from ..maneuvers.base import Event, Maneuver, Standstill
+from ..vehicle.params import WHEELS
 
 __all__ = ["ReplayInputs", "SampledInput", "sampled_input", "replay", "simulated_signals", "replay_residuals",
-           "REPLAY_SIGNALS"]
+           "COMPARED_SIGNALS", "simulated_signal", "compared_columns"]
 
-#: Compared signals of a replay: measured column -> simulated quantity.
-REPLAY_SIGNALS = ("speed_mps", "ax_mps2", "ay_mps2", "yaw_rate_radps",
-                  "wheel_speed_FL_radps", "wheel_speed_FR_radps", "wheel_speed_RL_radps", "wheel_speed_RR_radps")
+#: The signals a replay is compared on, in this order: measured column -> (result attribute, key,
+#: factor to the column's unit). A measurement compares those of its columns that are here.
+COMPARED_SIGNALS = {
+    "speed_mps": ("signals", "speed", 1.0),
+    "ax_mps2": ("signals", "ax", 1.0),
+    "ay_mps2": ("signals", "ay", 1.0),
+    "yaw_rate_radps": ("states", "yaw_rate", 1.0),
+    **{f"wheel_speed_{w}_radps": ("states", f"omega_{w}", 1.0) for w in WHEELS},
+    "sideslip_deg": ("signals", "sideslip", 180.0 / np.pi),
+}
+
+
+def compared_columns(columns) -> list[str]:
+    """The columns of a measurement that a replay is compared on (:data:`COMPARED_SIGNALS` order)."""
+    return [c for c in COMPARED_SIGNALS if c in columns]
+
+
+def simulated_signal(result, column) -> np.ndarray:
+    """The simulated series of a compared ``column`` from a :class:`~vehsim.vehicle.SimulationResult`,
+    in the column's unit, on the result's own time base."""
+    where, key, factor = COMPARED_SIGNALS[column]
+    series = getattr(result, where)[key]
+    return series if factor == 1.0 else series * factor
 #: Replay tolerance: rtol 1e-5 (finite-difference sensitivities need the integration error well
 #: below the effect of a parameter step of 1e-3 of its bounds).
 REPLAY_RTOL = 1e-5
@@ -88,10 +112,17 @@ class ReplayInputs(Maneuver):
     step_s: float = 0.01
     steer_rad: tuple = (0.0, 0.0)
     torque_Nm: tuple = ()
+    stop_at_standstill: bool = False
+    stop_speed_mps: float = 0.3
 
     name: ClassVar[str] = "replay"
-    default_method: ClassVar[str] = "odeint"     # no events: LSODA's loop in Fortran (vehicle/integrate.py)
     default_rtol: ClassVar[float] = REPLAY_RTOL
+
+    @property
+    def default_method(self) -> str:
+        """``"odeint"`` (LSODA's loop in Fortran, vehicle/integrate.py) without events; ``"LSODA"``
+        through ``solve_ivp``, which locates the standstill, with one."""
+        return "LSODA" if self.events() else "odeint"
 
     def __post_init__(self):
         super().__post_init__()
@@ -100,9 +131,18 @@ class ReplayInputs(Maneuver):
             raise ValueError("ReplayInputs needs step_s > 0 and at least 2 steer samples")
         if self.torque_Nm and len(self.torque_Nm) != 4 * n:
             raise ValueError("ReplayInputs.torque_Nm needs 4 series (FL, FR, RL, RR) as long as steer_rad")
+        if not self.stop_speed_mps > 0:
+            raise ValueError(f"ReplayInputs.stop_speed_mps must be > 0, got {self.stop_speed_mps!r}")
+
+    def events(self):
+        """A terminal standstill when ``stop_at_standstill`` and some wheel is braked."""
+        if not self.stop_at_standstill or not self.torque_Nm or min(self.torque_Nm) >= 0:
+            return ()
+        return (Event("standstill", Standstill(self.stop_speed_mps), terminal=True, direction=-1.0),)
 
     @classmethod
-    def from_series(cls, time_s, steer_deg, torques=None, initial_speed_mps=10.0, step_s=None):
+    def from_series(cls, time_s, steer_deg, torques=None, initial_speed_mps=10.0, step_s=None,
+                    stop_at_standstill=False):
         """Resample measured inputs (``torques`` shape (4, n) or None) to a uniform step (default the
         median sample step)."""
         t = np.asarray(time_s, float) - float(time_s[0])
@@ -114,7 +154,7 @@ class ReplayInputs(Maneuver):
         if torques is not None:
             flat = tuple(np.concatenate([np.interp(grid, t, w) for w in np.asarray(torques, float)]).tolist())
         return cls(initial_speed_mps=float(initial_speed_mps), duration_s=float(t[-1]), step_s=step,
-                   steer_rad=tuple(steer.tolist()), torque_Nm=flat)
+                   steer_rad=tuple(steer.tolist()), torque_Nm=flat, stop_at_standstill=bool(stop_at_standstill))
 
     def _record(self, values, channels) -> SampledInput:
         n = len(self.steer_rad)
@@ -161,17 +201,13 @@ def replay(test, tire, *, engine: str = "auto", rtol: float | None = None):
 def simulated_signals(test, result) -> dict:
     """Simulated compared signals of ``test`` on its measured time base (column -> array).
 
-    Past the simulation's end (a failed run) the signals are 0.
+    Past the simulation's end (a terminal standstill or a failed run) the signals are 0.
     """
     t = test.time
     end = result.t[-1] if len(result.t) else -1.0
-    values = {"speed_mps": result.signals["speed"], "ax_mps2": result.signals["ax"],
-              "ay_mps2": result.signals["ay"], "yaw_rate_radps": result.states["yaw_rate"]}
-    for i, w in enumerate(("FL", "FR", "RL", "RR")):
-        values[f"wheel_speed_{w}_radps"] = result.states[f"omega_{w}"]
     out = {}
     for column in test.compared:
-        series = np.interp(t, result.t, values[column]) if len(result.t) else np.zeros_like(t)
+        series = np.interp(t, result.t, simulated_signal(result, column)) if len(result.t) else np.zeros_like(t)
         out[column] = np.where(t <= end + 1e-9, series, 0.0)
     return out
 

@@ -14,9 +14,12 @@ column             unit      meaning
 =================  ========  ==========================================================
 
 Optional columns compared when present: ``ax_mps2`` [m/s^2], ``sideslip_deg`` [deg]. Other
-columns are kept. The measured steer is replayed by :class:`RecordedSteer` (the car coasts from
-the measured initial speed, as in the thesis's sine-steer runs); every measured signal is then
-compared with the simulation of each tire model on the measured time base.
+columns are kept. The measured steer (and, when all four are measured, the wheel torques
+``torque_<wheel>_Nm``) is replayed by :func:`measured_replay`, vehsim's one replay
+(:class:`~vehsim.measurements.replay.ReplayInputs`, compiled; without torques the car coasts from
+the measured initial speed, as in the thesis's sine-steer runs; a braking run ends at standstill);
+every compared signal (:data:`~vehsim.measurements.replay.COMPARED_SIGNALS`) is then compared with
+the simulation of each tire model on the measured time base.
 
 The axes are ISO 8855 (y left, yaw counter-clockwise positive, steer positive to the left);
 ``convention="sae"`` converts an SAE J670 file (y right, z down), and mirrored signals or wrong
@@ -27,16 +30,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import ClassVar
 
 import numpy as np
 
-from ..maneuvers.base import Event, Maneuver, Standstill
 from ..vehicle.params import WHEELS
+from .replay import ReplayInputs, compared_columns, simulated_signal
 from .schema import MeasurementError, _parse_numeric, _rows_text, _suggest
 
 __all__ = ["VEHICLE_COLUMNS", "OPTIONAL_VEHICLE_COLUMNS", "VehicleMeasurements", "read_vehicle_measurements",
-           "write_vehicle_measurements", "RecordedSteer", "compare_vehicle", "VehicleComparison",
+           "write_vehicle_measurements", "measured_replay", "compare_vehicle", "VehicleComparison",
            "plot_vehicle_comparison"]
 
 #: Columns every vehicle-measurement file must have -> unit.
@@ -47,16 +49,6 @@ OPTIONAL_VEHICLE_COLUMNS = {"ax_mps2": "m/s^2", "sideslip_deg": "deg"}
 #: Measured inputs replayed when present: net wheel torque per wheel (drive > 0, brake < 0) [N m].
 TORQUE_COLUMNS = {f"torque_{w}_Nm": "N m" for w in WHEELS}
 HDF5_GROUP = "vehicle_measurements"
-
-#: measured column -> (simulated signal, conversion of the simulated value to the column's unit)
-_COMPARED = {
-    "ay_mps2": lambda r: r.signals["ay"],
-    "yaw_rate_radps": lambda r: r.states["yaw_rate"],
-    "speed_mps": lambda r: r.signals["speed"],
-    "ax_mps2": lambda r: r.signals["ax"],
-    "sideslip_deg": lambda r: np.rad2deg(r.signals["sideslip"]),
-}
-
 
 @dataclass(frozen=True, eq=False)
 class VehicleMeasurements:
@@ -75,7 +67,8 @@ class VehicleMeasurements:
 
     @property
     def compared(self) -> list[str]:
-        return [c for c in _COMPARED if c in self.columns]
+        """The columns a replay is compared on (:data:`~vehsim.measurements.replay.COMPARED_SIGNALS`)."""
+        return compared_columns(self.columns)
 
 
 def validate_vehicle_columns(raw: dict, source: str = "<memory>", *, exclude_invalid: bool = False,
@@ -226,78 +219,15 @@ def initial_speed(data: VehicleMeasurements, window_s: float = 0.25) -> float:
     return float(intercept) if intercept > 0 else float(data["speed_mps"][0])
 
 
-@dataclass(frozen=True)
-class RecordedSteer(Maneuver):
-    """Replay a measured road-wheel angle and, when measured, the wheel torques (linear interpolation).
-
-    Without torques the car coasts (the thesis's sine-steer runs); with them each wheel gets its
-    measured net torque, drive where it is positive and brake where it is negative (the brake
-    opposes the wheel's rotation, as in :class:`vehsim.maneuvers.StraightBraking`), and a run that
-    brakes ends at standstill.
-
-    Parameters
-    ----------
-    time_s : tuple of float
-        Sample times from 0 [s], increasing.
-    steer_deg : tuple of float
-        Road-wheel angle at those times [deg].
-    wheel_torque_Nm : tuple of 4 tuples of float, optional
-        Net wheel torque of FL, FR, RL, RR at those times [N m], drive > 0, brake < 0.
-    stop_speed_mps : float
-        Standstill threshold of the terminal event of a braking run [m/s].
-    initial_speed_mps, duration_s : float
-        As :class:`vehsim.maneuvers.Maneuver`.
-    """
-
-    time_s: tuple = (0.0, 1.0)
-    steer_deg: tuple = (0.0, 0.0)
-    wheel_torque_Nm: tuple = ()
-    stop_speed_mps: float = 0.3
-
-    name: ClassVar[str] = "recorded-steer"
-    #: 1e-5 as the replays of vehicle tests (measurements/replay.py): at 1e-3 the integration error of
-    #: the braking example's speed (0.018 m/s) was as large as its sensor noise (0.02 m/s).
-    default_rtol: ClassVar[float] = 1e-5
-    default_atol: ClassVar[float] = 1e-8
-
-    def __post_init__(self):
-        super().__post_init__()
-        if len(self.time_s) != len(self.steer_deg) or len(self.time_s) < 2:
-            raise ValueError("RecordedSteer needs time_s and steer_deg of the same length >= 2")
-        if np.any(np.diff(self.time_s) <= 0):
-            raise ValueError("RecordedSteer.time_s must increase strictly")
-        if self.wheel_torque_Nm and (len(self.wheel_torque_Nm) != 4
-                                     or any(len(w) != len(self.time_s) for w in self.wheel_torque_Nm)):
-            raise ValueError("RecordedSteer.wheel_torque_Nm needs 4 series (FL, FR, RL, RR) as long as time_s")
-
-    @classmethod
-    def from_measurements(cls, data: VehicleMeasurements) -> "RecordedSteer":
-        """The measured run's inputs: the steer (its mean where it is only sensor noise,
-        :func:`replayed_steer_deg`) and, when all four are measured, the wheel torques."""
-        t = data["time_s"] - data["time_s"][0]
-        torques = ()
-        if all(c in data.columns for c in TORQUE_COLUMNS):
-            torques = tuple(tuple(np.asarray(data[c], float).tolist()) for c in TORQUE_COLUMNS)
-        return cls(initial_speed_mps=initial_speed(data), duration_s=float(t[-1]),
-                   time_s=tuple(t.tolist()), steer_deg=tuple(replayed_steer_deg(data["steer_deg"]).tolist()),
-                   wheel_torque_Nm=torques)
-
-    def steer(self, t, state):
-        return np.deg2rad(np.interp(t, self.time_s, self.steer_deg))
-
-    def torques(self, t, state, wheels):
-        if not self.wheel_torque_Nm:
-            return 0.0, 0.0
-        torque = np.array([np.interp(t, self.time_s, w) for w in self.wheel_torque_Nm])
-        if torque.ndim == 1:        # one time, possibly a batch of cars: broadcast over the batch
-            torque = np.reshape(torque, (4,) + (1,) * (np.ndim(wheels.vx) - 1))
-        return np.maximum(torque, 0.0), np.maximum(-torque, 0.0)
-
-    def events(self):
-        if not self.wheel_torque_Nm or min(min(w) for w in self.wheel_torque_Nm) >= 0:
-            return ()
-        return (Event("standstill", Standstill(self.stop_speed_mps), terminal=True, direction=-1.0),)
-
+def measured_replay(data: VehicleMeasurements) -> ReplayInputs:
+    """The replay of a measured run: its steer (the mean where it is only sensor noise,
+    :func:`replayed_steer_deg`) and, when all four are measured, its wheel torques, from the
+    measured initial speed (:func:`initial_speed`); a run that brakes ends at standstill."""
+    torques = None
+    if all(c in data.columns for c in TORQUE_COLUMNS):
+        torques = np.array([data[c] for c in TORQUE_COLUMNS], float)
+    return ReplayInputs.from_series(data["time_s"], replayed_steer_deg(data["steer_deg"]), torques,
+                                    initial_speed_mps=initial_speed(data), stop_at_standstill=True)
 
 
 @dataclass
@@ -345,7 +275,7 @@ def compare_vehicle(data: VehicleMeasurements, tires=("single", "double", "multi
     from ..vehicle import simulate
     if not isinstance(tires, dict):
         tires = {name: make_tire(name) for name in tires}
-    maneuver = RecordedSteer.from_measurements(data)
+    maneuver = measured_replay(data)
     t = data["time_s"] - data["time_s"][0]
     scored, noise = informative_signals(data)
     models, results = {}, {}
@@ -357,7 +287,7 @@ def compare_vehicle(data: VehicleMeasurements, tires=("single", "double", "multi
             continue
         rmse, peak, scores = {}, {}, []
         for column in data.compared:
-            simulated = np.interp(t, result.t, _COMPARED[column](result))
+            simulated = np.interp(t, result.t, simulated_signal(result, column))
             error = simulated - data[column]
             rmse[column] = float(np.sqrt(np.mean(error**2)))
             peak[column] = float(np.max(np.abs(error)))
@@ -423,7 +353,7 @@ def plot_vehicle_comparison(data: VehicleMeasurements, comparison: VehicleCompar
         ax.plot(t, data[column], "k.", ms=2, label="measured")
         for name, result in comparison.results.items():
             if result.success:
-                ax.plot(result.t, _COMPARED[column](result), lw=1.4,
+                ax.plot(result.t, simulated_signal(result, column), lw=1.4,
                         label=f"{name} (RMSE {comparison.models[name]['rmse'][column]:.3g})")
         ax.set_ylabel(f"{column.rsplit('_', 1)[0]} [{units[column]}]")
         ax.grid(alpha=0.3)

@@ -44,6 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from ..vehicle.params import WHEELS
+from .replay import ReplayInputs
 from .schema import MeasurementError
 from .vehicle import (TORQUE_COLUMNS, VehicleMeasurements, initial_speed, replayed_steer_deg, sensor_noise,
                       validate_vehicle_columns)
@@ -63,8 +64,7 @@ CONDITION_KEYS = {"tire": str, "snow": str, "snow_depth_m": float, "vehicle": st
 #: Smallest sensor noise used as a weight, per signal (column units): a noise-free synthetic
 #: signal must not get an infinite weight.
 MIN_NOISE = {"speed_mps": 1e-3, "ax_mps2": 5e-3, "ay_mps2": 5e-3, "yaw_rate_radps": 2e-4,
-             **{c: 5e-3 for c in WHEEL_SPEED_COLUMNS}}
-_COMPARED = ("speed_mps", "ax_mps2", "ay_mps2", "yaw_rate_radps", *WHEEL_SPEED_COLUMNS)
+             **{c: 5e-3 for c in WHEEL_SPEED_COLUMNS}, "sideslip_deg": 1e-2}
 
 
 def parse_conditions(text: str, source: str = "header") -> dict:
@@ -284,7 +284,8 @@ class VehicleTest:
 
     @property
     def compared(self) -> list[str]:
-        return [c for c in _COMPARED if c in self.data.columns]
+        """The columns the replay is compared on (:data:`~vehsim.measurements.replay.COMPARED_SIGNALS`)."""
+        return self.data.compared
 
     @property
     def kind(self) -> str:
@@ -299,7 +300,6 @@ class VehicleTest:
 
     @cached_property
     def maneuver(self):
-        from .replay import ReplayInputs
         return ReplayInputs.from_series(self.data["time_s"], replayed_steer_deg(self.data["steer_deg"]), self.torque,
                                         initial_speed_mps=initial_speed(self.data))
 
@@ -364,7 +364,7 @@ def read_vehicle_test(path, overrides=None, *, noise=None, exclude_invalid: bool
     data, torque = _until_standstill(data, torque)
     _check_wheel_speeds(data, vehicle.wheel_radius_m, source)
     estimated = {}
-    for c in [c for c in _COMPARED if c in data.columns]:
+    for c in data.compared:
         given = (noise or {}).get(c, conditions.get(f"noise_{c}"))
         estimated[c] = max(float(given) if given is not None else sensor_noise(data[c]), MIN_NOISE[c])
     condition = Condition(conditions["tire"], conditions["snow"], float(conditions["snow_depth_m"]))
