@@ -8,7 +8,7 @@ import sys
 import textwrap
 from dataclasses import dataclass
 from importlib.resources import files
-from typing import NamedTuple
+import warnings
 
 import numpy as np
 import pytest
@@ -16,7 +16,7 @@ import pytest
 pytest.importorskip("numba")
 
 from vehsim.maneuvers import make_maneuver  # noqa: E402
-from vehsim.tires import make_tire  # noqa: E402
+from vehsim.tires import FunctionEffect, KernelEffect, make_tire  # noqa: E402
 from vehsim.vehicle import simulate  # noqa: E402
 from vehsim.vehicle import compiled as cveh  # noqa: E402
 
@@ -88,38 +88,36 @@ def test_prune_cache_keeps_the_most_recently_used(tmp_path):
 _TABLE = {"gain": 0.02}      # a global dict: numba cannot type it, numpy reads it fine
 
 
-class UntypableParams(NamedTuple):
-    gain: float
-
-
-def untypable_kernel(kin, p):
+def untypable(kin, gain=1.0):
     """A small drag ``-g Fz`` whose gain comes from a global dict (numba: untyped global)."""
-    force = -_TABLE["gain"] * p.gain * kin.Fz
+    force = -_TABLE["gain"] * gain * kin.Fz
     return force, 0.0 * force
 
 
 @dataclass(frozen=True)
-class Untypable:
+class Untypable(KernelEffect):
+    """The same law as a KernelEffect class (its field is the record)."""
+
     gain: float = 1.0
     name: str = "untypable"
 
-    kernel = staticmethod(untypable_kernel)
-
-    def kernel_params(self):
-        return UntypableParams(self.gain)
-
-    def forces(self, kin):
-        return untypable_kernel(kin, self.kernel_params())
+    def kernel(kin, p):
+        force = -_TABLE["gain"] * p.gain * kin.Fz
+        return force, 0.0 * force
 
 
-def test_a_kernel_numba_cannot_type_falls_back_to_numpy_naming_the_reason():
-    tire = make_tire("single").with_effect(Untypable())
+@pytest.mark.parametrize("effect", [FunctionEffect(untypable), Untypable()], ids=["FunctionEffect", "KernelEffect"])
+def test_a_kernel_numba_cannot_type_falls_back_to_numpy_naming_the_reason(effect):
+    tire = make_tire("single").with_effect(effect)
     maneuver = make_maneuver("sine-steer", duration_s=0.5)
-    with pytest.warns(cveh.EngineFallbackWarning, match="numba cannot compile"):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         auto = simulate(maneuver, tire=tire, engine="auto", contributions=False)
     assert auto.success and auto.attrs["engine"] == "numpy"
-    assert "numba cannot compile" in auto.attrs["engine_note"] and "_TABLE" in auto.attrs["engine_note"]
+    note = auto.attrs["engine_note"]
+    assert "numba cannot compile" in note and ("_TABLE" in note or "untypable" in note), note
+    assert any(isinstance(w.message, cveh.EngineFallbackWarning) and str(w.message).endswith(note) for w in caught)
     numpy = simulate(maneuver, tire=tire, engine="numpy", contributions=False)
     np.testing.assert_array_equal(auto.states["yaw_rate"], numpy.states["yaw_rate"])
-    with pytest.raises(ValueError, match=r"engine='numba' cannot compile this case: numba cannot compile.*_TABLE"):
+    with pytest.raises(ValueError, match=r"engine='numba' cannot compile this case: .*numba cannot compile"):
         simulate(maneuver, tire=tire, engine="numba", contributions=False)

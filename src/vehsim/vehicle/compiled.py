@@ -277,11 +277,16 @@ def _importable(functions) -> None:
 
     for function in functions:
         name = getattr(function, "__module__", None)
-        if not name or name in sys.modules:
+        if not name or (name in sys.modules and name not in _STAND_INS):
             continue
-        module = types.ModuleType(name)
-        module.__dict__.update(function.__globals__)
-        sys.modules[name] = module
+        if name not in sys.modules:
+            sys.modules[name] = _STAND_INS[name] = types.ModuleType(name)
+        for key, value in function.__globals__.items():   # every function of that file: all their globals
+            sys.modules[name].__dict__.setdefault(key, value)
+
+
+#: Modules :func:`_importable` registered for files loaded outside ``sys.modules`` (name -> module).
+_STAND_INS = {}
 
 
 def _load(path: Path, name: str, bindings: dict):
@@ -560,7 +565,8 @@ def select_engine(engine: str, system: TwoTrackSystem) -> tuple:
     """``(compiled right-hand side or None for numpy, note)`` for ``simulate(engine=...)``.
 
     ``"auto"``: compiled if numba imports and the case compiles, else numpy with ``note`` saying
-    why (also issued as an :class:`EngineFallbackWarning` when numba itself failed); ``"numpy"``:
+    why (also issued as an :class:`EngineFallbackWarning` when numba itself failed on a kernel, not
+    for a case the generator does not handle); ``"numpy"``:
     never; ``"numba"``: compiled, else a ValueError naming why (an ImportError without numba).
     ``note`` is "" when the requested engine runs.
     """
@@ -578,7 +584,7 @@ def select_engine(engine: str, system: TwoTrackSystem) -> tuple:
         if engine == "numba":
             raise ValueError(f"engine='numba' cannot compile this case: {compiled}. Use engine='auto' (falls back "
                              "to numpy) or engine='numpy'")
-        if compiled.startswith("numba cannot compile"):
+        if "numba cannot compile" in compiled:
             import warnings
             warnings.warn(f"engine='auto' runs numpy: {compiled}", EngineFallbackWarning, stacklevel=3)
         return None, compiled
