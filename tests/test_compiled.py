@@ -176,10 +176,25 @@ def test_same_steps_same_trajectory():
         series_close(a, b, name, 1e-9)
 
 
-@pytest.mark.parametrize("maneuver", [make_maneuver("sine-steer", duration_s=4.0),
-                                      make_maneuver("step-steer", duration_s=3.0, steer_deg=2.0),
-                                      make_maneuver("brake", mode="open_loop"),
-                                      make_maneuver("brake", initial_speed_mps=10.0)])
+ENGINE_CASES = [make_maneuver("sine-steer", duration_s=4.0),
+                make_maneuver("step-steer", duration_s=3.0, steer_deg=2.0),
+                make_maneuver("brake", mode="open_loop"),
+                make_maneuver("brake", initial_speed_mps=10.0),
+                make_maneuver("swept-sine"),
+                make_maneuver("sine-with-dwell")]
+
+
+def test_every_shipped_manoeuvre_is_compared_on_both_engines():
+    """Every manoeuvre but the steady-state circle compiles and is compared below (the double lane
+    change in its own test); the circle stays on numpy and says why."""
+    from vehsim.maneuvers import MANEUVERS
+    compared = {m.name for m in ENGINE_CASES} | {"double-lane-change"}
+    assert compared == set(MANEUVERS) - {"steady-state-circle"}
+    circle = build(make_maneuver("steady-state-circle"), VehicleParams(), None, "multi")
+    assert "steady-state-circle" in cveh.compile_system(circle)
+
+
+@pytest.mark.parametrize("maneuver", ENGINE_CASES, ids=lambda m: m.name)
 def test_default_engines_agree_within_solver_tolerance(maneuver):
     """The engine picks the right-hand side only: the same method and tolerances, and the results
     agree within 10 rtol of each signal's range (the bound tests/test_vehicle_batch.py uses; the two
