@@ -48,7 +48,7 @@ from .. import kernels as _kernels_module
 from ..kernels import law, register_with_numba
 from ..tires import compiled as ctire
 from ..maneuvers.base import Maneuver
-from .road import ResolvedRoad
+from .road import BlendedRoad, ResolvedRoad
 from .integrate import RightHandSide, fd_jacobian  # noqa: F401 - fd_jacobian: public here too
 from .two_track import BODY_STATES, TwoTrackSystem, VehicleRecord
 
@@ -495,18 +495,17 @@ def _pack(system: TwoTrackSystem):
 
 def _road_blend(road: ResolvedRoad):
     """``(weight law, its record)`` of a two-surface road (the share of ``surfaces[1]`` at a contact
-    point), or a reason string. The road's ``weights`` must be defined next to its ``weight_kernel``."""
+    point), or a reason string. The road is a :class:`~vehsim.vehicle.road.BlendedRoad`: its
+    ``weights`` are its ``weight_kernel`` of its ``record()``, on numpy as compiled."""
     r = road.road
-    cls = type(r)
-    owner = ctire.defining_class(cls, "weight_kernel")
-    if r is None or owner is None or ctire.defining_class(cls, "weights") is not owner:
-        return f"road {cls.__name__} has no compiled weight law (a weight_kernel next to its weights())"
+    if not isinstance(r, BlendedRoad):
+        return f"road {type(r).__name__} is not a BlendedRoad (no weight_kernel of its fields)"
     if len(road.surfaces) != 2:
-        return f"road {cls.__name__} has {len(road.surfaces)} surfaces (compiled: 1 or 2)"
+        return f"road {type(r).__name__} has {len(road.surfaces)} surfaces (compiled: 1 or 2)"
     try:
-        return r.weight_kernel, ctire.as_record(r.weight_params())
+        return r.weight_kernel, ctire.as_record(r.record())
     except (TypeError, ValueError) as exc:
-        return f"road {cls.__name__}: weight_params(): {exc}"
+        return f"road {type(r).__name__}: record(): {exc}"
 
 
 class CompiledRhs(RightHandSide):

@@ -20,16 +20,16 @@ on the wheels that need it.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Mapping, NamedTuple, Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 
-from ..kernels import law
+from ..kernels import KernelLaw, law
 from ..snow import SNOW_TYPES, get_snow
 from ..tires import MODELS, TIRE_TYPES, TireModel, make_tire
 from .params import WHEELS
 
-__all__ = ["Snow", "UniformRoad", "SnowPatchRoad", "SplitMuRoad", "thesis_braking_road", "resolve_road",
+__all__ = ["Snow", "UniformRoad", "BlendedRoad", "SnowPatchRoad", "SplitMuRoad", "thesis_braking_road", "resolve_road",
            "ResolvedRoad", "tire_spec", "tire_from_spec", "compacted_tire", "thesis_braking_tires"]
 
 #: Built-in compositions that :func:`tire_spec` can identify and :func:`tire_from_spec` rebuild.
@@ -206,29 +206,26 @@ def _logistic(x):
     return 0.5 * (1.0 + np.tanh(x))
 
 
-class PatchParams(NamedTuple):
-    """Parameters of :func:`snow_patch_weight_law`."""
-
-    x_start_m: float
-    x_end_m: float
-    transition_m: float
-
-
-def snow_patch_weight_law(Xw, Yw, p: PatchParams):
+def snow_patch_weight_law(Xw, Yw, p):
     """Share of the patch surface under a contact point at global ``(Xw, Yw)`` (logistic edges)."""
     return _logistic((Xw - p.x_start_m) / p.transition_m) * _logistic((p.x_end_m - Xw) / p.transition_m)
 
 
-class SplitParams(NamedTuple):
-    """Parameters of :func:`split_mu_weight_law`."""
-
-    y_split_m: float
-    transition_m: float
-
-
-def split_mu_weight_law(Xw, Yw, p: SplitParams):
+def split_mu_weight_law(Xw, Yw, p):
     """Share of the ``left`` surface (``Y > y_split_m``) under a contact point at ``(Xw, Yw)``."""
     return _logistic((Yw - p.y_split_m) / p.transition_m)
+
+
+class BlendedRoad(KernelLaw):
+    """Base of a road of two surfaces blended by one law, ``weight_kernel(Xw, Yw, p)``: the share of
+    ``surfaces[1]`` at a contact point, ``p`` the road's numeric fields (:class:`vehsim.kernels.KernelLaw`).
+    The numpy path and the compiled engine both run that kernel; a subclass defines only it and
+    :meth:`resolve`."""
+
+    def weights(self, Xw, Yw):
+        """Share of each surface under contact points ``(Xw, Yw)``, shape ``(2,) + Xw.shape``."""
+        w = self.weight_kernel(Xw, Yw, self.record())
+        return np.stack((1.0 - w, w))
 
 
 @dataclass(frozen=True)
@@ -260,7 +257,7 @@ class UniformRoad:
 
 
 @dataclass(frozen=True)
-class SnowPatchRoad:
+class SnowPatchRoad(BlendedRoad):
     """A patch of another surface between global ``X`` positions ``x_start_m`` and ``x_end_m``.
 
     Parameters
@@ -290,15 +287,8 @@ class SnowPatchRoad:
     def resolve(self, base):
         return ResolvedRoad((_wheel_tires(self.outside, base), _wheel_tires(self.patch, base)), self)
 
-    #: The blend as a law (compiled engine): the share of ``surfaces[1]`` (the patch).
+    #: The blend: the share of ``surfaces[1]`` (the patch).
     weight_kernel = staticmethod(snow_patch_weight_law)
-
-    def weight_params(self) -> PatchParams:
-        return PatchParams(self.x_start_m, self.x_end_m, self.transition_m)
-
-    def weights(self, Xw, Yw):
-        w = snow_patch_weight_law(Xw, Yw, self.weight_params())
-        return np.stack((1.0 - w, w))
 
     def to_attrs(self):
         return {"type": "snow_patch", "patch": _spec_of(self.patch), "outside": _spec_of(self.outside),
@@ -306,7 +296,7 @@ class SnowPatchRoad:
 
 
 @dataclass(frozen=True)
-class SplitMuRoad:
+class SplitMuRoad(BlendedRoad):
     """Split friction: ``left`` for global ``Y > y_split_m``, ``right`` below (ISO 14512 style)."""
 
     left: object
@@ -321,15 +311,8 @@ class SplitMuRoad:
     def resolve(self, base):
         return ResolvedRoad((_wheel_tires(self.right, base), _wheel_tires(self.left, base)), self)
 
-    #: The blend as a law (compiled engine): the share of ``surfaces[1]`` (``left``).
+    #: The blend: the share of ``surfaces[1]`` (``left``).
     weight_kernel = staticmethod(split_mu_weight_law)
-
-    def weight_params(self) -> SplitParams:
-        return SplitParams(self.y_split_m, self.transition_m)
-
-    def weights(self, Xw, Yw):
-        w = split_mu_weight_law(Xw, Yw, self.weight_params())
-        return np.stack((1.0 - w, w))
 
     def to_attrs(self):
         return {"type": "split_mu", "left": _spec_of(self.left), "right": _spec_of(self.right),
