@@ -53,10 +53,11 @@ from .candidates import (Candidate, Condition, add_candidates, applicable_candid
 from .fit import FitProblem, FitResult, fit_model, noise_floor, solve
 from .reduction import DEFAULT_MAX_FIT_SAMPLES, block_length, plan_reduction, reduced_problem, robust_scale
 from .residuals import residual_structure
+from .verdict import EXPLAIN_FACTOR, candidate_loop, judge, paired_gain_t, plausible_bounds
 
 __all__ = ["diagnose", "Diagnosis", "sweep_folds", "cross_validate", "evaluate_model", "sample_blocks",
            "paired_gain_t", "nested_f_test", "f_test_p", "signature", "separating_measurement", "separation_advice",
-           "look_alikes", "significance_reasons", "rank_candidates"]
+           "signature_separator"]
 
 
 def sweep_folds(data: TireMeasurements, n_folds: int = 5, seed: int = 0) -> tuple[np.ndarray, str]:
@@ -126,7 +127,7 @@ def cross_validate(data, builder, folds, start: dict, names, *, fixed=None, loss
 
 
 def evaluate_model(problem: FitProblem, start: dict, new_names, folds, *, starts=3, loss="linear", seed=0,
-                   reduction=None, progress=None):
+                   reduction=None, progress=None, cross_validation: bool = True):
     """Fit ``problem`` (a base optimum ``start`` plus new parameters ``new_names``) and cross-validate.
 
     Starts: ``start`` with the new parameters at their defaults, then at 15 % and 50 % of their
@@ -151,6 +152,8 @@ def evaluate_model(problem: FitProblem, start: dict, new_names, folds, *, starts
                     reduction=reduction, f_scale=f_scale, max_samples=None)
     if progress is not None:
         progress()
+    if not cross_validation:
+        return fit
     cv, held = cross_validate(problem.data, problem.builder, folds, fit.params | fit.fixed, list(fit.params),
                               fixed=problem.fixed, loss=loss, f_scale=f_scale, reduction=reduction, progress=progress)
     return fit, cv, held
@@ -179,17 +182,6 @@ def sample_blocks(data: TireMeasurements, length: int = 10) -> np.ndarray:
     j = np.where(position < long_part, position // np.maximum(q + 1, 1),
                  r + (position - long_part) // np.maximum(q, 1))
     return offset[inverse] + np.minimum(j, B - 1)
-
-
-def paired_gain_t(held_out_a, held_out_b, blocks) -> float:
-    """t statistic of the gain ``e_a^2 - e_b^2`` of model b over model a, blocks as units.
-
-    Positive when b predicts the held-out data better; a cluster-robust paired t-test: the gain
-    is summed per block and ``t = mean / (sd / sqrt(n_blocks))`` over blocks.
-    """
-    d = np.asarray(held_out_a) ** 2 - np.asarray(held_out_b) ** 2
-    per_block = np.bincount(blocks, weights=d) / np.maximum(np.bincount(blocks), 1)
-    return _t_stat(per_block)
 
 
 # -- signatures of effects -------------------------------------------------------------------------
@@ -318,6 +310,28 @@ def separation_advice(sig_a: set, sig_b: set, variety: dict, advice: dict, same_
             f" but the difference stays within the noise; {more_text}")
 
 
+def signature_separator(candidates, condition: Condition, blocks, advise):
+    """``separate(best_row, other_row) -> (block_t, signatures, suggestion)`` for :func:`vehsim.analysis.verdict.judge`.
+
+    The block t of the best row's held-out gain over the other's (``_held``), both signatures
+    (:func:`signature` at the fitted values, probed at ``condition``) and ``advise(sig_best, sig_other)``,
+    the measurement that would separate them.
+    """
+    by_name = {c.name: c for c in candidates}
+    cache = {}
+
+    def sig(row):
+        if row["effect"] not in cache:
+            cache[row["effect"]] = signature(by_name[row["effect"]], condition, row["params"])
+        return cache[row["effect"]]
+
+    def separate(best, other):
+        t = paired_gain_t(other["_held"], best["_held"], blocks)
+        a, b = sig(best), sig(other)
+        return float(t), [sorted(a), sorted(b)], advise(a, b)
+    return separate
+
+
 def separating_measurement(sig_a: set, sig_b: set, data: TireMeasurements) -> str:
     """What rig measurement would tell apart two effects with signatures ``sig_a`` and ``sig_b``."""
     return separation_advice(
@@ -325,94 +339,6 @@ def separating_measurement(sig_a: set, sig_b: set, data: TireMeasurements) -> st
         "on the measured channels the two effects depend on load, slip, speed and snow in the same way; "
         "no force measurement on the rig separates them",
         "more samples or repeated sweeps would separate them")
-
-
-def significance_reasons(p_value, p_limit, t, t_crit, gain, min_improvement, bic_falls) -> list[str]:
-    """Why a candidate is not significant (empty: it is), by the rules of the module docstring.
-
-    ``p_value`` is ``None`` for a candidate that is not nested in the base (no F-test).
-    """
-    reasons = []
-    if p_value is not None and not p_value < p_limit:
-        reasons.append(f"F-test p = {p_value:.2g} >= {p_limit:.2g}")
-    if not t > t_crit:
-        reasons.append(f"held-out gain within its scatter (block t = {t:.2f} <= {t_crit:.2f})")
-    if not gain >= min_improvement:
-        reasons.append(f"CV RMSE falls by {100 * gain:.1f} % < {100 * min_improvement:.0f} %")
-    if not bic_falls:
-        reasons.append("BIC does not fall")
-    return reasons
-
-
-def rank_candidates(rows, base_cv: float, floor: float, min_explained: float, cv_key: str):
-    """Sort candidate rows by CV error (then BIC), mark which explain the residual, pick the best.
-
-    A significant row *explains* when it removes ``min_explained`` of the base's CV mean square
-    error above the noise floor (``explained_fraction``, added to each row with ``explains``).
-
-    Returns
-    -------
-    explaining, partial : list of dict
-        Rows that explain, and significant rows that do not.
-    best : dict or None
-        The explaining row with the lowest CV error.
-    """
-    excess = base_cv**2 - floor**2
-    for r in rows:
-        r["explained_fraction"] = float(1.0 - (r[cv_key] ** 2 - floor**2) / excess) if excess > 0 else 0.0
-        r["explains"] = bool(r["significant"] and r["explained_fraction"] >= min_explained)
-    rows.sort(key=lambda r: (r[cv_key], r["bic"]))
-    explaining = [r for r in rows if r["explains"]]
-    partial = [r for r in rows if r["significant"] and not r["explains"]]
-    return explaining, partial, (explaining[0] if explaining else None)
-
-
-def look_alikes(best, others, candidates, condition, blocks, t_crit, min_improvement, cv_key, advise):
-    """Which significant candidates the best one does not beat beyond the scatter, and how to separate them.
-
-    Parameters
-    ----------
-    best : dict or None
-        The best candidate's row (``effect``, ``params``, ``_held``: held-out residuals, ``cv_key``).
-    others : list of dict
-        The other significant rows.
-    candidates : list of Candidate
-    condition : Condition
-        Where the effects' signatures are probed (:func:`signature`).
-    blocks : ndarray
-        Block id of every held-out residual (:func:`paired_gain_t`).
-    t_crit, min_improvement : float
-        The best one beats another when ``t > t_crit`` and its CV error is ``min_improvement`` lower.
-    cv_key : str
-        The rows' cross-validated error (``"cv_rmse_N"`` on a rig, ``"cv_rmse"`` for vehicle runs).
-    advise : callable
-        ``advise(signature_best, signature_other) -> str``, what would separate them.
-
-    Returns
-    -------
-    ambiguous : list of str
-    separation : list of dict
-        One entry per other row: ``effects``, ``separable``, ``cv_key``, ``block_t``, ``signatures``
-        and, when not separable, ``suggestion``.
-    """
-    ambiguous, separation = [], []
-    if best is None:
-        return ambiguous, separation
-    by_name = {c.name: c for c in candidates}
-    sig_best = signature(by_name[best["effect"]], condition, best["params"])
-    for r in others:
-        t = paired_gain_t(r["_held"], best["_held"], blocks)
-        rel = r[cv_key] / best[cv_key] - 1.0
-        sig = signature(by_name[r["effect"]], condition, r["params"])
-        separable = bool(t > t_crit and rel >= min_improvement)
-        entry = {"effects": [best["effect"], r["effect"]], "separable": separable,
-                 cv_key: [best[cv_key], r[cv_key]], "block_t": float(np.clip(t, -1e9, 1e9)),
-                 "signatures": [sorted(sig_best), sorted(sig)]}
-        if not separable:
-            ambiguous.append(r["effect"])
-            entry["suggestion"] = advise(sig_best, sig)
-        separation.append(entry)
-    return ambiguous, separation
 
 
 # -- the diagnosis -----------------------------------------------------------------------------------
@@ -440,6 +366,10 @@ class Diagnosis:
     seconds: float = 0.0
     fits: dict = field(default_factory=dict, repr=False)
     reduction: dict | None = None
+    tied_with: list = field(default_factory=list)
+    borderline: list = field(default_factory=list)
+    decisions: list = field(default_factory=list)
+    converged: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         return {
@@ -464,20 +394,13 @@ class Diagnosis:
             "structured_residual": self.structured_residual,
             "residual_after": self.residual_after,
             "verdict": self.verdict,
+            "tied_with": self.tied_with,
+            "borderline": self.borderline,
+            "decisions": self.decisions,
+            "converged": self.converged,
             "reduction": self.reduction,
             "seconds": self.seconds,
         }
-
-
-def _t_stat(d):
-    d = np.asarray(d, float)
-    if d.size < 2:
-        return 0.0
-    sd = float(np.std(d, ddof=1))
-    mean = float(np.mean(d))
-    if sd == 0:
-        return np.inf if mean > 0 else (-np.inf if mean < 0 else 0.0)
-    return mean / (sd / np.sqrt(d.size))
 
 
 def nested_f_test(smaller: FitResult, larger: FitResult) -> float:
@@ -522,8 +445,8 @@ def _fmt(x):
 
 def diagnose(data: TireMeasurements, base="double", candidates=None, effects=(), *, base_params=None,
              fit_base: bool = True, folds: int = 5, starts: int = 3, loss: str = "linear", seed: int = 0,
-             alpha: float = 0.01, min_improvement: float = 0.02, min_explained: float = 0.5,
-             within_noise: float = 1.3, max_samples: int | None = DEFAULT_MAX_FIT_SAMPLES,
+             alpha: float = 0.01, min_improvement: float = 0.02, noise_factor: float = EXPLAIN_FACTOR,
+             max_samples: int | None = DEFAULT_MAX_FIT_SAMPLES,
              progress: bool = False) -> Diagnosis:
     """Find the effect missing from ``base`` in ``data``, or report that none is.
 
@@ -550,12 +473,11 @@ def diagnose(data: TireMeasurements, base="double", candidates=None, effects=(),
         Family-wise level of the F-tests (Bonferroni over the candidates).
     min_improvement : float
         Smallest relative fall of the CV RMSE that counts as an improvement.
-    min_explained : float
-        Share of the base's CV mean square error above the noise floor that a significant
-        candidate must remove to be named as the missing effect (it "explains" the residual).
-    within_noise : float
-        The base "matches the data within noise" when its CV RMSE is at most this multiple of
-        the noise floor (and nothing is significant or structured).
+    noise_factor : float
+        A significant candidate *explains* the residual, and the base *matches within noise*, when
+        the CV RMSE is at most this multiple of the noise floor (default
+        :data:`~vehsim.analysis.verdict.EXPLAIN_FACTOR`, 1.5); within 20 % of it the decision is
+        borderline (:mod:`vehsim.analysis.verdict`).
     max_samples : int, optional
         Above this many rows every fit uses a stratified subsample of about this many samples;
         errors, noise floor and residual structure are still computed on all rows
@@ -592,93 +514,68 @@ def diagnose(data: TireMeasurements, base="double", candidates=None, effects=(),
 
     cands = get_candidates(candidates, effects)
     cands, skipped = applicable_candidates(cands, base_problem.groups[0][1].effect_names, base_name)
-    m = max(len(cands), 1)
     bar.total += len(cands) * (1 + K)
     bar.refresh()
     t_crit = float(stats.t.ppf(0.95, max(n_blocks - 1, 1)))
-    rows, fits = [], {}
-    for cand in cands:
+    condition = Condition(*data.conditions()[0][0])
+
+    def fit_candidate(cand):
         builder = add_candidates(base_builder, [cand])
-        cand_fixed = _without_effect(fixed, cand.replaces)
-        problem = FitProblem(data, builder, cand_fixed)
+        problem = FitProblem(data, builder, _without_effect(fixed, cand.replaces))
         own_all = [k for k in problem.table if k.startswith(cand.name + ".")]
-        own_seen, own_unseen = reduced_problem(problem, reduction).identifiable(own_all, base_start)
+        own_seen, _ = reduced_problem(problem, reduction).identifiable(own_all, base_start)
         if own_all and not own_seen:
             bar.update(1 + K)
-            skipped.append({"effect": cand.name,
-                            "reason": "no effect on these data (its force does not change the compared force; "
-                                      + ("it acts on Fy and there are no lateral tests" if
-                                         "lateral" in signature(cand, Condition(*data.conditions()[0][0]))
-                                         and not (~data.longitudinal).any()
-                                         else "it acts where the data have no samples") + ")"})
-            continue
-        fit, cv, held = evaluate_model(problem, base_start, own_seen, fold, starts=starts, loss=loss, seed=seed + 1,
-                                       reduction=reduction, progress=bar.update)
-        fits[cand.name] = fit
-        p_value = nested_f_test(base_fit, fit) if cand.replaces is None else None
-        t = paired_gain_t(base_held, held, blocks)
-        gain = 1.0 - cv / base_cv if base_cv > 0 else 0.0
-        reasons = significance_reasons(p_value, alpha / m, t, t_crit, gain, min_improvement, fit.bic < base_fit.bic)
-        rows.append({
-            "effect": cand.name, "replaces": cand.replaces, "model": problem.model_name,
-            "source": cand.source, "description": cand.description,
-            "rmse_N": fit.rmse_N, "cv_rmse_N": cv,
-            "params": {k: v for k, v in fit.params.items() if k.startswith(cand.name + ".")},
-            "stderr": {k: v for k, v in fit.stderr.items() if k.startswith(cand.name + ".")},
-            "base_params": {k: v for k, v in fit.params.items() if not k.startswith(cand.name + ".")},
-            "n_params": fit.n_params, "aic": fit.aic, "bic": fit.bic, "delta_bic": fit.bic - base_fit.bic,
-            "f_test_p": p_value, "cv_block_t": float(np.clip(t, -1e9, 1e9)),
-            "cv_fold_rmse_N": _fold_rmse(held, fold),
-            "cv_improvement": gain, "significant": not reasons, "not_significant_because": reasons,
-            "_held": held,
-        })
+            lateral_only = "lateral" in signature(cand, condition) and not (~data.longitudinal).any()
+            return ("no effect on these data (its force does not change the compared force; "
+                    + ("it acts on Fy and there are no lateral tests" if lateral_only
+                       else "it acts where the data have no samples") + ")")
+        fit = evaluate_model(problem, base_start, own_seen, fold, starts=starts, loss=loss, seed=seed + 1,
+                             reduction=reduction, progress=bar.update, cross_validation=False)
+        return fit, problem
+
+    def cross_validate_candidate(cand, fit, problem):
+        return cross_validate(data, problem.builder, fold, fit.params | fit.fixed, list(fit.params),
+                              fixed=problem.fixed, loss=loss, f_scale=f_scale, reduction=reduction,
+                              progress=bar.update)
+
+    def plausible_of(cand):
+        return plausible_bounds(cand.effect(condition))
+
+    rows, fits, more_skipped = candidate_loop(
+        cands, fit_candidate, cross_validate_candidate, base_fit=base_fit, base_cv=base_cv, base_held=base_held,
+        blocks=blocks, f_test=nested_f_test, alpha=alpha, min_improvement=min_improvement, t_crit=t_crit,
+        cv_key="cv_rmse_N", rmse_key="rmse_N", fold_rmse=lambda held: _fold_rmse(held, fold),
+        plausible_of=plausible_of)
+    skipped += more_skipped
     bar.close()
-    floor = min([noise_floor(base_fit.residual, sweeps)] + [noise_floor(f.residual, sweeps) for f in fits.values()])
-    significant, partial, best = rank_candidates(rows, base_cv, floor, min_explained, "cv_rmse_N")
-    condition = Condition(*data.conditions()[0][0])
-    ambiguous, separation = look_alikes(best, significant[1:], cands, condition, blocks, t_crit, min_improvement,
-                                        "cv_rmse_N", lambda a, b: separating_measurement(a, b, data))
-    for r in rows:
-        del r["_held"]
+    # one noise floor: from the base fit's residual, whatever the candidates (docs/diagnosis.md)
+    floor = noise_floor(base_fit.residual, sweeps)
     structure = residual_structure(data, base_fit.residual)
-    after = None
-    if best is not None:
-        best_fit = fits[best["effect"]]
-        after = residual_structure(data, best_fit.residual)
-        after["rmse_N"] = best_fit.rmse_N
-        after["noise_floor_N"] = noise_floor(best_fit.residual, sweeps)
-        what = (f"{best['effect']} in place of {best['replaces']} ({best['model']})" if best["replaces"]
-                else best["effect"])
-        test = (f"F-test p = {best['f_test_p']:.2g}, " if best["f_test_p"] is not None
-                else "not nested, no F-test; ")
-        verdict = (f"missing effect: {what} (CV RMSE {_fmt(base_cv)} N -> {_fmt(best['cv_rmse_N'])} N, "
-                   f"{test}block t = {best['cv_block_t']:.1f}; noise floor {_fmt(after['noise_floor_N'])} N)")
-        if ambiguous:
-            verdict += ("; but the data cannot tell it from " + ", ".join(ambiguous) + ": "
-                        + "; ".join(e["suggestion"] for e in separation if not e["separable"]))
-        if after["structured"]:
-            verdict += f"; a structured residual remains: {after['summary']}"
-    elif partial or structure["structured"]:
-        verdict = "no candidate explains the residual"
-        if partial:
-            verdict += " (" + "; ".join(
-                f"{r['effect']} improves it significantly but removes only {100 * r['explained_fraction']:.0f} % "
-                f"of the error above the noise floor" for r in partial) + ")"
-        else:
-            verdict += " (none improves the out-of-sample error significantly)"
-        verdict += f"; the residual is structured: {structure['summary']}"
-    elif base_cv <= within_noise * floor:
-        verdict = (f"nothing missing: the base model matches the data within noise (CV RMSE {_fmt(base_cv)} N, "
-                   f"noise floor {_fmt(floor)} N) and no candidate improves it significantly")
-    else:
-        verdict = (f"no candidate explains the residual, yet the error (CV RMSE {_fmt(base_cv)} N) is well above the "
-                   f"noise floor ({_fmt(floor)} N) although no structure along slip, load, speed or snow stands out; "
-                   "try your own effect (--effect FILE.py:NAME) or check the measurement")
-    nothing_missing = best is None and not partial and not structure["structured"] and base_cv <= within_noise * floor
+    after_cache = {}
+
+    def structure_after(row):
+        if row["effect"] not in after_cache:
+            best_fit = fits[row["effect"]]
+            after = residual_structure(data, best_fit.residual)
+            after["rmse_N"] = best_fit.rmse_N
+            after_cache[row["effect"]] = after
+        return after_cache[row["effect"]]
+
+    judgement = judge(rows, base_cv=base_cv, floor=floor, cv_key="cv_rmse_N", unit=" N", data_word="the data",
+                      t_crit=t_crit, min_improvement=min_improvement, structure=structure,
+                      structure_after=structure_after, settle_more="repeat the sweeps",
+                      separate=signature_separator(cands, condition, blocks,
+                                                   lambda a, b: separating_measurement(a, b, data)),
+                      within_factor=noise_factor)
+    best = judgement.best
+    after = structure_after(best) if best is not None else None
+    converged = {"base": bool(base_fit.success), **{k: bool(f.success) for k, f in fits.items()}}
     return Diagnosis(
         base=base_name, base_fit=base_fit, base_cv_rmse_N=base_cv, base_fold_rmse_N=_fold_rmse(base_held, fold),
-        candidates=rows, missing_effect=best["effect"] if best else None, ambiguous_with=ambiguous,
-        separation=separation, structured_residual=structure, residual_after=after, noise_floor_N=floor,
-        n_folds=K, cv_grouping=grouping, n_sweeps=int(sweeps.max()) + 1, verdict=verdict, skipped=skipped,
-        nothing_missing=nothing_missing,
-        seconds=time.perf_counter() - t0, fits=fits, reduction=reduction.to_dict() if reduction is not None else None)
+        candidates=rows, missing_effect=judgement.missing_effect, ambiguous_with=judgement.ambiguous_with,
+        separation=judgement.separation, structured_residual=structure, residual_after=after, noise_floor_N=floor,
+        n_folds=K, cv_grouping=grouping, n_sweeps=int(sweeps.max()) + 1, verdict=judgement.verdict, skipped=skipped,
+        nothing_missing=judgement.nothing_missing, seconds=time.perf_counter() - t0, fits=fits,
+        reduction=reduction.to_dict() if reduction is not None else None, tied_with=judgement.tied_with,
+        borderline=judgement.borderline, decisions=judgement.decisions, converged=converged)

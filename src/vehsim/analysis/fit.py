@@ -36,6 +36,11 @@ __all__ = ["FitProblem", "FitResult", "fit_model", "noise_floor", "check_paramet
 #: SVD of the n x p Jacobian: with a multi-threaded BLAS on busy cores that SVD costs 10-50x the
 #: model evaluation (measured with benchmarks/diagnosis.py); below it "exact" needs fewer steps.
 EXACT_TR_MAX_SAMPLES = 1000
+#: Convergence of every fit: the best start is polished until an iteration lowers the cost by less
+#: than this fraction (``ftol``; ``xtol`` and ``gtol`` are set far tighter so that the cost decides).
+#: :data:`MAX_NFEV_PER_PARAM` is a safety net only; a fit stopped by it is reported as not converged.
+COST_RTOL = 1e-10
+MAX_NFEV_PER_PARAM = 1000
 #: ``least_squares`` losses a fit accepts (``loss=``); all but ``linear`` are robust to outliers
 LOSSES = ("linear", "soft_l1", "huber", "cauchy", "arctan")
 
@@ -229,7 +234,7 @@ class FitResult:
     n_params: int
     loss: str
     starts: int
-    success: bool
+    success: bool             # converged: the cost criterion (COST_RTOL) stopped it, not the evaluation limit
     message: str
     nfev: int
     problem: FitProblem = field(repr=False, default=None)
@@ -320,10 +325,13 @@ def solve(problem: FitProblem, names, x0: dict | None = None, *, starts: int = 3
     inits += [rng.uniform(0.02, 0.98, len(names)) for _ in range(max(starts - len(inits), 0))]
     inits = inits[:max(starts, 1)]
 
-    def refit(u0):
+    def refit(u0, tight=False):
+        # starts stop at scipy's default tolerances; the chosen optimum is then polished to COST_RTOL
+        tol = dict(ftol=COST_RTOL, xtol=1e-14, gtol=1e-14) if tight else {}
         with single_blas_thread():            # n x p algebra, p small: threads only cost (blas_threads.py)
             return least_squares(fun, u0, bounds=(0.0, 1.0), method="trf", loss=loss, f_scale=f_scale,
-                                 tr_solver=tr_solver, x_scale=1.0, max_nfev=100 * (len(names) + 1))
+                                 tr_solver=tr_solver, x_scale=1.0, max_nfev=MAX_NFEV_PER_PARAM * (len(names) + 1),
+                                 **tol)
 
     best = None
     for u0 in inits:
@@ -334,6 +342,9 @@ def solve(problem: FitProblem, names, x0: dict | None = None, *, starts: int = 3
             best = res
         if progress is not None:
             progress()
+    polished = refit(best.x, tight=True)
+    if polished.cost <= best.cost:
+        best = polished
     values = values | dict(zip(names, (lo + best.x * span).tolist()))
     return values, best, len(inits)
 
@@ -439,7 +450,7 @@ def fit_model(data: TireMeasurements, model="double", *, effects=(), parameters=
         bounds=all_bounds, fixed={**problem.fixed, **{k: values[k] for k in unseen}},
         unidentified=unseen, at_bound=at_bound, predicted=predicted, residual=residual,
         rmse_N=float(np.sqrt(rss / len(residual))), rss=rss, n=len(residual), n_params=len(names),
-        loss=loss, starts=n_starts, success=bool(res.success) if res is not None else True,
+        loss=loss, starts=n_starts, success=bool(res.status > 0) if res is not None else True,
         message=res.message if res is not None else "nothing to fit", nfev=int(res.nfev) if res is not None else 0,
         problem=problem, held_no_bounds=dict(problem.held_no_bounds), identifiability=report,
         jacobian_u=res.jac if res is not None else None, fit_n=len(fit_residual),

@@ -21,8 +21,10 @@ import numpy as np
 from scipy import stats
 
 from ..measurements.schema import TireMeasurements
+from .verdict import combine, decide
 
-__all__ = ["residual_regions", "residual_structure", "sliding_mask", "plot_fit", "plot_residuals"]
+__all__ = ["residual_regions", "residual_structure", "sliding_mask", "plot_fit", "plot_residuals",
+           "plot_residual_change", "slip_parts", "nominal_labels", "condition_columns"]
 
 _SKIP_EXTRA = ("sweep",)
 _UNITS = {"Fz_N": " N", "vx_mps": " m/s", "snow_depth_m": " m"}
@@ -51,21 +53,99 @@ def sliding_mask(data: TireMeasurements, models=None) -> np.ndarray:
     return np.hypot(sx / limit_x, sy / limit_y) >= 1.0
 
 
-def _levels(values, max_levels=6, quantiles=4):
-    """Integer level per sample and a label per level: distinct values if few, else quantile bins."""
+def nominal_labels(means) -> list[str]:
+    """Labels of level means rounded to the fewest significant digits (2 or more) that keep the
+    levels apart: 2002 N and 5987 N become "2000" and "6000" (a rig's nominal values)."""
+    means = np.asarray(means, float)
+    for digits in range(2, 7):
+        labels = [f"{float(f'{m:.{digits}g}'):g}" for m in means]
+        if len(set(labels)) == len(labels):
+            return labels
+    return [f"{m:.6g}" for m in means]
+
+
+def _levels(values, max_levels=6, quantiles=4, ids=None):
+    """Integer level per sample and a label per level: distinct values if few, else quantile bins.
+
+    ``ids`` gives the levels (e.g. the data's nominal load levels) instead of clustering here.
+    """
     values = np.asarray(values)
     if values.dtype.kind in "US":
         labels, ids = np.unique(values, return_inverse=True)
         return ids, [str(x) for x in labels]
     from ..measurements.schema import _level_ids
-    ids = _level_ids(values.astype(float), abs_gap=1e-6 * (1 + np.max(np.abs(values))))
+    if ids is None:
+        ids = _level_ids(values.astype(float), abs_gap=1e-6 * (1 + np.max(np.abs(values))))
     if ids.max() + 1 <= max_levels:
-        labels = [f"{np.mean(values[ids == k]):.4g}" for k in range(ids.max() + 1)]
-        return ids, labels
+        return ids, nominal_labels([np.mean(values[ids == k]) for k in range(ids.max() + 1)])
     edges = np.quantile(values, np.linspace(0, 1, quantiles + 1))
     ids = np.clip(np.searchsorted(edges, values, side="right") - 1, 0, quantiles - 1)
     labels = [f"{edges[k]:.4g} to {edges[k + 1]:.4g}" for k in range(quantiles)]
     return ids, labels
+
+
+def condition_columns(data: TireMeasurements) -> list[str]:
+    """Numeric extra columns that are rig conditions: constant within every sweep (within 5 % of
+    the column's spread). A column that changes within a sweep (time, sample number) is not one."""
+    sweeps = data.sweep_ids()
+    out = []
+    for c in data.extra_columns:
+        if c in _SKIP_EXTRA:
+            continue
+        v = np.asarray(data[c])
+        if v.dtype.kind in "US":
+            continue
+        v = v.astype(float)
+        spread = np.ptp(v)
+        if spread == 0:
+            continue
+        lo = np.full(sweeps.max() + 1, np.inf)
+        hi = np.full(sweeps.max() + 1, -np.inf)
+        np.minimum.at(lo, sweeps, v)
+        np.maximum.at(hi, sweeps, v)
+        if np.max(hi - lo) <= 0.05 * spread:
+            out.append(c)
+    return out
+
+
+def _level_ids_of(data: TireMeasurements, name: str):
+    """The data's own nominal levels for load and speed (as its sweeps), else ``None``."""
+    return {"Fz_N": data.load_levels, "vx_mps": data.speed_levels}.get(name, lambda: None)()
+
+
+def slip_parts(data: TireMeasurements, residual) -> list[dict]:
+    """Odd and even parts of the residual in slip, per test and nominal load.
+
+    The residual is averaged in bins of |slip| separately for negative and positive slip (ratio or
+    angle); per bin, ``odd = (r(+) - r(-)) / 2`` and ``even = (r(+) + r(-)) / 2``. Returned per test
+    and load: ``test``, ``load``, ``odd_rms_N``, ``even_rms_N`` (RMS over the bins) and ``n``.
+    """
+    r = np.asarray(residual, float)
+    loads = data.load_levels()
+    labels = nominal_labels([np.mean(data["Fz_N"][loads == k]) for k in range(loads.max() + 1)])
+    out = []
+    for test, slip in (("longitudinal", data["slip_ratio"]), ("lateral", data["slip_angle_deg"])):
+        m = data["test"] == test
+        for k in range(loads.max() + 1):
+            mk = m & (loads == k)
+            neg, pos = mk & (slip < 0), mk & (slip > 0)
+            if neg.sum() < 3 or pos.sum() < 3:
+                continue
+            top = min(np.max(-slip[neg]), np.max(slip[pos]))
+            edges = np.linspace(0.0, top, 7)
+            ids = np.clip(np.searchsorted(edges, np.abs(slip), side="right") - 1, 0, 5)
+            odd, even = [], []
+            for b in range(6):
+                a, c = neg & (ids == b) & (np.abs(slip) <= top), pos & (ids == b) & (np.abs(slip) <= top)
+                if a.any() and c.any():
+                    rn, rp = np.mean(r[a]), np.mean(r[c])
+                    odd.append((rp - rn) / 2)
+                    even.append((rp + rn) / 2)
+            if odd:
+                out.append({"test": test, "load": labels[k], "n": int(mk.sum()),
+                            "odd_rms_N": float(np.sqrt(np.mean(np.square(odd)))),
+                            "even_rms_N": float(np.sqrt(np.mean(np.square(even))))})
+    return out
 
 
 def _row(variable, level, r):
@@ -101,13 +181,22 @@ def residual_regions(data: TireMeasurements, residual, models=None) -> list[dict
                         ("lateral, slip angle < 0", ~lon & (a < 0)), ("lateral, slip angle > 0", ~lon & (a > 0))):
         if mask.any():
             rows.append(_row("direction", label, r[mask]))
-    variables = ["test", "snow", "snow_depth_m", "Fz_N", "vx_mps"]
-    variables += [c for c in data.extra_columns if c not in _SKIP_EXTRA]
+    variables = ["test", "snow", "snow_depth_m", "Fz_N", "vx_mps"] + condition_columns(data)
     for name in variables:
-        ids, labels = _levels(data[name])
+        ids, labels = _levels(data[name], ids=_level_ids_of(data, name))
         if len(labels) < 2:
             continue
         rows += [_row(name, labels[k], r[ids == k]) for k in range(len(labels))]
+        tests = np.unique(data["test"])
+        if name != "test" and tests.size > 1:        # the figures the interaction sentences cite
+            for test in tests:
+                m = data["test"] == test
+                rows += [_row(f"{name} ({test})", labels[k], r[m & (ids == k)]) for k in range(len(labels))
+                         if np.any(m & (ids == k))]
+    for part in slip_parts(data, r):
+        for kind in ("odd", "even"):
+            rows.append({"variable": f"{kind} in slip", "level": f"{part['test']}, Fz {part['load']} N",
+                         "n": part["n"], "bias_N": None, "rmse_N": part[f"{kind}_rms_N"]})
     return rows
 
 
@@ -209,13 +298,18 @@ def residual_structure(data: TireMeasurements, residual, *, min_share: float = 0
     measured = data.measured_force
     out = []
 
+    def outcome(share, p):
+        return combine([decide("share", share, min_share, ""),
+                        decide("p", -np.log10(max(p, 1e-300)), -np.log10(alpha), "")])
+
     def add(name, ids, mask, description):
         if mask.sum() < 4 or ids[mask].max() < 1:
             return
         share, p, means, counts = _bin_test(r[mask], ids[mask])
-        structured = bool(share >= min_share and p < alpha)
+        decided = outcome(share, p)
+        structured = decided == "yes"
         out.append({"variable": name, "share": float(share), "p_value": float(p), "structured": structured,
-                    "n": int(mask.sum()), "description": description() if structured else None})
+                    "outcome": decided, "n": int(mask.sum()), "description": description() if structured else None})
 
     s, a = data["slip_ratio"], data["slip_angle_deg"]
     if lon.any():
@@ -243,24 +337,27 @@ def residual_structure(data: TireMeasurements, residual, *, min_share: float = 0
         add("slip_angle_deg", full, ~lon, angle_text)
 
     everything = np.ones(len(r), dtype=bool)
-    variables = ["Fz_N", "vx_mps", "snow", "snow_depth_m", "test"]
-    variables += [c for c in data.extra_columns if c not in _SKIP_EXTRA]
+    variables = ["Fz_N", "vx_mps", "snow", "snow_depth_m", "test"] + condition_columns(data)
     nice = {"Fz_N": "load", "vx_mps": "speed", "snow": "snow type", "snow_depth_m": "snow depth", "test": "test"}
+    levels = {name: _levels(data[name], ids=_level_ids_of(data, name)) for name in variables}
+
+    def rms_text(name, ids, labels, rr):
+        """'RMS 60 N at 2000 N, 190 N at 6000 N': the residual tables' own figures."""
+        unit = _UNITS.get(name, "")
+        rms = [np.sqrt(np.mean(rr[ids == k] ** 2)) if np.any(ids == k) else np.nan for k in range(len(labels))]
+        return "RMS " + ", ".join(f"{v:.0f} N at {lab}{unit}" for lab, v in zip(labels, rms) if np.isfinite(v))
+
     for name in variables:
-        ids, labels = _levels(data[name])
+        ids, labels = levels[name]
         if len(labels) < 2:
             continue
 
         def text(ids=ids, labels=labels, name=name):
             means = np.array([np.mean(r[ids == k]) for k in range(len(labels))])
-            if data[name].dtype.kind in "US" or len(labels) < 3:
+            if data[name].dtype.kind in "US":
                 parts = ", ".join(f"{lab}: {m:+.0f} N" for lab, m in zip(labels, means))
-                return f"the bias differs by {nice.get(name, name)} ({parts})"
-            rho = stats.spearmanr(np.arange(len(labels)), np.abs(means))[0]
-            trend = "grows with" if rho > 0.5 else "falls with" if rho < -0.5 else "varies with"
-            unit = _UNITS.get(name, "")
-            return f"the error {trend} {nice.get(name, name)} (bias {means[0]:+.0f} N at {labels[0]}{unit} to " \
-                   f"{means[-1]:+.0f} N at {labels[-1]}{unit})"
+                return f"the mean error differs by {nice.get(name, name)} ({parts})"
+            return f"the mean error changes with {nice.get(name, name)} ({rms_text(name, ids, labels, r)})"
         add(name, ids, everything, text)
     # interactions: does the error's dependence on slip change with load, speed, snow, ...?
     for test_mask, slip, slip_name in ((lon, s, "slip_ratio"), (~lon, a, "slip_angle_deg")):
@@ -270,39 +367,48 @@ def residual_structure(data: TireMeasurements, residual, *, min_share: float = 0
         for name in variables:
             if name == "test":
                 continue
-            ids, labels = _levels(data[name][test_mask])
-            if len(labels) < 2:
+            ids, labels = levels[name]
+            ids = ids[test_mask]
+            if np.unique(ids).size < 2:
                 continue
             cells = slip_ids * len(labels) + ids
             share, p, cell_means = _interaction_test(r[test_mask], slip_ids, cells)
-            structured = bool(share >= min_share and p < alpha)
+            decided = outcome(share, p)
+            structured = decided == "yes"
             description = None
             if structured:
-                rr = r[test_mask]
-                slip_means = np.bincount(slip_ids, weights=rr) / np.maximum(np.bincount(slip_ids), 1)
-                dev = cell_means[cells] - slip_means[slip_ids]
-                per_level = np.array([np.sqrt(np.mean(dev[ids == k] ** 2)) for k in range(len(labels))])
-                worst = int(np.argmax(per_level))
-                rho = stats.spearmanr(np.arange(len(labels)), per_level)[0] if len(labels) >= 3 else 0.0
-                trend = (f", growing with {nice.get(name, name)}" if rho > 0.5 else
-                         f", falling with {nice.get(name, name)}" if rho < -0.5 else "")
-                unit = _UNITS.get(name, "")
-                description = (f"the error's dependence on {slip_name.replace('_deg', '').replace('_', ' ')} changes with "
-                               f"{nice.get(name, name)} (largest at {labels[worst]}{unit}: {per_level[worst]:.0f} N rms"
-                               f"{trend})")
+                test = "longitudinal" if slip_name == "slip_ratio" else "lateral"
+                description = (f"the error's shape along {slip_name.replace('_deg', '').replace('_', ' ')} differs "
+                               f"between {nice.get(name, name)} levels ({test} tests: "
+                               f"{rms_text(name, ids, labels, r[test_mask])})")
             out.append({"variable": f"{slip_name} x {name}", "share": float(share), "p_value": float(p),
-                        "structured": structured, "n": int(test_mask.sum()), "description": description})
+                        "structured": structured, "outcome": decided, "n": int(test_mask.sum()),
+                        "description": description})
     mean = float(np.mean(r))
     se = float(np.std(r) / np.sqrt(r.size))
     out.sort(key=lambda v: -v["share"])
     found = [v for v in out if v["structured"]]
     if found:
         summary = "; ".join(v["description"] for v in found)
+        parts = slip_parts(data, r)
+        for test, along in (("longitudinal", "slip ratio"), ("lateral", "slip angle")):
+            mine = [p for p in parts if p["test"] == test]
+            if not mine or not any(v["variable"].startswith(along.replace(" ", "_")) for v in found):
+                continue
+            odd = np.sqrt(np.mean([p["odd_rms_N"] ** 2 for p in mine]))
+            even = np.sqrt(np.mean([p["even_rms_N"] ** 2 for p in mine]))
+            summary += (f"; along {along} the error is mostly {'odd' if odd > even else 'even'} "
+                        f"(odd part {odd:.0f} N rms, even part {even:.0f} N rms)")
     else:
         summary = "no structure: the residual shows no systematic bias along slip, load, speed or snow"
     if abs(mean) > 4 * se and abs(mean) > 0.05 * np.sqrt(np.mean(r**2)):
         summary += f"; overall bias {mean:+.0f} N"
-    return {"structured": bool(found), "summary": summary, "mean_residual_N": mean, "variables": out}
+    loose = [v for v in out if v["outcome"] == "borderline"]
+    borderline = [{"variable": v["variable"], "share": v["share"], "min_share": min_share,
+                   "text": f"structure along {v['variable']}: share {100 * v['share']:.1f} % (limit "
+                           f"{100 * min_share:.0f} %), p = {v['p_value']:.2g} (limit {alpha:g})"} for v in loose]
+    return {"structured": bool(found), "structured_outcome": "yes" if found else ("borderline" if loose else "no"),
+            "summary": summary, "mean_residual_N": mean, "variables": out, "borderline": borderline}
 
 
 def _sweep_lines(ax, x, y, ids, color, **kw):
@@ -371,6 +477,52 @@ def plot_residuals(data: TireMeasurements, residual, path, title: str = "residua
             ax.set_ylabel(("Fx" if test == "longitudinal" else "Fy") + " measured - model [N]")
             ax.set_title(f"{test} tests, coloured by {label.split(' [')[0]}")
             ax.grid(alpha=0.3)
+    fig.suptitle(title)
+    fig.tight_layout()
+    save_figure(fig, path, dpi=110, close=True)
+    return path
+
+
+def plot_residual_change(data: TireMeasurements, before, after, noise_floor_N: float, path, *,
+                         title: str = "where the model fails", before_label: str = "base",
+                         after_label: str | None = None):
+    """Residual (measured - model) against slip, one panel per test and nominal load, with the noise band.
+
+    ``before`` (grey points) is the base model's residual, ``after`` (coloured) the best
+    candidate's (or ``None``); the band is +- ``noise_floor_N``, the diagnosis's noise floor. A
+    model that is right to the noise keeps its points inside the band; the shape of what leaves it
+    is the missing physics. Written atomically to ``path`` (any matplotlib format).
+    """
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from ..plots import save_figure
+    tests = [t for t in ("longitudinal", "lateral") if np.any(data["test"] == t)]
+    loads = data.load_levels()
+    labels = nominal_labels([np.mean(data["Fz_N"][loads == k]) for k in range(loads.max() + 1)])
+    n_loads = len(labels)
+    fig, axes = plt.subplots(len(tests), n_loads, figsize=(3.6 * n_loads + 0.6, 3.1 * len(tests) + 0.7),
+                             squeeze=False, sharey="row")
+    before = np.asarray(before, float)
+    after = None if after is None else np.asarray(after, float)
+    for i, test in enumerate(tests):
+        x_all = data["slip_ratio"] if test == "longitudinal" else data["slip_angle_deg"]
+        for k in range(n_loads):
+            ax = axes[i, k]
+            m = (data["test"] == test) & (loads == k)
+            x = x_all[m]
+            order = np.argsort(x, kind="stable")
+            ax.axhspan(-noise_floor_N, noise_floor_N, color="tab:green", alpha=0.15, lw=0,
+                       label=f"noise floor +-{noise_floor_N:.0f} N")
+            ax.axhline(0.0, color="k", lw=0.7)
+            ax.plot(x[order], before[m][order], ".", ms=3.5, color="0.45", label=before_label)
+            if after is not None:
+                ax.plot(x[order], after[m][order], ".", ms=3.5, color="tab:red", label=after_label or "best")
+            ax.set_title(f"{test}, Fz {labels[k]} N", fontsize=9)
+            ax.set_xlabel("slip ratio [-]" if test == "longitudinal" else "slip angle [deg]")
+            ax.grid(alpha=0.3)
+        axes[i, 0].set_ylabel(("Fx" if test == "longitudinal" else "Fy") + " measured - model [N]")
+    axes[0, -1].legend(fontsize=7, loc="best")
     fig.suptitle(title)
     fig.tight_layout()
     save_figure(fig, path, dpi=110, close=True)

@@ -16,10 +16,10 @@ whole runs in place of sweeps:
 4. A candidate is *significant* when the nested F-test on the full fit gives ``p < alpha / m``
    (not for a replacing candidate), the held-out gain ``e_base^2 - e_cand^2`` averaged per block
    of ``block_s`` (0.5 s) of a run has ``t > t_0.95(B - 1)`` over the B blocks, the CV RMSE falls
-   by ``min_improvement`` (2 %) and BIC falls; it *explains* the residual when it also removes
-   ``min_explained`` (50 %) of the base's CV mean square above the noise floor (about 1: the
-   residuals are in units of sensor noise). ``missing_effect`` is the explaining candidate with
-   the lowest CV RMSE, or ``None``.
+   by ``min_improvement`` (2 %) and BIC falls; it *explains* the residual when its CV error is
+   within ``noise_factor`` (1.5) of the noise floor (about 1: the residuals are in units of sensor
+   noise). The loop and the verdict (margins, ties, borderline decisions) are the rig
+   diagnosis's, :mod:`vehsim.analysis.verdict`; vehicle runs have no residual-structure analysis.
 5. Look-alikes: a significant candidate the best does not beat beyond the block scatter is
    ambiguous; the signatures (:func:`vehsim.analysis.diagnosis.signature`) say in what the two
    differ, and the variety of the runs (loads, snow conditions, speeds, slips, braking/traction,
@@ -42,8 +42,8 @@ import numpy as np
 from scipy import stats
 
 from .candidates import Condition, add_candidates, applicable_candidates, get_candidates, model_builder
-from .diagnosis import (_without_effect, f_test_p, look_alikes, paired_gain_t, rank_candidates, separation_advice,
-                        significance_reasons)
+from .diagnosis import _without_effect, f_test_p, separation_advice, signature_separator
+from .verdict import EXPLAIN_FACTOR, candidate_loop, judge, plausible_bounds
 from .fit import noise_floor
 from .vehicle_fit import VehicleFitProblem, refit_chord, result_from, screen_parameters, solve_vehicle
 
@@ -147,6 +147,9 @@ class VehicleDiagnosis:
     seconds: float = 0.0
     replays: int = 0
     fits: dict = field(default_factory=dict, repr=False)
+    tied_with: list = field(default_factory=list)
+    borderline: list = field(default_factory=list)
+    decisions: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
         return {
@@ -158,7 +161,8 @@ class VehicleDiagnosis:
             "runs": self.runs, "noise_floor": self.noise_floor, "error_unit": "sensor noise (normalised RMS)",
             "candidates": self.candidates, "skipped": self.skipped, "missing_effect": self.missing_effect,
             "nothing_missing": self.nothing_missing, "ambiguous_with": self.ambiguous_with,
-            "separation": self.separation, "verdict": self.verdict, "replays": self.replays,
+            "separation": self.separation, "verdict": self.verdict, "tied_with": self.tied_with,
+            "borderline": self.borderline, "decisions": self.decisions, "replays": self.replays,
             "seconds": self.seconds,
         }
 
@@ -187,7 +191,7 @@ def _fold_rmse(held, problem, folds):
 
 def diagnose_vehicle(tests, base="double", candidates=None, effects=(), *, base_params=None, fit_base: bool = True,
                      folds: int | None = None, starts: int = 2, alpha: float = 0.01, min_improvement: float = 0.02,
-                     min_explained: float = 0.5, within_noise: float = 1.3, block_s: float = 0.5,
+                     noise_factor: float = EXPLAIN_FACTOR, block_s: float = 0.5,
                      max_nfev: int = 30, cv_iterations: int = 3, engine: str = "auto",
                      progress: bool = False) -> VehicleDiagnosis:
     """Find the tire effect missing from ``base`` in vehicle tests, or report that none is.
@@ -210,8 +214,9 @@ def diagnose_vehicle(tests, base="double", candidates=None, effects=(), *, base_
         Most folds (default 6; one run per fold when there are fewer runs).
     starts : int
         Starts of each candidate's full fit (base optimum, then its own parameters at 15 %, 50 %).
-    alpha, min_improvement, min_explained, within_noise
-        As :func:`vehsim.analysis.diagnosis.diagnose`.
+    alpha, min_improvement, noise_factor
+        As :func:`vehsim.analysis.diagnosis.diagnose` (decisions and margins of
+        :mod:`vehsim.analysis.verdict`, shared with the rig diagnosis).
     block_s : float
         Length of the blocks of the paired held-out test [s].
     max_nfev : int
@@ -249,87 +254,68 @@ def diagnose_vehicle(tests, base="double", candidates=None, effects=(), *, base_
 
     present = base_problem.base_models[next(iter(base_problem.base_models))].effect_names
     cands, skipped = applicable_candidates(cands, present, base_name)
-    m = max(len(cands), 1)
     bar.total += len(cands) * (1 + K)
     bar.refresh()
     t_crit = float(stats.t.ppf(0.95, max(n_blocks - 1, 1)))
-    rows, fits = [], {}
-    replays = base_problem.replays
-    for cand in cands:
-        builder = add_candidates(base_builder, [cand])
-        problem = VehicleFitProblem(tests, builder, _without_effect(fixed, cand.replaces), engine)
+    replays = [base_problem.replays]
+    condition = Condition(*tests[0].condition)
+
+    def fit_candidate(cand):
+        problem = VehicleFitProblem(tests, add_candidates(base_builder, [cand]), _without_effect(fixed, cand.replaces),
+                                    engine)
         own_all = [k for k in problem.table if k.startswith(cand.name + ".")]
         own, _ = problem.identifiable(own_all, base_start)
         if own_all and not own:
             bar.update(1 + K)
-            replays += problem.replays
-            skipped.append({"effect": cand.name, "reason": "no effect on these runs (moving its parameters does not "
-                                                           "change any replayed signal beyond the noise)"})
-            continue
+            replays.append(problem.replays)
+            return ("no effect on these runs (moving its parameters does not change any replayed signal beyond the "
+                    "noise)")
         names = [k for k in base_names if k in problem.table] + own
         cstart = problem.defaults() | {k: v for k, v in base_start.items() if k in problem.table}
         lo, hi = problem.bounds(own)
         extra = [cstart | dict(zip(own, lo + f * (hi - lo))) for f in (0.15, 0.5)][:max(starts - 1, 0)]
         cvalues, cres = solve_vehicle(problem, names, cstart, extra_starts=extra, max_nfev=max_nfev)
         fit = result_from(problem, names, cvalues, cres, {}, time.perf_counter(), identifiability=False)
-        fits[cand.name] = fit
         bar.update()
+        return fit, (problem, names, cvalues, cres)
+
+    def cross_validate_candidate(cand, fit, context):
+        problem, names, cvalues, cres = context
         cv, held_c = _cross_validate(problem, fold, names, cvalues, cres, bar.update, cv_iterations)
-        replays += problem.replays
-        p_value = (f_test_p(base_fit.rss, fit.rss, fit.n_params - base_fit.n_params, fit.n, fit.n_params)
-                   if cand.replaces is None else None)
-        t = paired_gain_t(base_held, held_c, blocks)
-        gain = 1.0 - cv / base_cv if base_cv > 0 else 0.0
-        reasons = significance_reasons(p_value, alpha / m, t, t_crit, gain, min_improvement, fit.bic < base_fit.bic)
-        rows.append({
-            "effect": cand.name, "replaces": cand.replaces, "model": problem.model_name, "source": cand.source,
-            "description": cand.description, "rmse": fit.rmse, "cv_rmse": cv,
-            "params": {k: v for k, v in fit.params.items() if k.startswith(cand.name + ".")},
-            "stderr": {k: v for k, v in fit.stderr.items() if k.startswith(cand.name + ".")},
-            "base_params": {k: v for k, v in fit.params.items() if not k.startswith(cand.name + ".")},
-            "rmse_by_signal": fit.rmse_by_signal, "n_params": fit.n_params, "aic": fit.aic, "bic": fit.bic,
-            "delta_bic": fit.bic - base_fit.bic, "f_test_p": p_value, "cv_block_t": float(np.clip(t, -1e9, 1e9)),
-            "cv_fold_rmse": _fold_rmse(held_c, problem, fold), "cv_improvement": gain,
-            "significant": not reasons, "not_significant_because": reasons, "_held": held_c,
-        })
+        replays.append(problem.replays)
+        return cv, held_c
+
+    def f_test(smaller, larger):
+        return f_test_p(smaller.rss, larger.rss, larger.n_params - smaller.n_params, larger.n, larger.n_params)
+
+    rows, fits, more_skipped = candidate_loop(
+        cands, fit_candidate, cross_validate_candidate, base_fit=base_fit, base_cv=base_cv, base_held=base_held,
+        blocks=blocks, f_test=f_test, alpha=alpha, min_improvement=min_improvement, t_crit=t_crit,
+        cv_key="cv_rmse", rmse_key="rmse", fold_rmse=lambda held: _fold_rmse(held, base_problem, fold),
+        plausible_of=lambda cand: plausible_bounds(cand.effect(condition)))
+    skipped += more_skipped
     bar.close()
-    floor = min([noise_floor(base_fit.residual, series)] + [noise_floor(f.residual, series) for f in fits.values()])
-    _, partial, best = rank_candidates(rows, base_cv, floor, min_explained, "cv_rmse")
-    ambiguous, separation = [], []
-    condition = Condition(*tests[0].condition)
-    if best is not None:
-        variety = vehicle_variety(base_problem, base_start)
-        ambiguous, separation = look_alikes(best, [r for r in rows if r["significant"] and r is not best], cands,
-                                            condition, blocks, t_crit, min_improvement, "cv_rmse",
-                                            lambda a, b: separating_run(a, b, variety))
-    for r in rows:
-        del r["_held"]
-    if best is not None:
-        what = (f"{best['effect']} in place of {best['replaces']} ({best['model']})" if best["replaces"]
-                else best["effect"])
-        test = f"F-test p = {best['f_test_p']:.2g}, " if best["f_test_p"] is not None else "not nested, no F-test; "
-        verdict = (f"missing effect: {what} (CV RMSE {base_cv:.3g} -> {best['cv_rmse']:.3g} x sensor noise, "
-                   f"{test}block t = {best['cv_block_t']:.1f}; noise floor {floor:.3g})")
-        if ambiguous:
-            verdict += ("; but the runs cannot tell it from " + ", ".join(ambiguous) + ": "
-                        + "; ".join(e["suggestion"] for e in separation if not e["separable"]))
-    elif partial:
-        verdict = ("no candidate explains the residual (" + "; ".join(
-            f"{r['effect']} improves it significantly but removes only {100 * r['explained_fraction']:.0f} % of the "
-            "error above the noise floor" for r in partial) + ")")
-    elif base_cv <= within_noise * floor:
-        verdict = (f"nothing missing: the base model replays the runs within noise (CV RMSE {base_cv:.3g} x sensor "
-                   f"noise, noise floor {floor:.3g}) and no candidate improves it significantly")
-    else:
-        verdict = (f"no candidate explains the residual, yet the error (CV RMSE {base_cv:.3g} x sensor noise) is well "
-                   f"above the noise floor ({floor:.3g}); try your own effect (--effect FILE.py:NAME) or check the "
-                   "runs' inputs (torques, steer) and the vehicle file")
-    nothing_missing = best is None and not partial and base_cv <= within_noise * floor
+    # one noise floor, from the base fit's residual (docs/diagnosis.md)
+    floor = noise_floor(base_fit.residual, series)
+    variety = {}
+
+    def advise(a, b):
+        if not variety:
+            variety.update(vehicle_variety(base_problem, base_start))
+        return separating_run(a, b, variety)
+
+    judgement = judge(rows, base_cv=base_cv, floor=floor, cv_key="cv_rmse", unit=" x sensor noise",
+                      data_word="the runs", t_crit=t_crit, min_improvement=min_improvement, structure=None,
+                      structure_after=lambda row: None, settle_more="repeat the runs",
+                      separate=signature_separator(cands, condition, blocks, advise), within_factor=noise_factor,
+                      fits_text="replays the runs")
     runs = [{"name": t.name, "kind": t.kind, "samples": len(t), "condition": list(t.condition),
              "fold": int(fold[i]), "compared": t.compared, "sensor_noise": t.noise} for i, t in enumerate(tests)]
     return VehicleDiagnosis(
         base=base_name, base_fit=base_fit, base_cv_rmse=base_cv,
         base_fold_rmse=_fold_rmse(base_held, base_problem, fold), candidates=rows,
-        missing_effect=best["effect"] if best else None, ambiguous_with=ambiguous, separation=separation,
-        noise_floor=floor, n_runs=len(tests), n_folds=K, verdict=verdict, runs=runs, skipped=skipped,
-        nothing_missing=nothing_missing, seconds=time.perf_counter() - t0, replays=replays, fits=fits)
+        missing_effect=judgement.missing_effect, ambiguous_with=judgement.ambiguous_with,
+        separation=judgement.separation, noise_floor=floor, n_runs=len(tests), n_folds=K, verdict=judgement.verdict,
+        runs=runs, skipped=skipped, nothing_missing=judgement.nothing_missing, seconds=time.perf_counter() - t0,
+        replays=sum(replays), fits=fits, tied_with=judgement.tied_with, borderline=judgement.borderline,
+        decisions=judgement.decisions)

@@ -229,7 +229,8 @@ def _run_residuals(args):
     print(f"residuals of {name} ({'fitted' if not args.no_fit else 'as given'}): measured - model [N]")
     print(f"  {'variable':<14} {'level':<28} {'n':>6} {'bias':>9} {'RMSE':>9}")
     for r in regions:
-        print(f"  {r['variable']:<14} {r['level']:<28} {r['n']:>6d} {r['bias_N']:>9.1f} {r['rmse_N']:>9.1f}")
+        bias = f"{r['bias_N']:>9.1f}" if r["bias_N"] is not None else f"{'-':>9}"
+        print(f"  {r['variable']:<14} {r['level']:<28} {r['n']:>6d} {bias} {r['rmse_N']:>9.1f}")
     print(("structured: " if structure["structured"] else "") + structure["summary"])
     for f in figures:
         print(f"figure: {f}")
@@ -238,7 +239,7 @@ def _run_residuals(args):
 
 def _run_diagnose(args):
     from ..analysis.diagnosis import diagnose
-    from ..analysis.residuals import plot_fit
+    from ..analysis.residuals import plot_residual_change
     max_samples = _check_max_samples(args)
     data = _load(args)
     params = _params(args.params)
@@ -248,10 +249,15 @@ def _run_diagnose(args):
                       fit_base=not args.fixed_base, folds=args.folds, starts=args.starts, loss=args.loss,
                       seed=args.seed, max_samples=max_samples, progress=_show_progress(args))
     if args.plot:
-        best = result.fits.get(result.missing_effect) if result.missing_effect else None
-        shown = best if best is not None else result.base_fit
-        plot_fit(data, shown.predicted, args.plot, title=f"{shown.model} on {Path(args.data).name} "
-                 f"(RMSE {shown.rmse_N:.0f} N)", label=shown.model)
+        # where the model fails: the residual before and after the best candidate, with the noise band
+        top = result.candidates[0]["effect"] if result.candidates and result.candidates[0]["significance"] != "no" \
+            else None
+        best = result.fits.get(top) if top else None
+        plot_residual_change(
+            data, result.base_fit.residual, None if best is None else best.residual, result.noise_floor_N, args.plot,
+            title=f"{Path(args.data).name}: measured - model (noise floor {result.noise_floor_N:.0f} N)",
+            before_label=f"{result.base} (RMSE {result.base_fit.rmse_N:.0f} N)",
+            after_label=None if best is None else f"{best.model} (RMSE {best.rmse_N:.0f} N)")
     if args.json:
         _print_json({"data": data.report.to_dict(), **result.to_dict(), "plot": args.plot})
         return 0
@@ -263,7 +269,10 @@ def _run_diagnose(args):
     _print_identifiability(result.base_fit.identifiability, heading="base identifiability:", indent="  ")
     print(f"  {'candidate':<30} {'RMSE':>8} {'CV RMSE':>8} {'gain':>7} {'F-test p':>9} {'t':>6}  verdict")
     for c in result.candidates:
-        verdict = "explains" if c["explains"] else ("partial" if c["significant"] else "n.s.")
+        verdict = ("explains" if c["explains"] else "n.s." if c["significance"] == "no" else
+                   "implausible" if c["plausibility"] == "no" else
+                   "borderline" if "borderline" in (c["significance"], c["explanation"], c["plausibility"]) else
+                   "partial")
         label = f"{c['replaces']}->{c['effect']}" if c.get("replaces") else c["effect"]
         p_text = f"{c['f_test_p']:>9.2g}" if c["f_test_p"] is not None else f"{'not nested':>9}"
         print(f"  {label:<30} {c['rmse_N']:>8.1f} {c['cv_rmse_N']:>8.1f} {100 * c['cv_improvement']:>6.1f}% "
@@ -271,6 +280,8 @@ def _run_diagnose(args):
     for s in result.skipped:
         print(f"  {s['effect']:<30} skipped: {s['reason']}")
     print(result.verdict)
+    for b in result.borderline:
+        print(f"  borderline{' (' + b['effect'] + ')' if b['effect'] else ''}: {b['text']}; to settle: {b['settle']}")
     print(f"missing_effect: {result.missing_effect}")
     return 0
 
@@ -371,7 +382,8 @@ def register(subparsers) -> None:
                                         "bulldozing, digging, offset, rolling_resistance)")
     p.add_argument("--fixed-base", action="store_true", help="hold the --params base values, fit only the effects")
     p.add_argument("--folds", type=int, default=5, help="cross-validation folds (default 5)")
-    p.add_argument("--plot", metavar="FILE", help="figure of the data and the best model")
+    p.add_argument("--plot", metavar="FILE", help="figure of the residual (measured - model) against slip per load, "
+                                                  "base and best candidate, with the noise band")
     p.set_defaults(func=_run_diagnose, outputs={"plot": "figure"})
 
     p = subparsers.add_parser("ladder", help="add effects one at a time and show the error after each",

@@ -1,0 +1,434 @@
+"""The decisions of a diagnosis, each with its margin, and the verdict text: one loop and one writer.
+
+Rig (:func:`vehsim.analysis.diagnosis.diagnose`) and vehicle
+(:func:`vehsim.analysis.vehicle_diagnosis.diagnose_vehicle`) diagnoses run the same candidate loop
+(:func:`candidate_loop`, which takes the fit and the cross-validation of a candidate as functions,
+so each side keeps its own fold plan) and the same judgement (:func:`judge`).
+
+Margin rule (docs/diagnosis.md, "Decisions and their margins"): every decision compares a
+statistic with a threshold. It is *clear* when the statistic lies outside the band
+``[threshold / (1 + MARGIN), threshold * (1 + MARGIN)]`` (``MARGIN`` = 20 %), and *borderline*
+inside it. The statistics, all positive: the block t of the held-out gain, the relative fall of the
+CV error, ``-log10 p`` of the F-test, the CV error over the noise floor, the residual structure's
+share and ``-log10 p``; for "explains" and "within noise" the excess of the CV error over the noise
+floor, ``CV / floor - 1``, against ``EXPLAIN_FACTOR - 1`` (borderline for CV / floor in 1.42-1.6).
+Two exceptions: the BIC difference (threshold 0) is borderline within 2
+(Kass & Raftery 1995: "not worth more than a bare mention"), and a parameter is borderline
+plausible within 2 standard errors (at least 5 % of the range) of its plausible range's edge.
+A borderline decision is reported with its figure and the measurement that would settle it, never
+decided silently. Candidates whose CV errors differ by less than ``TIE_RTOL`` are *tied*: they are
+ordered by the stated tie rule (fewer fitted parameters, then the order of the candidate list)
+and reported as a tie.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["MARGIN", "TIE_RTOL", "EXPLAIN_FACTOR", "BIC_MARGIN", "Decision", "decide", "combine",
+           "significance", "plausibility", "PLAUSIBLE_FALLBACK", "plausible_bounds", "candidate_loop",
+           "rank_with_ties", "judge", "fmt", "paired_gain_t", "t_stat", "Judgement"]
+
+#: Relative half-width of the borderline band around every threshold (a statistic within 20 %).
+MARGIN = 0.2
+#: Candidates whose CV errors differ by less than this fraction are tied (the same prediction).
+TIE_RTOL = 1e-3
+#: A candidate *explains* the residual (and a base is *within noise*) when its CV error is at most
+#: this multiple of the noise floor.
+EXPLAIN_FACTOR = 1.5
+#: |delta BIC| below this is borderline.
+BIC_MARGIN = 2.0
+
+#: Plausible parameter ranges used until an effect declares ``plausible_bounds`` itself:
+#: "effect.field" -> (low, high). Digging: the claw edges are block and sipe edges; 40 per metre
+#: is one edge per 25 mm block pitch (thesis, Sec. 5.5 and appendix), 200 per metre a sipe every
+#: 5 mm, the densest siping of winter treads; 10 per metre is a block every 100 mm.
+PLAUSIBLE_FALLBACK: dict[str, tuple[float, float]] = {
+    "digging.edge_density_per_m": (10.0, 200.0),
+}
+
+
+def paired_gain_t(held_out_a, held_out_b, blocks) -> float:
+    """t statistic of the gain ``e_a^2 - e_b^2`` of model b over model a, blocks as units.
+
+    Positive when b predicts the held-out data better; a cluster-robust paired t-test: the gain
+    is averaged per block and ``t = mean / (sd / sqrt(n_blocks))`` over blocks.
+    """
+    d = np.asarray(held_out_a) ** 2 - np.asarray(held_out_b) ** 2
+    per_block = np.bincount(blocks, weights=d) / np.maximum(np.bincount(blocks), 1)
+    return t_stat(per_block)
+
+
+def t_stat(d) -> float:
+    """One-sample t statistic of ``d`` (0 for fewer than 2 values, +-inf for zero scatter)."""
+    d = np.asarray(d, float)
+    if d.size < 2:
+        return 0.0
+    sd = float(np.std(d, ddof=1))
+    mean = float(np.mean(d))
+    if sd == 0:
+        return np.inf if mean > 0 else (-np.inf if mean < 0 else 0.0)
+    return mean / (sd / np.sqrt(d.size))
+
+
+def fmt(x: float) -> str:
+    """A figure for the verdict text: no decimals from 10 on, else 3 significant digits."""
+    return f"{x:.0f}" if abs(x) >= 10 else f"{x:.3g}"
+
+
+@dataclass(frozen=True)
+class Decision:
+    """One decision: ``outcome`` is ``"yes"``, ``"no"`` or ``"borderline"``."""
+
+    name: str
+    outcome: str
+    statistic: float
+    threshold: float
+    text: str
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "outcome": self.outcome, "statistic": _finite(self.statistic),
+                "threshold": _finite(self.threshold), "text": self.text}
+
+
+def _finite(x):
+    x = float(x)
+    return float(np.clip(x, -1e300, 1e300)) if not np.isnan(x) else None
+
+
+def decide(name: str, statistic: float, threshold: float, text: str, *, higher_passes: bool = True,
+           margin: float = MARGIN) -> Decision:
+    """``yes`` when the statistic passes the (positive) threshold beyond the band, ``no`` when it fails
+    beyond it, ``borderline`` within ``[threshold / (1 + margin), threshold (1 + margin)]``."""
+    s, c = float(statistic), float(threshold)
+    if c / (1 + margin) < s < c * (1 + margin):
+        outcome = "borderline"
+    else:
+        outcome = "yes" if (s > c) == higher_passes else "no"
+    return Decision(name, outcome, s, c, text)
+
+
+def combine(decisions) -> str:
+    """All must pass: ``no`` if any clearly fails, else ``borderline`` if any is, else ``yes``."""
+    outcomes = [d.outcome for d in decisions]
+    return "no" if "no" in outcomes else ("borderline" if "borderline" in outcomes else "yes")
+
+
+def significance(p_value, p_limit, t, t_crit, gain, min_improvement, delta_bic) -> list[Decision]:
+    """The four significance decisions of a candidate (module docstring of ``diagnosis``).
+
+    ``p_value`` is ``None`` for a candidate that is not nested in the base (no F-test).
+    """
+    out = []
+    if p_value is not None:
+        lp = -np.log10(max(float(p_value), 1e-300))
+        out.append(decide("f_test", lp, -np.log10(p_limit), f"F-test p = {p_value:.2g} (limit {p_limit:.2g})"))
+    out.append(decide("block_t", max(float(t), 0.0), t_crit, f"block t = {t:.2f} (limit {t_crit:.2f})"))
+    out.append(decide("cv_gain", max(float(gain), 0.0), min_improvement,
+                      f"CV error falls by {100 * gain:.1f} % (limit {100 * min_improvement:.0f} %)"))
+    bic_outcome = "borderline" if abs(delta_bic) < BIC_MARGIN else ("yes" if delta_bic < 0 else "no")
+    out.append(Decision("bic", bic_outcome, float(delta_bic), 0.0, f"BIC changes by {delta_bic:+.1f}"))
+    return out
+
+
+def _reasons(decisions) -> list[str]:
+    return [("borderline: " if d.outcome == "borderline" else "") + d.text for d in decisions if d.outcome != "yes"]
+
+
+def plausible_bounds(effect) -> dict[str, tuple[float, float]]:
+    """``field -> (low, high)``: the effect's ``plausible_bounds``, else :data:`PLAUSIBLE_FALLBACK`."""
+    own = dict(getattr(effect, "plausible_bounds", None) or {})
+    if own:
+        return own
+    name = getattr(effect, "name", "")
+    return {k.split(".", 1)[1]: v for k, v in PLAUSIBLE_FALLBACK.items() if k.split(".", 1)[0] == name}
+
+
+_UNIT_SUFFIXES = (("_per_m", " per m"), ("_mps", " m/s"), ("_N", " N"), ("_m", " m"), ("_rad", " rad"))
+
+
+def _quantity(field: str) -> tuple[str, str]:
+    """``"edge_density_per_m"`` -> ``("edge density", " per m")``."""
+    for suffix, unit in _UNIT_SUFFIXES:
+        if field.endswith(suffix):
+            return field[: -len(suffix)].replace("_", " "), unit
+    return field.replace("_", " "), ""
+
+
+def plausibility(effect_name: str, params: dict, stderr: dict, bounds: dict) -> list[Decision]:
+    """One decision per declared plausible range: is the fitted value inside it?
+
+    Borderline within ``max(2 SE, 5 % of the range)`` of an edge (inside or out).
+    """
+    out = []
+    for field, (lo, hi) in bounds.items():
+        key = f"{effect_name}.{field}"
+        if key not in params:
+            continue
+        v = float(params[key])
+        se = stderr.get(key)
+        band = max(2.0 * float(se) if se is not None else 0.0, 0.05 * (hi - lo))
+        distance = min(v - lo, hi - v)           # > 0 inside, < 0 outside
+        outcome = "borderline" if abs(distance) < band else ("yes" if distance > 0 else "no")
+        label, unit = _quantity(field)
+        text = f"{label} {v:.3g}{unit} (plausible {lo:g}-{hi:g})"
+        out.append(Decision(f"plausible:{field}", outcome, v, lo if v < lo + 0.5 * (hi - lo) else hi, text))
+    return out
+
+
+def candidate_loop(candidates, fit_candidate, cross_validate, *, base_fit, base_cv, base_held, blocks, f_test,
+                   alpha, min_improvement, t_crit, cv_key, rmse_key, fold_rmse, plausible_of):
+    """Fit, cross-validate and test every candidate against the base.
+
+    Parameters
+    ----------
+    candidates : list of Candidate
+    fit_candidate : callable
+        ``fit_candidate(candidate) -> (fit, context)`` or a ``str`` (the reason it is skipped).
+        ``fit`` has ``params``, ``stderr``, ``n_params``, ``aic``, ``bic`` and the ``rmse_key`` attribute.
+    cross_validate : callable
+        ``cross_validate(candidate, fit, context) -> (cv, held_out)`` on the caller's fold plan.
+    base_fit, base_cv, base_held
+        The base's fit, CV error and held-out residuals on the same folds.
+    blocks : ndarray
+        Block id of every held-out residual (the units of the paired t-test).
+    f_test : callable
+        ``f_test(base_fit, fit) -> p`` of the nested F-test (called for added, not replacing, effects).
+    alpha, min_improvement, t_crit : float
+    cv_key, rmse_key : str
+        Row keys of the CV error and the in-sample error (``"cv_rmse_N"``/``"rmse_N"`` on a rig).
+    fold_rmse : callable
+        ``fold_rmse(held) -> list`` per fold.
+    plausible_of : callable
+        ``plausible_of(candidate) -> {field: (low, high)}``.
+
+    Returns
+    -------
+    rows : list of dict
+    fits : dict
+        Candidate name -> fit.
+    skipped : list of dict
+    """
+    rows, fits, skipped = [], {}, []
+    m = max(len(candidates), 1)
+    for order, cand in enumerate(candidates):
+        outcome = fit_candidate(cand)
+        if isinstance(outcome, str):
+            skipped.append({"effect": cand.name, "reason": outcome})
+            continue
+        fit, context = outcome
+        cv, held = cross_validate(cand, fit, context)
+        fits[cand.name] = fit
+        p_value = f_test(base_fit, fit) if cand.replaces is None else None
+        t = paired_gain_t(base_held, held, blocks)
+        gain = 1.0 - cv / base_cv if base_cv > 0 else 0.0
+        tests = significance(p_value, alpha / m, t, t_crit, gain, min_improvement, fit.bic - base_fit.bic)
+        sig = combine(tests)
+        own = lambda d: {k: v for k, v in d.items() if k.startswith(cand.name + ".")}  # noqa: E731
+        plaus = plausibility(cand.name, fit.params, fit.stderr, plausible_of(cand))
+        rows.append({
+            "effect": cand.name, "replaces": cand.replaces, "model": getattr(fit, "model", cand.name),
+            "source": cand.source, "description": cand.description,
+            rmse_key: float(getattr(fit, rmse_key)), cv_key: float(cv),
+            "params": own(fit.params), "stderr": own(fit.stderr),
+            "base_params": {k: v for k, v in fit.params.items() if not k.startswith(cand.name + ".")},
+            "n_params": fit.n_params, "aic": fit.aic, "bic": fit.bic, "delta_bic": fit.bic - base_fit.bic,
+            "f_test_p": p_value, "cv_block_t": float(np.clip(t, -1e9, 1e9)), "cv_fold_" + rmse_key: fold_rmse(held),
+            "cv_improvement": gain, "significance": sig, "significant": sig == "yes",
+            "not_significant_because": _reasons(tests), "plausibility": combine(plaus) if plaus else "yes",
+            "plausible_ranges": [d.to_dict() for d in plaus], "_held": held, "_order": order,
+            "_decisions": tests + plaus,
+        })
+    return rows, fits, skipped
+
+
+def rank_with_ties(rows, cv_key: str) -> list[list[dict]]:
+    """Sort rows by CV error; rows within :data:`TIE_RTOL` of a group's first are one tie group,
+    ordered by the tie rule (fewer fitted parameters, then the candidate list's order)."""
+    rows.sort(key=lambda r: r[cv_key])
+    groups: list[list[dict]] = []
+    for r in rows:
+        if groups and r[cv_key] <= groups[-1][0][cv_key] * (1 + TIE_RTOL):
+            groups[-1].append(r)
+        else:
+            groups.append([r])
+    for g in groups:
+        g.sort(key=lambda r: (r["n_params"], r["_order"]))
+    rows[:] = [r for g in groups for r in g]
+    return groups
+
+
+@dataclass
+class Judgement:
+    """What :func:`judge` decided; fields go into the diagnosis reports."""
+
+    missing_effect: str | None
+    best: dict | None
+    tied_with: list
+    ambiguous_with: list
+    separation: list
+    nothing_missing: bool
+    borderline: list
+    verdict: str
+    decisions: list
+
+
+def judge(rows, *, base_cv, floor, cv_key, unit, data_word, t_crit, min_improvement, structure, structure_after,
+          separate, settle_more, within_factor=EXPLAIN_FACTOR, base_label="the base model",
+          fits_text="matches the data") -> Judgement:
+    """Rank the candidate rows (ties explicit) and make the verdict's decisions with their margins.
+
+    Parameters
+    ----------
+    rows : list of dict
+        From :func:`candidate_loop` (``_held`` still attached; removed here).
+    base_cv, floor : float
+        The base's CV error and the noise floor (one figure, docs/diagnosis.md).
+    cv_key, unit, data_word : str
+        ``"cv_rmse_N"``, ``" N"``, ``"the data"`` on a rig; ``"cv_rmse"``, ``" x sensor noise"``,
+        ``"the runs"`` for vehicle tests.
+    t_crit, min_improvement : float
+        The separation rule of look-alikes (as significance).
+    structure : dict or None
+        The base residual's structure (:func:`vehsim.analysis.residuals.residual_structure`), with
+        ``structured_outcome``; ``None`` where none is computed.
+    structure_after : callable
+        ``structure_after(row) -> dict or None``, the structure left by a candidate.
+    separate : callable
+        ``separate(best_row, other_row) -> (block_t, signatures, suggestion)``.
+    settle_more : str
+        The measurement that settles a borderline statistic ("repeat the sweeps", "repeat the runs").
+    """
+    groups = rank_with_ties(rows, cv_key)
+    decisions: list[dict] = []
+    borderline: list[dict] = []
+
+    def note(effect, d: Decision, settle: str):
+        entry = {"effect": effect, **d.to_dict()}
+        decisions.append(entry)
+        if d.outcome == "borderline":
+            borderline.append({**entry, "settle": settle})
+
+    def ratio_text(cv):
+        return f"CV {fmt(cv)}{unit} vs floor {fmt(floor)}{unit}"
+
+    for r in rows:
+        ratio = r[cv_key] / floor if floor > 0 else np.inf
+        # the statistic is the excess over the floor, CV / floor - 1, against within_factor - 1
+        r["_explains"] = decide("explains", ratio - 1.0, within_factor - 1.0,
+                                f"{ratio_text(r[cv_key])} (limit {within_factor:g} x floor)", higher_passes=False)
+        r["cv_over_floor"] = float(ratio)
+        r["explanation"] = r["_explains"].outcome if r["significance"] != "no" else "no"
+        r["explains"] = bool(r["significance"] == "yes" and r["explanation"] == "yes" and r["plausibility"] == "yes")
+        excess = base_cv**2 - floor**2
+        r["explained_fraction"] = float(1.0 - (r[cv_key] ** 2 - floor**2) / excess) if excess > 0 else 0.0
+
+    significant = [r for r in rows if r["significance"] != "no"]
+    top = significant[0] if significant else None
+    for r in significant:         # the decisions that shape the verdict, borderline ones reported
+        shown = r["_decisions"] + [r["_explains"]] if r is top else (
+            r["_decisions"] if r["significance"] == "borderline" else [])
+        for d in shown:
+            if r is not top and d.name.startswith("plausible:"):
+                continue
+            note(r["effect"], d, f"check it against the tire ({d.text})" if d.name.startswith("plausible:") else
+                 (f"{settle_more} to measure the noise floor directly, or add the effect that explains the rest"
+                  if d.name == "explains" else settle_more))
+    tied = []
+    if top is not None:
+        group = next(g for g in groups if top in g)
+        tied = [r["effect"] for r in group if r is not top and r["significance"] != "no"]
+    ambiguous, separation = [], []
+    if top is not None:
+        for r in significant[1:]:
+            t, sigs, suggestion = separate(top, r)
+            rel = r[cv_key] / top[cv_key] - 1.0
+            parts = [decide("separable_t", max(t, 0.0), t_crit, f"block t = {t:.2f} (limit {t_crit:.2f})"),
+                     decide("separable_gain", max(rel, 0.0), min_improvement,
+                            f"CV error {100 * rel:.1f} % higher (limit {100 * min_improvement:.0f} %)")]
+            if r["effect"] in tied:
+                parts = [Decision("tie", "no", 0.0, TIE_RTOL, f"tied: CV {fmt(r[cv_key])}{unit} each")]
+            outcome = combine(parts)
+            entry = {"effects": [top["effect"], r["effect"]], "separable": outcome == "yes", "outcome": outcome,
+                     cv_key: [top[cv_key], r[cv_key]], "block_t": float(np.clip(t, -1e9, 1e9)),
+                     "signatures": sigs, "tied": r["effect"] in tied}
+            if outcome != "yes":
+                entry["suggestion"] = suggestion
+            if outcome == "no":
+                ambiguous.append(r["effect"])
+            for d in parts:
+                if d.outcome == "borderline":
+                    note(f"{top['effect']} vs {r['effect']}", d, suggestion)
+            separation.append(entry)
+    for r in rows:
+        for k in ("_held", "_order", "_decisions", "_explains"):
+            r.pop(k, None)
+
+    within = decide("within_noise", (base_cv / floor if floor > 0 else np.inf) - 1.0, within_factor - 1.0,
+                    f"base {ratio_text(base_cv)} (limit {within_factor:g} x floor)", higher_passes=False)
+    s_out = structure.get("structured_outcome", "yes" if structure["structured"] else "no") if structure else "no"
+    missing, nothing_missing, lead = None, False, ""
+    if top is not None:
+        what = (f"{top['effect']} in place of {top['replaces']} ({top['model']})" if top["replaces"]
+                else top["effect"])
+        test = f"F-test p = {top['f_test_p']:.2g}, " if top["f_test_p"] is not None else "not nested, no F-test; "
+        figures = (f"CV RMSE {fmt(base_cv)}{unit} -> {fmt(top[cv_key])}{unit}, {test}block t = "
+                   f"{top['cv_block_t']:.1f}; noise floor {fmt(floor)}{unit}")
+        implausible = [d["text"] for d in top["plausible_ranges"] if d["outcome"] == "no"]
+        unsure_p = [d["text"] for d in top["plausible_ranges"] if d["outcome"] == "borderline"]
+        if implausible:
+            how = "explains" if top["explanation"] == "yes" else "partly explains"
+            lead = (f"no effect named: {top['effect']} {how} only with " + ", ".join(implausible)
+                    + f" ({figures})")
+        elif top["explanation"] == "no":
+            lead = (f"partly explains, a residual remains ({ratio_text(top[cv_key])}): {what} improves the error "
+                    f"significantly ({figures}) but does not bring it to the noise floor; no effect named")
+        elif top["significance"] == "borderline" or top["explanation"] == "borderline" or unsure_p:
+            why = [b["text"] for b in borderline if b["effect"] == top["effect"]]
+            lead = (f"borderline: {what} may be the missing effect ({figures}); inside the margin: "
+                    + "; ".join(why) + f"; {settle_more} to settle it")
+        else:
+            missing = top["effect"]
+            lead = f"missing effect: {what} ({figures})"
+            if tied:
+                lead += (f"; tied with {', '.join(tied)} (the same CV error, {fmt(top[cv_key])}{unit}): named by the "
+                         "tie rule, fewest parameters, then the candidate order")
+        rest = [e for e in ambiguous if e not in tied]
+        if rest or (tied and not missing):
+            lead += (f"; {data_word} cannot tell it from " + ", ".join(tied + rest) + ": "
+                     + "; ".join(dict.fromkeys(e["suggestion"] for e in separation if e["outcome"] == "no")))
+        loose = [e for e in separation if e["outcome"] == "borderline"]
+        if loose:
+            lead += "; borderline look-alike " + ", ".join(
+                f"{e['effects'][1]} (block t = {e['block_t']:.2f})" for e in loose) + ": " + "; ".join(
+                dict.fromkeys(e["suggestion"] for e in loose))
+        after = structure_after(top)
+        if missing and after and after.get("structured"):
+            lead += f"; a structured residual remains: {after['summary']}"
+    else:
+        if structure is not None and s_out == "borderline":
+            for v in structure.get("borderline", []):
+                borderline.append({"effect": None, "name": "structured", "outcome": "borderline",
+                                   "statistic": v["share"], "threshold": v["min_share"], "text": v["text"],
+                                   "settle": f"{settle_more} (more samples along {v['variable']})"})
+        note(None, within, f"{settle_more} to measure the noise floor directly")
+        if s_out == "yes":
+            lead = ("no candidate explains the residual (none improves the out-of-sample error significantly); "
+                    f"the residual is structured: {structure['summary']}")
+        elif within.outcome == "yes" and s_out == "no":
+            nothing_missing = True
+            lead = (f"nothing missing: {base_label} {fits_text} within noise (CV RMSE {fmt(base_cv)}{unit}, "
+                    f"noise floor {fmt(floor)}{unit}) and no candidate improves it significantly")
+        elif within.outcome == "borderline" or s_out == "borderline":
+            lead = ("borderline: nothing missing unless the small excess is real; inside the margin: "
+                    + "; ".join(b["text"] for b in borderline if b["effect"] is None)
+                    + f"; {settle_more} to settle it")
+        else:
+            lead = (f"no candidate explains the residual, yet the error (CV RMSE {fmt(base_cv)}{unit}) is well "
+                    f"above the noise floor ({fmt(floor)}{unit}) although no structure stands out; try your own "
+                    "effect (--effect FILE.py:NAME) or check the measurement")
+    return Judgement(missing_effect=missing, best=top, tied_with=tied, ambiguous_with=ambiguous,
+                     separation=separation, nothing_missing=nothing_missing, borderline=borderline,
+                     verdict=lead, decisions=decisions)
