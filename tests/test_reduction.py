@@ -158,6 +158,9 @@ def test_fixed_base_with_a_one_parameter_candidate_on_many_samples():
     data = make_synthetic("double", "snow_braking", tests=("longitudinal", "lateral"), n_per_sweep=300, seed=3)
     base = diagnose(data, "double", starts=1, candidates=["snow_braking"]).base_fit.params
     result = diagnose(data, "double", starts=1, candidates=["snow_braking"], base_params=base, fit_base=False)
-    assert result.missing_effect == "snow_braking"
     assert list(result.candidates[0]["params"]) == ["snow_braking.scale"]      # the base held
-    assert result.candidates[0]["explains"]
+    assert result.candidates[0]["significance"] == "yes"
+    # the base held at the optimum fitted without snow braking: the effect alone leaves a residual
+    # (CV 2.2x the floor, beyond the 1.5x + 20 % band), so it partly explains and is not named
+    assert result.candidates[0]["cv_over_floor"] > 1.2 * 1.5
+    assert result.missing_effect is None and result.verdict.startswith("partly explains, a residual remains")

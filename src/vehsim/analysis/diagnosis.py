@@ -24,9 +24,13 @@ Procedure (:func:`diagnose`):
      for a longitudinal effect and hide a 70 % improvement in the scatter.)
    * the cross-validated RMSE falls by at least ``min_improvement`` (2 %) and BIC falls.
 
-   A significant candidate *explains* the residual when it also removes ``min_explained`` (50 %)
-   of the base's CV mean square error above the noise floor. The missing effect is the explaining
-   candidate with the lowest CV RMSE, or ``None``.
+   A significant candidate *explains* the residual when its CV RMSE is within ``noise_factor``
+   (1.5) of the noise floor, and its parameters lie in their plausible ranges
+   (``plausible_bounds``). The noise floor is one figure, from the base fit's residual
+   (:func:`vehsim.analysis.fit.noise_floor`). The missing effect is the best-ranked significant
+   candidate when it explains and no decision about it is borderline, or ``None``. Every decision
+   carries its margin (:mod:`vehsim.analysis.verdict`): inside it the verdict says *borderline*,
+   with the figure and what would settle it. Equal CV errors are ties, broken by a stated rule.
 5. Look-alikes: another significant candidate whose CV error the best does not beat beyond the
    fold scatter (and by ``min_improvement``) cannot be told apart by these data. Each candidate's
    *signature* is probed numerically (does its force change with load, with load beyond
@@ -35,6 +39,10 @@ Procedure (:func:`diagnose`):
    that would separate them (e.g. "measure at two or more loads").
 6. The residual of the base fit (and of the best candidate) is summarised by
    :func:`vehsim.analysis.residuals.residual_structure`.
+
+The candidate loop and the verdict writer are shared with
+:func:`vehsim.analysis.vehicle_diagnosis.diagnose_vehicle` (:func:`vehsim.analysis.verdict.candidate_loop`,
+:func:`vehsim.analysis.verdict.judge`).
 """
 
 from __future__ import annotations
@@ -437,10 +445,6 @@ def _without_effect(values, effect_name):
 
 def _fold_rmse(held, fold):
     return [float(np.sqrt(np.mean(held[fold == k] ** 2))) for k in range(int(fold.max()) + 1)]
-
-
-def _fmt(x):
-    return f"{x:.0f}" if abs(x) >= 10 else f"{x:.3g}"
 
 
 def diagnose(data: TireMeasurements, base="double", candidates=None, effects=(), *, base_params=None,

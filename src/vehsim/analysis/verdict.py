@@ -396,7 +396,7 @@ def judge(rows, *, base_cv, floor, cv_key, unit, data_word, t_crit, min_improvem
                 lead += (f"; tied with {', '.join(tied)} (the same CV error, {fmt(top[cv_key])}{unit}): named by the "
                          "tie rule, fewest parameters, then the candidate order")
         rest = [e for e in ambiguous if e not in tied]
-        if rest or (tied and not missing):
+        if rest or tied:
             lead += (f"; {data_word} cannot tell it from " + ", ".join(tied + rest) + ": "
                      + "; ".join(dict.fromkeys(e["suggestion"] for e in separation if e["outcome"] == "no")))
         loose = [e for e in separation if e["outcome"] == "borderline"]

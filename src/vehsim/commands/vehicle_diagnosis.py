@@ -117,12 +117,15 @@ def _run_diagnose_vehicle(args):
     print(f"base {result.base}: RMS {result.base_fit.rmse:.3g}, CV {result.base_cv_rmse:.3g} x sensor noise "
           f"({result.n_runs} runs, {result.n_folds} folds by run, {result.replays} replays, {result.seconds:.0f} s)")
     for r in result.candidates:
-        mark = "*" if r["explains"] else (" " if not r["significant"] else "~")
+        mark = ("*" if r["explains"] else " " if r["significance"] == "no" else
+                "?" if "borderline" in (r["significance"], r["explanation"], r["plausibility"]) else "~")
         params = ", ".join(f"{k} = {v:.3g}" for k, v in r["params"].items())
         print(f" {mark} {r['effect']:<22} RMS {r['rmse']:.3g}  CV {r['cv_rmse']:.3g}  {params}")
     for s in result.skipped:
         print(f"   skipped {s['effect']}: {s['reason']}")
     print(result.verdict)
+    for b in result.borderline:
+        print(f"  borderline{' (' + b['effect'] + ')' if b['effect'] else ''}: {b['text']}; to settle: {b['settle']}")
     return 0
 
 
