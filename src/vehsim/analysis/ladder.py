@@ -122,7 +122,7 @@ def ladder(data: TireMeasurements, base="single", add=None, effects=(), *, folds
     cv, held = cross_validate(data, base_builder, fold, fit.params | fit.fixed, list(fit.params), loss=loss,
                               f_scale=f_scale, reduction=reduction, progress=bar.update)
     steps = [_step(fit, cv, held, problem.model_name, None, blocks, alpha, min_improvement, t_crit)]
-    floors = [noise_floor(fit.residual, data.sweep_ids())]
+    floors = [noise_floor(fit.residual, data.sweep_ids())]      # one floor: the base fit's, as diagnose
     present = problem.groups[0][1].effect_names
     greedy = add is None
     if greedy:
@@ -169,13 +169,12 @@ def ladder(data: TireMeasurements, base="single", add=None, effects=(), *, folds
                        f"{current[1]:.1f} -> {c:.1f} N)")
             break
         steps.append(row)
-        floors.append(noise_floor(f.residual, data.sweep_ids()))
         added.append(cand)
         now = p.groups[0][1].effect_names
         pool = [x for x in pool if x.name != cand.name and check_candidate_fits_base(x, now, p.model_name) is None]
         current = (f, c, h)
     bar.close()
-    return Ladder(problem.model_name, steps, "greedy" if greedy else "given", stopped, float(min(floors)),
+    return Ladder(problem.model_name, steps, "greedy" if greedy else "given", stopped, float(floors[0]),
                   int(fold.max()) + 1, time.perf_counter() - t0,
                   reduction=reduction.to_dict() if reduction is not None else None)
 

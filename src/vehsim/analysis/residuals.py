@@ -397,8 +397,9 @@ def residual_structure(data: TireMeasurements, residual, *, min_share: float = 0
                 continue
             odd = np.sqrt(np.mean([p["odd_rms_N"] ** 2 for p in mine]))
             even = np.sqrt(np.mean([p["even_rms_N"] ** 2 for p in mine]))
-            summary += (f"; along {along} the error is mostly {'odd' if odd > even else 'even'} "
-                        f"(odd part {odd:.0f} N rms, even part {even:.0f} N rms)")
+            kind = ("mostly odd" if odd > 1.5 * even else "mostly even" if even > 1.5 * odd
+                    else "both odd and even")
+            summary += f"; along {along} the error is {kind} (odd part {odd:.0f} N rms, even part {even:.0f} N rms)"
     else:
         summary = "no structure: the residual shows no systematic bias along slip, load, speed or snow"
     if abs(mean) > 4 * se and abs(mean) > 0.05 * np.sqrt(np.mean(r**2)):

@@ -17,8 +17,8 @@ whole runs in place of sweeps:
    (not for a replacing candidate), the held-out gain ``e_base^2 - e_cand^2`` averaged per block
    of ``block_s`` (0.5 s) of a run has ``t > t_0.95(B - 1)`` over the B blocks, the CV RMSE falls
    by ``min_improvement`` (2 %) and BIC falls; it *explains* the residual when its CV error is
-   within ``noise_factor`` (1.5) of the noise floor (about 1: the residuals are in units of sensor
-   noise). The loop and the verdict (margins, ties, borderline decisions) are the rig
+   within ``noise_factor`` (:data:`VEHICLE_NOISE_FACTOR`, 2) of the noise floor (about 1: the
+   residuals are in units of sensor noise). The loop and the verdict (margins, ties, borderline decisions) are the rig
    diagnosis's, :mod:`vehsim.analysis.verdict`; vehicle runs have no residual-structure analysis.
 5. Look-alikes: a significant candidate the best does not beat beyond the block scatter is
    ambiguous; the signatures (:func:`vehsim.analysis.diagnosis.signature`) say in what the two
@@ -43,12 +43,18 @@ from scipy import stats
 
 from .candidates import Condition, add_candidates, applicable_candidates, get_candidates, model_builder
 from .diagnosis import _without_effect, f_test_p, separation_advice, signature_separator
-from .verdict import EXPLAIN_FACTOR, candidate_loop, judge, plausible_bounds
+from .verdict import candidate_loop, judge, plausible_bounds
 from .fit import noise_floor
 from .vehicle_fit import VehicleFitProblem, refit_chord, result_from, screen_parameters, solve_vehicle
 
 __all__ = ["diagnose_vehicle", "VehicleDiagnosis", "run_folds", "run_blocks", "vehicle_variety",
            "separating_run"]
+
+#: CV / noise floor within which a candidate explains the runs. Larger than the rig's
+#: (:data:`vehsim.analysis.verdict.EXPLAIN_FACTOR`, 1.5) while the folds hold out whole runs: the CV
+#: error then includes the transfer to an unseen manoeuvre (the true tire of the shipped set gives
+#: 1.65); set it to the rig's once the folds lie within runs (issue 14, item 2).
+VEHICLE_NOISE_FACTOR = 2.0
 
 _RUN_TEXT = {
     "load": "repeat a run at a second load (ballast the car: two loads)",
@@ -191,7 +197,7 @@ def _fold_rmse(held, problem, folds):
 
 def diagnose_vehicle(tests, base="double", candidates=None, effects=(), *, base_params=None, fit_base: bool = True,
                      folds: int | None = None, starts: int = 2, alpha: float = 0.01, min_improvement: float = 0.02,
-                     noise_factor: float = EXPLAIN_FACTOR, block_s: float = 0.5,
+                     noise_factor: float = VEHICLE_NOISE_FACTOR, block_s: float = 0.5,
                      max_nfev: int = 30, cv_iterations: int = 3, engine: str = "auto",
                      progress: bool = False) -> VehicleDiagnosis:
     """Find the tire effect missing from ``base`` in vehicle tests, or report that none is.
