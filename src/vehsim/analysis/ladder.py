@@ -5,9 +5,8 @@
 every step all parameters are refitted jointly (warm start from the previous step) and the step is
 cross-validated on sweep-respecting folds; the step is *significant* by the same tests as
 :func:`vehsim.analysis.diagnosis.diagnose` (F-test, paired held-out gain beyond its scatter,
-relative CV gain, BIC), each with its margin (:mod:`vehsim.analysis.verdict`): a step inside a
-margin is shown as ``borderline`` and does not count as significant. The greedy ladder stops when
-no remaining effect makes a significant step.
+relative CV gain, BIC; without the diagnosis's margins). The greedy ladder stops when no
+remaining effect makes a significant step.
 """
 
 from __future__ import annotations
@@ -24,7 +23,6 @@ from .candidates import add_candidates, applicable_candidates, check_candidate_f
 from .diagnosis import cross_validate, evaluate_model, nested_f_test, paired_gain_t, sample_blocks, sweep_folds
 from .fit import FitProblem, _as_candidates, fit_model, noise_floor
 from .reduction import DEFAULT_MAX_FIT_SAMPLES, block_length, plan_reduction, reduced_problem, robust_scale
-from .verdict import combine, significance
 
 __all__ = ["ladder", "Ladder", "plot_ladder"]
 
@@ -51,7 +49,7 @@ class Ladder:
         """The ladder as a text table."""
         lines = [f"{'step':<32} {'params':>6} {'RMSE [N]':>9} {'CV RMSE [N]':>12} {'BIC':>10}  significant"]
         for s in self.steps:
-            sig = "-" if s["significant"] is None else s.get("significance", "yes" if s["significant"] else "no")
+            sig = "-" if s["significant"] is None else ("yes" if s["significant"] else "no")
             label = s["model"] if s["added"] is None else _step_label(s)
             lines.append(f"{label:<32} {s['n_params']:>6d} {s['rmse_N']:>9.1f} {s['cv_rmse_N']:>12.1f} "
                          f"{s['bic']:>10.1f}  {sig}")
@@ -76,10 +74,9 @@ def _step(fit, cv, held, name, previous, blocks, alpha, min_improvement, t_crit,
         p = nested_f_test(prev_fit, fit) if replaces is None else None
         t = paired_gain_t(prev_held, held, blocks)
         gain = 1.0 - cv / prev_cv if prev_cv > 0 else 0.0
-        # the diagnosis's tests with their margins (vehsim.analysis.verdict): a borderline step is not a step
-        outcome = combine(significance(p, alpha, t, t_crit, gain, min_improvement, fit.bic - prev_fit.bic))
         row.update({"f_test_p": p, "cv_block_t": float(np.clip(t, -1e9, 1e9)), "cv_improvement": gain,
-                    "significance": outcome, "significant": outcome == "yes"})
+                    "significant": bool((p is None or p < alpha) and t > t_crit and gain >= min_improvement
+                                        and fit.bic < prev_fit.bic)})
     return row
 
 
