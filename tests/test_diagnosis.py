@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from vehsim.analysis.diagnosis import diagnose, signature, sweep_folds
-from vehsim.analysis.candidates import BUILTIN_CANDIDATES
-from vehsim.analysis.synthetic import make_synthetic
+from vehsim.analysis.candidates import BUILTIN_CANDIDATES, Condition
+from vehsim.analysis.synthetic import HIDDEN_DEFAULTS, make_synthetic
 
 SEEDS = (1, 2)
 # hidden effect -> base model diagnosed (snow_snow is what separates double from single)
@@ -26,9 +26,19 @@ def synthetic(hidden, seed, **kw):
 def test_names_the_hidden_effect(hidden, seed):
     data = synthetic(hidden, seed)
     result = diagnose(data, HIDDEN[hidden], starts=2, seed=seed)
-    assert result.missing_effect == hidden
     best = result.candidates[0]
     assert best["effect"] == hidden and best["significant"]
+    # hidden at a strength no real tire has (bulldozing 250x the thesis's, 120 claw edges per m), the
+    # effect explains the data but is refused by name, with the value and the plausible range
+    effect = BUILTIN_CANDIDATES[hidden].effect(Condition())
+    plausible = getattr(effect, "plausible_bounds", {}) or {}
+    outside = [k for k, v in HIDDEN_DEFAULTS[hidden].items()
+               if k in plausible and not plausible[k][0] <= v <= plausible[k][1]]
+    if outside:
+        assert result.missing_effect is None and best["plausibility"] == "no"
+        assert result.verdict.startswith(f"no effect named: {hidden} explains only with")
+    else:
+        assert result.missing_effect == hidden
     # adding the right effect brings the error down to the noise level (within 20 %)
     assert best["rmse_N"] < 1.2 * data.meta["noise_rms_N"]
     assert result.base_fit.rmse_N > 1.3 * data.meta["noise_rms_N"]

@@ -109,11 +109,13 @@ def test_look_alike_with_unphysical_parameters_is_refused(falling_mu_diagnosis):
     top = result.candidates[0]
     # digging mimics a friction that falls with load only with an edge every few millimetres
     assert top["effect"] == "digging" and top["significance"] == "yes"
-    assert top["params"]["digging.edge_density_per_m"] > 1.5 * 200.0
+    from vehsim.tires.effects import Digging
+    lo, hi = Digging.plausible_bounds["edge_density_per_m"]
+    assert top["params"]["digging.edge_density_per_m"] > 2 * hi
     assert top["plausibility"] == "no"
     assert result.missing_effect is None                 # no effect named, and no wrong one
     assert result.verdict.startswith("no effect named: digging partly explains only with edge density")
-    assert "(plausible 10-200)" in result.verdict
+    assert f"(plausible {lo:g}-{hi:g})" in result.verdict
 
 
 def test_partly_explains_is_said_with_the_cv_against_the_floor(falling_mu_diagnosis):

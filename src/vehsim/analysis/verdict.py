@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["MARGIN", "TIE_RTOL", "EXPLAIN_FACTOR", "BIC_MARGIN", "Decision", "decide", "combine",
-           "significance", "plausibility", "PLAUSIBLE_FALLBACK", "plausible_bounds", "candidate_loop",
+           "significance", "plausibility", "plausible_bounds", "candidate_loop",
            "rank_with_ties", "judge", "fmt", "paired_gain_t", "t_stat", "Judgement"]
 
 #: Relative half-width of the borderline band around every threshold (a statistic within 20 %).
@@ -40,15 +40,6 @@ TIE_RTOL = 1e-3
 EXPLAIN_FACTOR = 1.5
 #: |delta BIC| below this is borderline.
 BIC_MARGIN = 2.0
-
-#: Plausible parameter ranges used until an effect declares ``plausible_bounds`` itself:
-#: "effect.field" -> (low, high). Digging: the claw edges are block and sipe edges; 40 per metre
-#: is one edge per 25 mm block pitch (thesis, Sec. 5.5 and appendix), 200 per metre a sipe every
-#: 5 mm, the densest siping of winter treads; 10 per metre is a block every 100 mm.
-PLAUSIBLE_FALLBACK: dict[str, tuple[float, float]] = {
-    "digging.edge_density_per_m": (10.0, 200.0),
-}
-
 
 def paired_gain_t(held_out_a, held_out_b, blocks) -> float:
     """t statistic of the gain ``e_a^2 - e_b^2`` of model b over model a, blocks as units.
@@ -138,12 +129,9 @@ def _reasons(decisions) -> list[str]:
 
 
 def plausible_bounds(effect) -> dict[str, tuple[float, float]]:
-    """``field -> (low, high)``: the effect's ``plausible_bounds``, else :data:`PLAUSIBLE_FALLBACK`."""
-    own = dict(getattr(effect, "plausible_bounds", None) or {})
-    if own:
-        return own
-    name = getattr(effect, "name", "")
-    return {k.split(".", 1)[1]: v for k, v in PLAUSIBLE_FALLBACK.items() if k.split(".", 1)[0] == name}
+    """``field -> (low, high)``: the ranges the effect declares (``plausible_bounds``, docs/tires.md,
+    "Plausible ranges"); an effect that declares none is not checked."""
+    return dict(getattr(effect, "plausible_bounds", None) or {})
 
 
 _UNIT_SUFFIXES = (("_per_m", " per m"), ("_mps", " m/s"), ("_N", " N"), ("_m", " m"), ("_rad", " rad"))
