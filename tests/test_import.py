@@ -94,28 +94,6 @@ def test_unit_table():
         unit_factor("furlong/fortnight", "speed")
 
 
-def test_ttc_import_reproduces_the_synthetic_data_and_its_fit(tmp_path, original, capsys):
-    src = write_ttc(tmp_path / "run12.dat", original)
-    out = tmp_path / "run12.csv"
-    assert main(["import", str(src), "--profile", "ttc", *SETS, "--out", str(out)]) == 0
-    printed = capsys.readouterr().out
-    for line in ("FZ: N, SAE J670 (z down) -> vehsim: Fz_N = -FZ", "V: kph -> m/s (/3.6): vx_mps = V /3.6",
-                 "SA: deg, SAE J670 (y axis reversed) -> vehsim: slip_angle_deg = -SA",
-                 "kappa -> Eq. (4.3) slip", "dropped 3 rows with |V| < 0.5 m/s (standstill)",
-                 "recognised 3 lateral and 3 longitudinal sweep(s)"):
-        assert line in printed
-    back = read_measurements(out)                      # vehsim's own checks pass on the result
-    assert_equal_to(back, original)
-    assert {"time_s", "IA", "P"} <= set(back.extra_columns)
-    a, b = fit_model(back, "single", starts=1), fit_model(original, "single", starts=1)
-    for name, value in b.params.items():
-        assert a.params[name] == pytest.approx(value, rel=1e-6)
-    assert main(["fit", str(out), "--model", "single", "--starts", "1", "--json"]) == 0
-    fitted = json.loads(capsys.readouterr().out)["params"]
-    for name, value in b.params.items():
-        assert fitted[name]["value"] == pytest.approx(value, rel=1e-6)
-
-
 def test_tydex_import_applies_the_conversion_factor(tmp_path, original, capsys):
     src = write_tydex(tmp_path / "run.tdx", original)
     out = tmp_path / "run.csv"

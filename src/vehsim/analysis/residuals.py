@@ -322,6 +322,8 @@ def plot_fit(data: TireMeasurements, predicted, path, title: str = "data vs mode
     import matplotlib.pyplot as plt
     from ..plots import save_figure
     tests = [t for t in ("longitudinal", "lateral") if np.any(data["test"] == t)]
+    if np.any(data["test"] == "combined"):
+        return _plot_fit_with_combined(data, predicted, path, title, label, tests)
     fig, axes = plt.subplots(1, len(tests), figsize=(6.5 * len(tests), 4.6), squeeze=False)
     loads = data.load_levels()
     sweeps = data.sweep_ids()
@@ -356,6 +358,8 @@ def plot_residuals(data: TireMeasurements, residual, path, title: str = "residua
     import matplotlib.pyplot as plt
     from ..plots import save_figure
     tests = [t for t in ("longitudinal", "lateral") if np.any(data["test"] == t)]
+    if np.any(data["test"] == "combined"):
+        return _plot_residuals_with_combined(data, residual, path, title, tests)
     fig, axes = plt.subplots(2, len(tests), figsize=(6.5 * len(tests), 7.5), squeeze=False)
     r = np.asarray(residual)
     for j, test in enumerate(tests):
@@ -371,6 +375,134 @@ def plot_residuals(data: TireMeasurements, residual, path, title: str = "residua
             ax.set_ylabel(("Fx" if test == "longitudinal" else "Fy") + " measured - model [N]")
             ax.set_title(f"{test} tests, coloured by {label.split(' [')[0]}")
             ax.grid(alpha=0.3)
+    fig.suptitle(title)
+    fig.tight_layout()
+    save_figure(fig, path, dpi=110, close=True)
+    return path
+
+
+# ---------------------------------------------------------------- combined slip (issue 17)
+def _pure_panel(ax, data, values, test, loads, sweeps, predicted=None, residual=False, cmap=None):
+    m = (data["test"] == test)
+    x = data["slip_ratio"] if test == "longitudinal" else data["slip_angle_deg"]
+    n_loads = loads.max() + 1
+    for k in np.unique(loads[m]):
+        mk = m & (loads == k)
+        color = cmap(k / max(n_loads - 1, 1))
+        ax.plot(x[mk], values[mk], ".", ms=3, color=color, alpha=0.6,
+                label=f"Fz = {np.mean(data['Fz_N'][mk]) / 1e3:.1f} kN")
+        if predicted is not None:
+            _sweep_lines(ax, x[mk], np.asarray(predicted)[mk], sweeps[mk], color, lw=1.6)
+    force = "Fx" if test == "longitudinal" else "Fy"
+    ax.set_xlabel("slip ratio [-]" if test == "longitudinal" else "slip angle [deg]")
+    ax.set_ylabel(f"{force} measured - model [N]" if residual else f"{force} [N]")
+    ax.set_title(f"{test} tests")
+
+
+def _combined_pairs(data, values):
+    """Fx and Fy of each combined row side by side: ``(rows_fx, rows_fy)`` index arrays matched
+    by the row's inputs (the two samples of one row share every input column)."""
+    comb = np.flatnonzero(data.combined)
+    fx = comb[data.longitudinal[comb]]         # validation appends the Fy samples in the order of the Fx ones
+    fy = comb[~data.longitudinal[comb]]
+    n = min(len(fx), len(fy))
+    return fx[:n], fy[:n]
+
+
+def _combined_groups(data, fx):
+    """Sweeps of the combined Fx samples, each with its held slip angle [deg] (median)."""
+    ids = data.sweep_ids()[fx]
+    groups = [np.flatnonzero(ids == k) for k in np.unique(ids)]
+    return [(g, float(np.median(data["slip_angle_deg"][fx][g]))) for g in groups]
+
+
+def _plot_fit_with_combined(data, predicted, path, title, label, tests):
+    """As :func:`plot_fit`, plus for combined slip: Fx and Fy against slip ratio at each held slip
+    angle, and Fy against Fx (the friction ellipse) measured (points) and model (lines)."""
+    import matplotlib
+    import matplotlib.pyplot as plt
+    from ..plots import save_figure
+    predicted = np.asarray(predicted)
+    ncols = len(tests) + 3
+    fig, axes = plt.subplots(1, ncols, figsize=(5.2 * ncols, 4.6), squeeze=False)
+    loads, sweeps = data.load_levels(), data.sweep_ids()
+    cmap = matplotlib.colormaps["viridis"]
+    for ax, test in zip(axes[0], tests):
+        _pure_panel(ax, data, data.measured_force, test, loads, sweeps, predicted, cmap=cmap)
+    fx, fy = _combined_pairs(data, predicted)
+    groups = _combined_groups(data, fx)
+    top = max(abs(a) for _, a in groups)
+    acmap = matplotlib.colormaps["plasma"]
+    ax_x, ax_y, ax_e = axes[0][len(tests):]
+    shown = set()
+    for g, a in groups:
+        color = acmap(0.85 * abs(a) / top)
+        name = f"alpha = {a:.1f} deg"
+        for rows_fx, rows_fy, in ((fx[g], fy[g]),):
+            s = data["slip_ratio"][rows_fx]
+            order = np.argsort(s)
+            ax_x.plot(s, data["Fx_N"][rows_fx], ".", ms=3, color=color, alpha=0.5)
+            ax_x.plot(s[order], predicted[rows_fx][order], "-", color=color, lw=1.2,
+                      label=None if name in shown else name)
+            shown.add(name)
+            ax_y.plot(s, data["Fy_N"][rows_fy], ".", ms=3, color=color, alpha=0.5)
+            ax_y.plot(s[order], predicted[rows_fy][order], "-", color=color, lw=1.2)
+            ax_e.plot(data["Fx_N"][rows_fx], data["Fy_N"][rows_fy], ".", ms=3, color=color, alpha=0.5)
+            ax_e.plot(predicted[rows_fx][order], predicted[rows_fy][order], "-", color=color, lw=1.2)
+    ax_x.set(xlabel="slip ratio [-]", ylabel="Fx [N]", title="combined slip: Fx at held slip angles")
+    ax_y.set(xlabel="slip ratio [-]", ylabel="Fy [N]", title="combined slip: Fy at held slip angles")
+    ax_e.set(xlabel="Fx [N]", ylabel="Fy [N]", title=f"friction ellipse (points measured, lines {label})")
+    ax_e.set_aspect("equal", adjustable="datalim")
+    for ax in axes[0]:
+        ax.grid(alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
+    fig.suptitle(title)
+    fig.tight_layout()
+    save_figure(fig, path, dpi=110, close=True)
+    return path
+
+
+def _plot_residuals_with_combined(data, residual, path, title, tests):
+    """As :func:`plot_residuals`, plus for combined slip: the Fx and the Fy residual against slip
+    ratio at each held slip angle, and the residual vector (dFx, dFy) on the measured friction
+    ellipse (arrows), which shows where along the ellipse an effect adds or removes force."""
+    import matplotlib
+    import matplotlib.pyplot as plt
+    from ..plots import save_figure
+    r = np.asarray(residual)
+    ncols = len(tests) + 3
+    fig, axes = plt.subplots(1, ncols, figsize=(5.2 * ncols, 4.6), squeeze=False)
+    loads, sweeps = data.load_levels(), data.sweep_ids()
+    cmap = matplotlib.colormaps["viridis"]
+    for ax, test in zip(axes[0], tests):
+        _pure_panel(ax, data, r, test, loads, sweeps, residual=True, cmap=cmap)
+        ax.axhline(0.0, color="k", lw=0.8)
+    fx, fy = _combined_pairs(data, r)
+    groups = _combined_groups(data, fx)
+    top = max(abs(a) for _, a in groups)
+    acmap = matplotlib.colormaps["plasma"]
+    ax_x, ax_y, ax_e = axes[0][len(tests):]
+    shown = set()
+    for g, a in groups:
+        color = acmap(0.85 * abs(a) / top)
+        rx, ry = fx[g], fy[g]
+        name = f"alpha = {a:.1f} deg"
+        ax_x.plot(data["slip_ratio"][rx], r[rx], ".", ms=3, color=color, label=None if name in shown else name)
+        shown.add(name)
+        ax_y.plot(data["slip_ratio"][ry], r[ry], ".", ms=3, color=color)
+        ax_e.quiver(data["Fx_N"][rx], data["Fy_N"][ry], r[rx], r[ry], color=color, angles="xy", scale_units="xy",
+                    scale=0.1, width=0.003)
+    for ax in (ax_x, ax_y):
+        ax.axhline(0.0, color="k", lw=0.8)
+    ax_x.set(xlabel="slip ratio [-]", ylabel="Fx measured - model [N]", title="combined slip: Fx residual")
+    ax_y.set(xlabel="slip ratio [-]", ylabel="Fy measured - model [N]", title="combined slip: Fy residual")
+    ax_e.set(xlabel="Fx [N]", ylabel="Fy [N]", title="residual (dFx, dFy) x 10 on the measured ellipse")
+    ax_e.set_aspect("equal", adjustable="datalim")
+    for ax in axes[0]:
+        ax.grid(alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
     fig.suptitle(title)
     fig.tight_layout()
     save_figure(fig, path, dpi=110, close=True)

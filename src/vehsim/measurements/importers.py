@@ -25,9 +25,11 @@ from pathlib import Path
 import numpy as np
 
 from .conventions import get_convention, kappa_to_practical_slip
-from .profiles import COLUMN_QUANTITY, SETTABLE, TARGET_UNIT, Profile, unit_factor
-from .schema import (REQUIRED_COLUMNS, MeasurementError, TireMeasurements, _level_ids, _parse_numeric,
-                     _suggest, validate_columns)
+from .profiles import (COLUMN_QUANTITY, SETTABLE, TARGET_UNIT, UNITS, Profile, condition_quantity,
+                       unit_conversion)
+from .schema import (REQUIRED_COLUMNS, TEST_TYPES, MeasurementError, TireMeasurements, _parse_numeric, _suggest,
+                     validate_columns)
+from .segmentation import segment_sweeps
 
 __all__ = ["RigChannels", "read_ttc", "read_tydex", "read_csv_channels", "read_rig_file", "ImportResult",
            "import_rig_file"]
@@ -49,6 +51,15 @@ def _numeric_or_text(values):
     return numeric if not bad.any() else np.char.strip(np.asarray(values, dtype=str))
 
 
+def _refuse_repeated(names, path, where):
+    repeated = sorted({n for n in names if names.count(n) > 1})
+    if repeated:
+        shown = ", ".join(f"{n} (columns {', '.join(str(i + 1) for i, m in enumerate(names) if m == n)})"
+                          for n in repeated)
+        raise MeasurementError(f"{path}: {where} names channel(s) twice: {shown}; which one holds the data is "
+                               f"ambiguous, so rename or delete the repeated column")
+
+
 def read_ttc(path, delimiter: str | None = None) -> RigChannels:
     """Read a TTC-style text file: title line, channel-name line, unit line, data (tab-separated)."""
     path = Path(path)
@@ -63,6 +74,7 @@ def read_ttc(path, delimiter: str | None = None) -> RigChannels:
         return [f.strip() for f in (line.split(sep) if sep != " " else line.split())]
 
     names, units = split(lines[1]), split(lines[2])
+    _refuse_repeated(names, path, "line 2")
     if len(units) != len(names):
         raise MeasurementError(f"{path}: line 3 has {len(units)} units for the {len(names)} channels of line 2 "
                                f"(is the file {'tab' if sep == chr(9) else repr(sep)}-separated?)")
@@ -158,6 +170,7 @@ def read_csv_channels(path, delimiter: str | None = None) -> RigChannels:
     if len(rows) < 2:
         raise MeasurementError(f"{path}: expected a header line of channel names and data rows")
     names = [h.strip() for h in rows[0]]
+    _refuse_repeated(names, path, "the header")
     bad = [i + 2 for i, r in enumerate(rows[1:]) if len(r) != len(names)]
     if bad:
         raise MeasurementError(f"{path}: rows {bad[:12]} have a different number of fields than the header")
@@ -183,6 +196,12 @@ class ImportResult:
 
     data: TireMeasurements
     conversions: tuple[str, ...]
+    #: the sweeps found (:class:`vehsim.measurements.segmentation.Sweep`, indices into ``kept_rows``)
+    sweeps: tuple = ()
+    #: the stretches excluded (:class:`vehsim.measurements.segmentation.Excluded`), same indices
+    excluded: tuple = ()
+    #: file data row (0-based) of each row that passed the standstill and completeness checks
+    kept_rows: np.ndarray | None = None
 
 
 def _fmt_factor(factor: float) -> str:
@@ -193,19 +212,74 @@ def _fmt_factor(factor: float) -> str:
     return f"* {factor:.10g}"
 
 
-def _sweeps(Fz, vx, sweep_channel):
-    """Sweep id per row: the sweep channel, else runs of consecutive rows at one load and speed level."""
-    if sweep_channel is not None:
-        key = np.asarray(sweep_channel).astype(str)
+def _row_ranges(rows) -> str:
+    """``[3, 4, 5, 9]`` -> ``"3-5, 9"`` (1-based data rows)."""
+    rows = np.asarray(rows, dtype=int)
+    if rows.size == 0:
+        return ""
+    breaks = np.flatnonzero(np.diff(rows) != 1)
+    starts, stops = np.r_[rows[0], rows[breaks + 1]], np.r_[rows[breaks], rows[-1]]
+    parts = [f"{a}" if a == b else f"{a}-{b}" for a, b in zip(starts, stops)]
+    return ", ".join(parts[:12]) + (f" and {len(parts) - 12} more" if len(parts) > 12 else "")
+
+
+#: Axis sign of a condition column under a convention (moments about z flip with z).
+_CONDITION_SIGN = {"Mz_Nm": "fz_sign"}
+
+
+def _convert_channel(rig, spec, quantity, column, source, done, conv):
+    """Values of ``spec``'s channel in the vehsim unit (and sign) of ``column``; appends the line."""
+    channel = next((c for c in spec.channels if c in rig.values), None)
+    if channel is None:
+        return None, None
+    file_unit = rig.units.get(channel)
+    note = ""
+    if spec.unit is not None and spec.override:
+        unit = spec.unit
+        if file_unit is not None and file_unit != spec.unit:
+            note = f" (profile unit, override = true; the file says {file_unit!r})"
+    elif spec.unit is not None:
+        unit = spec.unit
+        if file_unit is not None:
+            try:
+                _, file_factor, file_offset = unit_conversion(file_unit, quantity)
+            except MeasurementError:
+                raise MeasurementError(
+                    f"{source}: the file gives {channel} the unit {file_unit!r}, not a known {quantity} unit "
+                    f"(known: {', '.join(UNITS[quantity])}); if the profile's {spec.unit!r} is right, write "
+                    f"override = true in its [channels] {column} entry") from None
+            if (file_factor, file_offset) != unit_conversion(unit, quantity)[1:]:
+                raise MeasurementError(f"{source}: the profile says {channel} is in {unit}, the file says {file_unit}; "
+                                       f"fix the profile's {column} unit, or write override = true there to use "
+                                       f"the profile's")
     else:
-        key = np.char.add(_level_ids(np.abs(Fz)).astype(str),
-                          np.char.add("|", _level_ids(np.abs(vx), abs_gap=0.05).astype(str)))
-    change = np.concatenate([[True], key[1:] != key[:-1]])
-    return np.cumsum(change) - 1
+        unit = file_unit
+        if unit is None:
+            raise MeasurementError(f"{source}: the file gives no unit for {channel}; set it in the profile: "
+                                   f"{column} = {{channel = \"{channel}\", unit = \"...\"}}")
+    unit, factor, offset = unit_conversion(unit, quantity, f"{source}: channel {channel} ({column}): ")
+    values = np.asarray(rig.values[channel])
+    if values.dtype.kind not in "fiu":
+        raise MeasurementError(f"{source}: channel {channel} ({column}) holds text, not numbers")
+    values = values.astype(float) * factor + offset
+    expr = channel if factor == 1 else f"{channel} {_fmt_factor(factor)}"
+    if offset:
+        expr = f"{expr} {offset:+.6g}"
+    shown = unit if unit != "" else "(empty)"
+    parts = [f"{shown} -> {TARGET_UNIT[quantity]} ({_fmt_factor(factor)}{f' {offset:+.6g}' if offset else ''})"
+             if factor != 1 or offset else shown + note]
+    if note and (factor != 1 or offset):
+        parts[0] += note
+    return channel, (values, expr, parts)
 
 
 def import_rig_file(path, profile: Profile, settings: dict | None = None) -> ImportResult:
     """Convert a rig file to vehsim's format with ``profile``; ``settings`` are ``--set`` values.
+
+    Rows are split into sweeps by what sweeps (:mod:`vehsim.measurements.segmentation`): each
+    sweep's test (``longitudinal``, ``lateral``, ``combined``) comes from its inputs; rows outside
+    every sweep are excluded and listed with their reason. ``settings["test"]`` is a check, not a
+    relabelling: a sweep whose inputs say otherwise is an error.
 
     Parameters
     ----------
@@ -214,19 +288,23 @@ def import_rig_file(path, profile: Profile, settings: dict | None = None) -> Imp
     profile : Profile
         From :func:`vehsim.measurements.profiles.load_profile`.
     settings : mapping, optional
-        Fixed columns ``tire``, ``snow``, ``snow_depth_m`` and optionally ``test`` (overriding the
-        per-sweep recognition); they override the profile's ``[set]``.
+        Fixed columns ``tire``, ``snow``, ``snow_depth_m`` and optionally ``test``; they override
+        the profile's ``[set]``.
 
     Returns
     -------
     ImportResult
-        The validated :class:`TireMeasurements` (with a ``sweep`` column and the file's other
-        channels as extra columns) and the list of conversions.
+        The validated :class:`TireMeasurements` (with a ``sweep`` column, the profile's condition
+        columns and the file's other channels as extra columns), the list of conversions, and the
+        sweeps and excluded stretches found.
     """
     settings = {**profile.set, **{k: str(v) for k, v in (settings or {}).items()}}
     for key in settings:
         if key not in SETTABLE:
             raise MeasurementError(f"unknown --set {key}{_suggest(key, SETTABLE)}; settable: {', '.join(SETTABLE)}")
+    if "test" in settings and settings["test"] not in TEST_TYPES:
+        raise MeasurementError(f"--set test={settings['test']}{_suggest(settings['test'], TEST_TYPES)}: "
+                               f"choose one of {', '.join(TEST_TYPES)}")
     rig = read_rig_file(path, profile)
     source = rig.source
     conv = get_convention(profile.convention)
@@ -237,7 +315,8 @@ def import_rig_file(path, profile: Profile, settings: dict | None = None) -> Imp
     used = set()
     sign = {"Fz_N": conv.fz_sign, "Fy_N": conv.fy_sign, "slip_angle_deg": conv.alpha_sign, "Fx_N": conv.fx_sign}
     for column, spec in profile.channels.items():
-        channel = next((c for c in spec.channels if c in rig.values), None)
+        quantity = COLUMN_QUANTITY[column]
+        channel, got = _convert_channel(rig, spec, quantity, column, source, done, conv)
         if channel is None:
             if spec.optional:
                 continue
@@ -247,28 +326,11 @@ def import_rig_file(path, profile: Profile, settings: dict | None = None) -> Imp
                                    f"the file{near}; channels found: {', '.join(rig.values)}. Fix the profile's "
                                    f"[channels] {column}")
         used.add(channel)
-        quantity = COLUMN_QUANTITY[column]
-        file_unit = rig.units.get(channel)
-        unit = spec.unit if spec.unit is not None else file_unit
-        if unit is None:
-            raise MeasurementError(f"{source}: the file gives no unit for {channel}; set it in the profile: "
-                                   f"[channels] {column} = {{channel = \"{channel}\", unit = \"...\"}}")
-        unit, factor = unit_factor(unit, quantity, f"{source}: channel {channel} ({column}): ")
-        if spec.unit is not None and file_unit not in (None, ""):
-            file_name, file_factor = unit_factor(file_unit, quantity, f"{source}: channel {channel}: ")
-            if file_factor != factor:
-                raise MeasurementError(f"{source}: the profile says {channel} is in {unit}, the file says "
-                                       f"{file_unit}; fix the profile's [channels] {column} unit")
-        values = np.asarray(rig.values[channel])
-        if values.dtype.kind not in "fiu":
-            raise MeasurementError(f"{source}: channel {channel} ({column}) holds text, not numbers")
-        values = values.astype(float) * factor
-        expr = channel if factor == 1 else f"{channel} {_fmt_factor(factor)}"
-        parts = [f"{unit} -> {TARGET_UNIT[quantity]} ({_fmt_factor(factor)})"] if factor != 1 else [unit]
+        values, expr, parts = got
         s = sign.get(column, 1.0)
         if s < 0:
             values = -values
-            expr = f"-{expr}" if factor == 1 else f"-({expr})"
+            expr = f"-{expr}" if " " not in expr else f"-({expr})"
             why = {"Fz_N": "z down", "Fy_N": "y axis reversed",
                    "slip_angle_deg": "y axis reversed" if conv.fy_sign < 0 else "alpha sign reversed"}.get(column, "")
             parts.append(f"{conv.title.split(' (')[0]} ({why}) -> vehsim")
@@ -278,81 +340,118 @@ def import_rig_file(path, profile: Profile, settings: dict | None = None) -> Imp
             expr = f"s({expr})"
         cols[column] = values
         done.append(f"{channel}: {', '.join(parts)}: {column} = {expr}")
+    conditions: dict[str, np.ndarray] = {}
+    for column, spec in profile.conditions.items():
+        channel, got = _convert_channel(rig, spec, condition_quantity(column), column, source, done, conv)
+        if channel is None:
+            if spec.optional:
+                continue
+            raise MeasurementError(f"{source}: channel {spec.channels[0]!r} for the condition {column} is not in the "
+                                   f"file{_suggest(spec.channels[0], list(rig.values))}")
+        used.add(channel)
+        values, expr, parts = got
+        if getattr(conv, _CONDITION_SIGN.get(column, ""), 1.0) < 0:
+            values, expr = -values, f"-{expr}" if " " not in expr else f"-({expr})"
+            parts.append(f"{conv.title.split(' (')[0]} (z down) -> vehsim")
+        conditions[column] = values
+        done.append(f"{channel}: {', '.join(parts)}: {column} = {expr} (condition)")
 
     keep = np.ones(n, dtype=bool)
     finite = np.all([np.isfinite(cols[c]) for c in ("vx_mps", "Fz_N", "slip_ratio", "slip_angle_deg")], axis=0)
     if (~finite).any():
         done.append(f"dropped {int((~finite).sum())} rows with a missing speed, load or slip "
-                    f"(rows {', '.join(str(i + 1) for i in np.flatnonzero(~finite)[:12])}"
-                    f"{' ...' if (~finite).sum() > 12 else ''})")
+                    f"(rows {_row_ranges(np.flatnonzero(~finite) + 1)})")
         keep &= finite
     with np.errstate(invalid="ignore"):
         standstill = keep & (np.abs(cols["vx_mps"]) < profile.min_speed_mps)
     if standstill.any():
-        done.append(f"dropped {int(standstill.sum())} rows with |V| < {profile.min_speed_mps:g} m/s (standstill)")
+        done.append(f"dropped {int(standstill.sum())} rows with |V| < {profile.min_speed_mps:g} m/s (standstill): "
+                    f"rows {_row_ranges(np.flatnonzero(standstill) + 1)}")
         keep &= ~standstill
     if not keep.any():
         raise MeasurementError(f"{source}: no rows left after dropping standstill and incomplete rows")
-    sweep_values = None
+    kept_rows = np.flatnonzero(keep)            # file data row - 1 of each kept row
+    breaks = list(np.flatnonzero(np.diff(kept_rows) > 1) + 1)      # dropped rows split sweeps
     if profile.sweep_channel:
         if profile.sweep_channel not in rig.values:
             raise MeasurementError(f"{source}: sweep channel {profile.sweep_channel!r} is not in the file"
                                    f"{_suggest(profile.sweep_channel, list(rig.values))}")
-        sweep_values = np.asarray(rig.values[profile.sweep_channel])[keep]
+        key = np.asarray(rig.values[profile.sweep_channel]).astype(str)[keep]
+        breaks += list(np.flatnonzero(key[1:] != key[:-1]) + 1)
+        used.add(profile.sweep_channel)
     cols = {k: v[keep] for k, v in cols.items()}
-    extra = {name: np.asarray(v)[keep] for name, v in rig.values.items()
-             if name not in used and name not in REQUIRED_COLUMNS and name != "sweep"}
-    sweeps = _sweeps(cols["Fz_N"], cols["vx_mps"], sweep_values)
-
-    test = np.full(len(sweeps), "", dtype=object)
+    conditions = {k: v[keep] for k, v in conditions.items()}
+    sweeps, excluded = segment_sweeps(
+        {**cols, **conditions}, profile.hold, slip_angle_range_deg=profile.slip_angle_range_deg,
+        slip_ratio_range=profile.slip_ratio_range, min_rows=profile.min_sweep_rows,
+        combined_slip_angle_deg=profile.combined_slip_angle_deg, combined_slip_ratio=profile.combined_slip_ratio,
+        breaks=breaks)
+    held = [c for c in profile.hold if c in cols or c in conditions]
+    done.append(f"sweeps: one slip ramps (slip ratio range >= {profile.slip_ratio_range:g} or slip angle range >= "
+                f"{profile.slip_angle_range_deg:g} deg, >= {profile.min_sweep_rows} rows) while "
+                + ", ".join(f"{c} holds within +-{profile.hold[c]:g}" for c in held)
+                + f"; held slip angle >= {profile.combined_slip_angle_deg:g} deg or slip ratio >= "
+                  f"{profile.combined_slip_ratio:g}: combined")
+    counts = {k: sum(s.kind == k for s in sweeps) for k in TEST_TYPES}
+    done.append("recognised " + ", ".join(f"{counts[k]} {k}" for k in TEST_TYPES) + " sweep(s)")
+    for k, sw in enumerate(sweeps):
+        rows = kept_rows[sw.start:sw.stop] + 1
+        held_text = ", ".join(f"{c} = {v:.4g}" for c, v in sw.held.items())
+        done.append(f"  sweep {k}: rows {rows[0]}-{rows[-1]} ({sw.n} rows): {sw.kind}, {sw.swept} ramps "
+                    f"{np.min(cols[sw.swept][sw.start:sw.stop]):.4g} .. {np.max(cols[sw.swept][sw.start:sw.stop]):.4g}"
+                    f" at {held_text}")
+    n_excluded = sum(e.stop - e.start for e in excluded)
+    if excluded:
+        done.append(f"excluded {n_excluded} row(s) outside every sweep:")
+        for e in excluded:
+            done.append(f"  rows {_row_ranges(kept_rows[e.start:e.stop] + 1)}: {e.reason}")
+    if not sweeps:
+        raise MeasurementError(f"{source}: no sweep found: no stretch of >= {profile.min_sweep_rows} rows in which one "
+                               f"slip ramps while load, speed and the other slip hold (see the excluded rows above; "
+                               f"tolerances are the profile's [sweeps] hold)\n" + "\n".join(done[-len(excluded):]))
     if "test" in settings:
-        test[:] = settings["test"]
-        done.append(f"test = {settings['test']} for every row (--set test)")
-    else:
-        dropped_sweeps, counts = [], {"lateral": 0, "longitudinal": 0}
-        rows_index = np.flatnonzero(keep) + 1
-        for k in np.unique(sweeps):
-            rows = sweeps == k
-            angle_range = np.ptp(cols["slip_angle_deg"][rows])
-            slip_range = np.ptp(cols["slip_ratio"][rows])
-            lateral = angle_range >= profile.slip_angle_range_deg
-            longitudinal = slip_range >= profile.slip_ratio_range
-            if lateral != longitudinal:
-                kind = "lateral" if lateral else "longitudinal"
-                test[rows] = kind
-                counts[kind] += 1
-            else:
-                what = "both slip angle and slip ratio (combined slip)" if lateral else "neither slip angle nor slip"
-                first, last = rows_index[rows][0], rows_index[rows][-1]
-                dropped_sweeps.append(f"rows {first}-{last} ({int(rows.sum())} rows): varies {what}")
-        done.append(f"recognised {counts['lateral']} lateral and {counts['longitudinal']} longitudinal sweep(s): "
-                    f"slip angle range >= {profile.slip_angle_range_deg:g} deg -> lateral, slip ratio range >= "
-                    f"{profile.slip_ratio_range:g} -> longitudinal")
-        if dropped_sweeps:
-            done.append(f"dropped {len(dropped_sweeps)} sweep(s) that are neither test (pass --set test=... to keep "
-                        f"them): " + "; ".join(dropped_sweeps))
-        ok = test != ""
-        cols = {k: v[ok] for k, v in cols.items()}
-        extra = {k: v[ok] for k, v in extra.items()}
-        sweeps, test = sweeps[ok], test[ok]
-        if not ok.any():
-            raise MeasurementError(f"{source}: no sweep is a longitudinal or lateral test; pass --set test=longitudinal "
-                                   f"or --set test=lateral")
+        wrong = [(k, s) for k, s in enumerate(sweeps) if s.kind != settings["test"]]
+        if wrong:
+            shown = "; ".join(f"rows {kept_rows[s.start] + 1}-{kept_rows[s.stop - 1] + 1}: the {_what(s.swept)} "
+                              f"sweeps ({_held_text(s)}), a {s.kind} sweep" for _, s in wrong[:6])
+            raise MeasurementError(f"{source}: --set test={settings['test']} contradicts the file's inputs in "
+                                   f"{len(wrong)} of {len(sweeps)} sweep(s): {shown}; drop --set test (each sweep's "
+                                   f"test is recognised from what sweeps)")
+        done.append(f"--set test={settings['test']}: every sweep is one")
+    index = np.concatenate([np.arange(s.start, s.stop) for s in sweeps])
+    sweep_id = np.concatenate([np.full(s.n, k) for k, s in enumerate(sweeps)])
+    test = np.concatenate([np.full(s.n, s.kind) for s in sweeps])
+    cols = {k: v[index] for k, v in cols.items()}
+    conditions = {k: v[index] for k, v in conditions.items()}
+    extra = {name: np.asarray(v)[keep][index] for name, v in rig.values.items()
+             if name not in used and name not in REQUIRED_COLUMNS and name != "sweep"}
     for key in ("tire", "snow", "snow_depth_m"):
         if key not in settings and key not in cols:
             example = {"tire": "nordic", "snow": "D7", "snow_depth_m": "0.025"}[key]
             raise MeasurementError(f"{source}: the file does not say the {key.replace('_m', '')}; pass --set "
                                    f"{key}={example} (profile {profile.name} has no [set] {key})")
-    m = len(sweeps)
+    m = len(index)
     fixed = {k: np.full(m, settings[k]) for k in ("tire", "snow", "snow_depth_m") if k not in cols}
     done.append("set " + ", ".join(f"{k} = {settings[k]}" for k in fixed))
     merged = {"test": test.astype(str), **fixed, **cols}
     raw = {c: merged[c] for c in REQUIRED_COLUMNS}
-    raw["sweep"] = sweeps.astype(float)
+    raw["sweep"] = sweep_id.astype(float)
     raw.update({k: v for k, v in cols.items() if k not in raw})
+    raw.update(conditions)
     raw.update(extra)
+    if conditions:
+        done.append(f"kept {len(conditions)} condition column(s): {', '.join(conditions)}")
     if extra:
         done.append(f"kept {len(extra)} other channel(s) as extra columns: {', '.join(extra)}")
     data = validate_columns(raw, source)
-    done.append(f"{len(data)} of {n} rows imported")
-    return ImportResult(data, tuple(done))
+    done.append(f"{m} of {n} rows imported")
+    return ImportResult(data, tuple(done), tuple(sweeps), tuple(excluded), kept_rows)
+
+
+def _what(column: str) -> str:
+    return "slip ratio" if column == "slip_ratio" else "slip angle"
+
+
+def _held_text(s) -> str:
+    other = "slip_angle_deg" if s.swept == "slip_ratio" else "slip_ratio"
+    return f"at {other} = {s.held[other]:.3g}"

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io.atomic import atomic_path
-from .schema import COLUMNS, MeasurementError, TireMeasurements, validate_columns
+from .schema import COLUMNS, MeasurementError, TireMeasurements, one_row_per_combined_sample, validate_columns
 
 __all__ = ["read_measurements", "write_measurements", "read_csv_columns", "atomic_path", "HDF5_GROUP"]
 
@@ -139,7 +139,8 @@ def write_measurements(path, data: TireMeasurements, comment: str | None = None)
         ``path``.
     """
     path = Path(path)
-    names = list(data.columns)
+    columns = one_row_per_combined_sample(data.columns)     # a combined row is written once
+    names = list(columns)
     with atomic_path(path) as tmp:
         if path.suffix.lower() in _HDF5_SUFFIXES:
             import h5py
@@ -151,7 +152,7 @@ def write_measurements(path, data: TireMeasurements, comment: str | None = None)
                 if comment:
                     g.attrs["comment"] = comment
                 for name in names:
-                    values = np.asarray(data.columns[name])
+                    values = np.asarray(columns[name])
                     if values.dtype.kind in "US":
                         ds = g.create_dataset(name, data=values.astype(object), dtype=h5py.string_dtype("utf-8"))
                     else:
@@ -166,5 +167,5 @@ def write_measurements(path, data: TireMeasurements, comment: str | None = None)
                         f.write(f"# {line}\n")
                 w = csv.writer(f)
                 w.writerow(names)
-                w.writerows(zip(*[_format(np.asarray(data.columns[n])) for n in names]))
+                w.writerows(zip(*[_format(np.asarray(columns[n])) for n in names]))
     return path

@@ -37,8 +37,9 @@ from pathlib import Path
 from .conventions import CONVENTION_NAMES
 from .schema import MeasurementError, _suggest
 
-__all__ = ["UNITS", "COLUMN_QUANTITY", "SETTABLE", "ChannelSpec", "Profile", "load_profile", "shipped_profiles",
-           "unit_factor"]
+__all__ = ["UNITS", "IMPORT_UNITS", "DIMENSIONLESS_SPELLINGS", "COLUMN_QUANTITY", "SETTABLE", "ChannelSpec",
+           "Profile", "load_profile", "shipped_profiles", "unit_factor", "unit_conversion", "condition_quantity",
+           "DEFAULT_HOLD"]
 
 #: Unit factors per quantity: value in the vehsim column's unit = factor * value in the unit.
 #: The vehsim units are N, m/s, deg (the ``slip_angle_deg`` column), 1 (slip), s and m.
@@ -50,22 +51,76 @@ UNITS: dict[str, dict[str, float]] = {
     "time": {"s": 1.0, "ms": 1e-3},
     "length": {"m": 1.0, "cm": 1e-2, "mm": 1e-3},
 }
+
+# ---- import-only unit spellings (issue 17), kept apart from UNITS above so that a shared unit table
+# ---- (vehsim.units) can absorb them in one merge: rig and logger spellings, and the quantities of the
+# ---- condition channels (pressure, temperature, moment, wheel speed, acceleration, dimensionless).
+#: Spellings rig software writes for a dimensionless channel (TTC writes ``none``; the empty unit too).
+DIMENSIONLESS_SPELLINGS = ("1", "-", "", "none", "unitless", "dimensionless", "SAE", "ratio", "fraction", "n/a",
+                           "no unit", "--")
+IMPORT_UNITS: dict[str, dict[str, float]] = {
+    "force": {"lb": 4.4482216152605, "lbs": 4.4482216152605, "daN": 10.0},
+    "speed": {"km/hr": 1 / 3.6, "ft/s": 0.3048, "kn": 1852 / 3600},
+    "angle": {"degree": 1.0, "degrees": 1.0, "mrad": 0.18 / math.pi},
+    "slip": {s: 1.0 for s in DIMENSIONLESS_SPELLINGS},
+    "time": {"sec": 1.0, "us": 1e-6, "min": 60.0},
+    "length": {"in": 0.0254, "ft": 0.3048},
+    "pressure": {"Pa": 1.0, "kPa": 1e3, "MPa": 1e6, "bar": 1e5, "mbar": 100.0, "psi": 6894.757293168,
+                 "psig": 6894.757293168},
+    "temperature": {"degC": 1.0, "C": 1.0, "deg C": 1.0, "\u00b0C": 1.0, "K": 1.0, "degF": 5 / 9, "F": 5 / 9,
+                    "deg F": 5 / 9, "\u00b0F": 5 / 9},
+    "moment": {"Nm": 1.0, "N-m": 1.0, "N m": 1.0, "N*m": 1.0, "kNm": 1e3, "ft-lb": 1.3558179483314,
+               "lb-ft": 1.3558179483314, "ft-lbf": 1.3558179483314, "lbf-ft": 1.3558179483314,
+               "in-lb": 0.1129848290276, "lb-in": 0.1129848290276},
+    "angular_speed": {"rad/s": 1.0, "rpm": 2 * math.pi / 60, "1/min": 2 * math.pi / 60, "deg/s": math.pi / 180,
+                      "rps": 2 * math.pi},
+    "acceleration": {"m/s^2": 1.0, "m/s2": 1.0, "m/s**2": 1.0, "g": 9.80665},
+    "dimensionless": {s: 1.0 for s in DIMENSIONLESS_SPELLINGS} | {"%": 0.01, "percent": 0.01},
+}
+#: Offset of affine units (temperatures): value in the target unit = factor * value + offset.
+UNIT_OFFSETS = {"temperature": {"K": -273.15, "degF": -32 * 5 / 9, "F": -32 * 5 / 9, "deg F": -32 * 5 / 9,
+                                "\u00b0F": -32 * 5 / 9}}
+IMPORT_TARGET_UNIT = {"pressure": "Pa", "temperature": "degC", "moment": "N m", "angular_speed": "rad/s",
+                      "acceleration": "m/s^2", "dimensionless": "1"}
+for _quantity, _table in IMPORT_UNITS.items():
+    UNITS.setdefault(_quantity, {}).update({k: v for k, v in _table.items() if k not in UNITS.get(_quantity, {})})
+# ---- end of the import-only unit spellings
+
 #: The unit each quantity is converted to (vehsim's column units).
-TARGET_UNIT = {"force": "N", "speed": "m/s", "angle": "deg", "slip": "1", "time": "s", "length": "m"}
+TARGET_UNIT = {"force": "N", "speed": "m/s", "angle": "deg", "slip": "1", "time": "s", "length": "m",
+               **IMPORT_TARGET_UNIT}
 #: Quantity of every column a profile can map.
 COLUMN_QUANTITY = {"Fx_N": "force", "Fy_N": "force", "Fz_N": "force", "vx_mps": "speed",
                    "slip_angle_deg": "angle", "slip_ratio": "slip", "time_s": "time", "snow_depth_m": "length"}
+#: Quantity of a condition column (``[conditions]``) from the ending of its name; no known ending:
+#: dimensionless.
+SUFFIX_QUANTITY = {"_deg": "angle", "_Pa": "pressure", "_degC": "temperature", "_m": "length", "_Nm": "moment",
+                   "_radps": "angular_speed", "_N": "force", "_mps": "speed", "_s": "time", "_mps2": "acceleration"}
+
+
+def condition_quantity(name: str) -> str:
+    """Quantity of a condition column from its name's ending (``camber_deg`` -> angle)."""
+    return next((q for suffix, q in SUFFIX_QUANTITY.items() if name.endswith(suffix)), "dimensionless")
+
+
 #: Columns of the vehsim format that must be mapped to a channel.
 MAPPED_REQUIRED = ("vx_mps", "Fz_N", "slip_ratio", "slip_angle_deg", "Fx_N", "Fy_N")
 #: Columns given per file (``--set`` or ``[set]``) rather than per sample.
 SETTABLE = ("tire", "snow", "snow_depth_m", "test")
 LAYOUTS = ("ttc", "tydex", "csv")
 
+#: Tolerances within which an input counts as held during a sweep [vehsim units: N, m/s, deg, 1,
+#: Pa]: ``[sweeps] hold`` overrides them per column (docs/import.md).
+DEFAULT_HOLD = {"Fz_N": 150.0, "vx_mps": 0.5, "camber_deg": 0.3, "pressure_Pa": 5000.0, "slip_angle_deg": 0.3,
+                "slip_ratio": 0.005}
+_SWEEP_KEYS = ("channel", "slip_angle_range_deg", "slip_ratio_range", "hold", "min_sweep_rows",
+               "combined_slip_angle_deg", "combined_slip_ratio")
 _SECTIONS = {"profile": ("layout", "convention", "min_speed_mps", "description", "delimiter"),
              "channels": tuple(COLUMN_QUANTITY),
-             "sweeps": ("channel", "slip_angle_range_deg", "slip_ratio_range"),
+             "conditions": (),
+             "sweeps": _SWEEP_KEYS,
              "set": SETTABLE}
-_CHANNEL_KEYS = ("channel", "unit", "optional")
+_CHANNEL_KEYS = ("channel", "unit", "optional", "override")
 
 
 def unit_factor(unit: str, quantity: str, what: str = "") -> tuple[str, float]:
@@ -74,13 +129,24 @@ def unit_factor(unit: str, quantity: str, what: str = "") -> tuple[str, float]:
     Matching ignores case and surrounding brackets (``[kN]``); an empty unit counts as ``1``
     for slips. Raises :class:`MeasurementError` listing the known units otherwise.
     """
+    name, factor, _ = unit_conversion(unit, quantity, what)
+    return name, factor
+
+
+def unit_conversion(unit: str, quantity: str, what: str = "") -> tuple[str, float, float]:
+    """``(name, factor, offset)`` of ``unit``: value in the vehsim unit = factor * value + offset.
+
+    As :func:`unit_factor`; the offset is non-zero only for temperatures in K or degF. Every
+    spelling of :data:`DIMENSIONLESS_SPELLINGS` (and the empty unit) is a slip or dimensionless unit.
+    """
     table = UNITS[quantity]
-    clean = str(unit).strip().strip("[]()").strip()
-    if clean == "" and quantity == "slip":
-        clean = "1"
+    text = str(unit).strip()
+    clean = text.strip("[]()").strip()
+    if clean == "" and text in ("[-]", "(-)"):
+        clean = "-"
     for name, factor in table.items():
         if name == clean or name.lower() == clean.lower():
-            return name, factor
+            return name, factor, UNIT_OFFSETS.get(quantity, {}).get(name, 0.0)
     raise MeasurementError(f"{what}unknown {quantity} unit {unit!r}{_suggest(clean, list(table))}; known "
                            f"{quantity} units: {', '.join(table)}")
 
@@ -93,6 +159,8 @@ class ChannelSpec:
     channels: tuple[str, ...]
     unit: str | None = None
     optional: bool = False
+    #: the profile's unit wins over the file's unit line (``override = true``)
+    override: bool = False
 
 
 @dataclass(frozen=True)
@@ -111,6 +179,16 @@ class Profile:
     slip_angle_range_deg: float = 1.0
     slip_ratio_range: float = 0.02
     set: dict = field(default_factory=dict)
+    #: condition columns (camber, pressure, temperatures, ...): name -> ChannelSpec
+    conditions: dict = field(default_factory=dict)
+    #: held-input tolerances of the sweep segmentation (column -> tolerance, vehsim units)
+    hold: dict = field(default_factory=lambda: dict(DEFAULT_HOLD))
+    #: a sweep has at least this many rows
+    min_sweep_rows: int = 20
+    #: a slip-ratio sweep held at |slip angle| >= this is combined slip [deg]; a slip-angle
+    #: sweep held at |slip ratio| >= ``combined_slip_ratio`` too
+    combined_slip_angle_deg: float = 0.5
+    combined_slip_ratio: float = 0.02
 
 
 def shipped_profiles() -> dict[str, Path]:
@@ -156,24 +234,26 @@ def load_profile(name_or_path) -> Profile:
                                f"{', '.join(CONVENTION_NAMES)}")
     raw_channels = doc.get("channels", {})
     _check_keys(raw_channels, _SECTIONS["channels"], "[channels]", source)
-    channels = {}
-    for column, spec in raw_channels.items():
-        if isinstance(spec, str):
-            spec = {"channel": spec}
-        if not isinstance(spec, dict) or "channel" not in spec:
-            raise MeasurementError(f"{source}: [channels] {column} needs {{channel = \"NAME\", unit = \"UNIT\"}}")
-        _check_keys(spec, _CHANNEL_KEYS, f"[channels] {column}", source)
-        names = spec["channel"]
-        names = (names,) if isinstance(names, str) else tuple(str(n) for n in names)
-        unit = spec.get("unit")
-        if unit is not None:
-            unit_factor(unit, COLUMN_QUANTITY[column], f"{source}: [channels] {column}: ")
-        channels[column] = ChannelSpec(column, names, unit, bool(spec.get("optional", False)))
+    channels = {column: _channel_spec(column, spec, COLUMN_QUANTITY[column], "channels", source, False)
+                for column, spec in raw_channels.items()}
+    conditions = {}
+    for column, spec in doc.get("conditions", {}).items():
+        if column in COLUMN_QUANTITY or column in SETTABLE:
+            raise MeasurementError(f"{source}: [conditions] {column} is a vehsim column; map it in [channels]")
+        conditions[column] = _channel_spec(column, spec, condition_quantity(column), "conditions", source, True)
+    mapped = [n for spec in [*channels.values(), *conditions.values()] for n in spec.channels]
     missing = [c for c in MAPPED_REQUIRED if c not in channels]
     if missing:
         raise MeasurementError(f"{source}: [channels] must map {', '.join(missing)} to the file's channel names")
     sweeps = doc.get("sweeps", {})
     _check_keys(sweeps, _SECTIONS["sweeps"], "[sweeps]", source)
+    hold = dict(DEFAULT_HOLD)
+    for column, tol in dict(sweeps.get("hold", {})).items():
+        if not isinstance(tol, (int, float)) or not tol > 0:
+            raise MeasurementError(f"{source}: [sweeps] hold {column} = {tol!r}: give a tolerance > 0 in the column's "
+                                   f"vehsim unit")
+        hold[column] = float(tol)
+    del mapped
     fixed = doc.get("set", {})
     _check_keys(fixed, SETTABLE, "[set]", source)
     return Profile(name=path.stem, layout=layout, convention=convention, channels=channels, source=source,
@@ -182,4 +262,23 @@ def load_profile(name_or_path) -> Profile:
                    sweep_channel=str(sweeps.get("channel", "")),
                    slip_angle_range_deg=float(sweeps.get("slip_angle_range_deg", 1.0)),
                    slip_ratio_range=float(sweeps.get("slip_ratio_range", 0.02)),
-                   set={k: str(v) for k, v in fixed.items()})
+                   set={k: str(v) for k, v in fixed.items()}, conditions=conditions, hold=hold,
+                   min_sweep_rows=int(sweeps.get("min_sweep_rows", 20)),
+                   combined_slip_angle_deg=float(sweeps.get("combined_slip_angle_deg", 0.5)),
+                   combined_slip_ratio=float(sweeps.get("combined_slip_ratio", 0.02)))
+
+
+def _channel_spec(column, spec, quantity, section, source, optional_default) -> ChannelSpec:
+    if isinstance(spec, str):
+        spec = {"channel": spec}
+    if not isinstance(spec, dict) or "channel" not in spec:
+        raise MeasurementError(f"{source}: [{section}] {column} needs {{channel = \"NAME\", unit = \"UNIT\"}}")
+    _check_keys(spec, _CHANNEL_KEYS, f"[{section}] {column}", source)
+    names = spec["channel"]
+    names = (names,) if isinstance(names, str) else tuple(str(n) for n in names)
+    unit = spec.get("unit")
+    if unit is not None:
+        unit_factor(unit, quantity, f"{source}: [{section}] {column}: ")
+    if spec.get("override") and unit is None:
+        raise MeasurementError(f"{source}: [{section}] {column}: override = true needs the profile's unit")
+    return ChannelSpec(column, names, unit, bool(spec.get("optional", optional_default)), bool(spec.get("override")))

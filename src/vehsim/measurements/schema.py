@@ -4,8 +4,9 @@ One row per sample, SI units, header names exactly (see ``docs/diagnosis.md``)::
 
     test,tire,snow,snow_depth_m,vx_mps,Fz_N,slip_ratio,slip_angle_deg,Fx_N,Fy_N
 
-``test`` is ``longitudinal`` (the measured force compared with a model is ``Fx_N``) or ``lateral``
-(``Fy_N``). ``slip_ratio`` is the practical slip of thesis Eq. (4.3) (< 0 braking, > 0 driving),
+``test`` is ``longitudinal`` (the measured force compared with a model is ``Fx_N``), ``lateral``
+(``Fy_N``) or ``combined`` (slip ratio swept at a held slip angle, or the reverse: ``Fx_N`` and
+``Fy_N`` are both compared; in memory each combined row is two samples, see :data:`COMPARED_COLUMN`). ``slip_ratio`` is the practical slip of thesis Eq. (4.3) (< 0 braking, > 0 driving),
 ``slip_angle_deg`` the slip angle of Eq. (4.4) in degrees (the only non-SI column, named so).
 Extra columns are kept (numeric ones can be used as variables by the residual analysis); a column
 ``sweep`` (any label) overrides the automatic sweep detection.
@@ -35,13 +36,13 @@ from ..snow import SNOW_TYPES, get_snow
 from ..tires.params import TIRE_TYPES
 
 __all__ = [
-    "COLUMNS", "REQUIRED_COLUMNS", "NUMERIC_COLUMNS", "TEST_TYPES", "MeasurementError",
+    "COLUMNS", "REQUIRED_COLUMNS", "NUMERIC_COLUMNS", "TEST_TYPES", "COMPARED_COLUMN", "MeasurementError",
     "ValidationReport", "TireMeasurements", "validate_columns", "duplicate_rows",
 ]
 
 #: Required columns: name -> (unit, meaning). Units are stored as HDF5 ``unit`` attributes.
 COLUMNS: dict[str, tuple[str, str]] = {
-    "test": ("", "'longitudinal' (Fx_N is compared) or 'lateral' (Fy_N is compared)"),
+    "test": ("", "'longitudinal' (Fx_N is compared), 'lateral' (Fy_N is compared) or 'combined' (both)"),
     "tire": ("", "tire type of Tables 5.1/5.2: " + ", ".join(TIRE_TYPES)),
     "snow": ("", "snow type: " + ", ".join(SNOW_TYPES)),
     "snow_depth_m": ("m", "depth of the loose snow layer, >= 0, within the plate-loading data"),
@@ -57,8 +58,14 @@ REQUIRED_COLUMNS = tuple(COLUMNS)
 TEXT_COLUMNS = ("test", "tire", "snow")
 #: Required columns holding numbers (all but ``test``, ``tire``, ``snow``).
 NUMERIC_COLUMNS = tuple(c for c in REQUIRED_COLUMNS if c not in TEXT_COLUMNS)
-#: Values of the ``test`` column: a slip-ratio sweep or a slip-angle sweep.
-TEST_TYPES = ("longitudinal", "lateral")
+#: Values of the ``test`` column: a slip-ratio sweep, a slip-angle sweep, or one input swept at a
+#: held non-zero value of the other (combined slip, both forces compared).
+TEST_TYPES = ("longitudinal", "lateral", "combined")
+#: In-memory column saying which force a sample of a ``combined`` row compares (``"Fx"`` or
+#: ``"Fy"``): :func:`validate_columns` turns each combined row into two samples, one per force, so
+#: that every consumer (fit, residuals, diagnosis) sees one compared force per sample;
+#: :func:`vehsim.measurements.write_measurements` writes the row once again.
+COMPARED_COLUMN = "compared"
 
 #: A lateral test whose largest |slip_angle_deg| is below this is taken for radians [deg]: a
 #: lateral sweep spans several degrees, and 0.6 rad = 34 deg is a large sweep in radians.
@@ -227,12 +234,22 @@ class TireMeasurements:
 
     @property
     def longitudinal(self) -> np.ndarray:
-        """True where the test is longitudinal (``Fx_N`` compared), False where lateral (``Fy_N``)."""
-        return self.columns["test"] == "longitudinal"
+        """True where ``Fx_N`` is compared (longitudinal tests and the Fx sample of a combined row),
+        False where ``Fy_N`` is (lateral tests and the Fy sample of a combined row)."""
+        test = self.columns["test"]
+        fx = test == "longitudinal"
+        if COMPARED_COLUMN in self.columns:
+            fx = fx | ((test == "combined") & (self.columns[COMPARED_COLUMN] == "Fx"))
+        return fx
+
+    @property
+    def combined(self) -> np.ndarray:
+        """True for the samples of combined-slip rows (both ``Fx_N`` and ``Fy_N`` compared)."""
+        return self.columns["test"] == "combined"
 
     @property
     def measured_force(self) -> np.ndarray:
-        """The compared force per sample [N]: ``Fx_N`` in longitudinal tests, ``Fy_N`` in lateral ones."""
+        """The compared force per sample [N]: ``Fx_N`` where :attr:`longitudinal`, else ``Fy_N``."""
         return np.where(self.longitudinal, self.columns["Fx_N"], self.columns["Fy_N"])
 
     def _cached(self, name, compute):
@@ -277,6 +294,8 @@ class TireMeasurements:
     def _sweep_ids(self):
         c = self.columns
         parts = [c["test"], c["tire"], c["snow"], np.round(c["snow_depth_m"], 6)]
+        if COMPARED_COLUMN in c:                 # the Fx and Fy samples of a combined sweep are two sweeps
+            parts.append(c[COMPARED_COLUMN])
         if "sweep" in c:
             parts.append(np.asarray(c["sweep"]))
         else:
@@ -457,14 +476,18 @@ def validate_columns(raw: Mapping[str, Sequence], source: str = "<memory>", *,
     if errors:
         raise MeasurementError(f"{source}:\n  " + "\n  ".join(errors))
 
+    if COMPARED_COLUMN in raw:
+        raise MeasurementError(f"{source}: column {COMPARED_COLUMN!r} is reserved (vehsim marks the Fx and Fy samples "
+                               f"of combined-slip rows with it); rename it")
     longitudinal = cols["test"] == "longitudinal"
+    combined = cols["test"] == "combined"
     row_problems: dict[str, np.ndarray] = {}
     for name in NUMERIC_COLUMNS:
         values, bad = _parse_numeric(raw[name])
         cols[name] = values
         not_finite = bad | ~np.isfinite(values)
         if name in ("Fx_N", "Fy_N"):
-            used = longitudinal if name == "Fx_N" else ~longitudinal
+            used = (longitudinal if name == "Fx_N" else ~longitudinal & ~combined) | combined
             unused_missing = not_finite & ~used
             if unused_missing.any():
                 notes.append(f"{name} is empty or not a number in {int(unused_missing.sum())} "
@@ -475,7 +498,7 @@ def validate_columns(raw: Mapping[str, Sequence], source: str = "<memory>", *,
             row_problems[f"{name} is not a finite number"] = not_finite
 
     if check_convention:
-        lateral_rows = ~longitudinal
+        lateral_rows = ~longitudinal & ~combined
         check_tire_loads(cols["Fz_N"], tuple(_parse_numeric(file_raw[k])[0][lateral_rows] for k in
                                              ("slip_angle_deg", "Fy_N", "Fz_N")), convention, source)
 
@@ -504,7 +527,7 @@ def validate_columns(raw: Mapping[str, Sequence], source: str = "<memory>", *,
             if too_deep.any():
                 errors.append(f"snow_depth_m exceeds the {snow} plate-loading data ({limit * 1e3:.0f} mm, thesis "
                               f"Fig. 2.2) in rows {_rows_text(np.flatnonzero(too_deep) + 1)}")
-    lateral_ok = ok & ~longitudinal
+    lateral_ok = ok & ~longitudinal & ~combined
     if check_angle_unit and lateral_ok.any():
         largest = float(np.max(np.abs(c["slip_angle_deg"][lateral_ok])))
         if 0 < largest < RADIAN_SUSPICION_DEG:
@@ -523,7 +546,9 @@ def validate_columns(raw: Mapping[str, Sequence], source: str = "<memory>", *,
     if not keep_duplicates:
         ok = ok & ~duplicate
     if check_convention and ok.any():    # signs before row problems: a mirrored file fails as such
-        check_tire_convention(TireMeasurements({k: v[ok] for k, v in cols.items()},
+        checked = {k: v[ok] for k, v in cols.items()}     # a combined sweep ramps its slip ratio: dFx/ds > 0
+        checked["test"] = np.where(combined[ok], "longitudinal", checked["test"])
+        check_tire_convention(TireMeasurements(checked,
                                                ValidationReport(source, n)), convention, source)
 
     if row_problems and not exclude_invalid:
@@ -539,6 +564,32 @@ def validate_columns(raw: Mapping[str, Sequence], source: str = "<memory>", *,
         raise MeasurementError(f"{source}: every row is invalid:\n  " + "\n  ".join(excluded))
 
     cols = {k: v[ok] for k, v in cols.items()}
+    cols = _two_samples_per_combined_row(cols, notes)
     report = ValidationReport(source, n, excluded, tuple(notes), conversions)
     data = TireMeasurements(cols, report, dict(meta or {}))
     return data
+
+
+def _two_samples_per_combined_row(cols: dict, notes: list) -> dict:
+    """Each combined-slip row as two samples, its Fx sample in place and its Fy sample appended
+    after all rows (in file order), marked by :data:`COMPARED_COLUMN`."""
+    combined = cols["test"] == "combined"
+    if not combined.any():
+        return cols
+    index = np.concatenate([np.arange(len(combined)), np.flatnonzero(combined)])
+    out = {k: v[index] for k, v in cols.items()}
+    mark = np.where(combined, "Fx", "")
+    out[COMPARED_COLUMN] = np.concatenate([mark, np.full(int(combined.sum()), "Fy")]).astype(str)
+    notes.append(f"{int(combined.sum())} combined-slip row(s) compare Fx_N and Fy_N: each is two samples")
+    return out
+
+
+def one_row_per_combined_sample(columns: Mapping[str, np.ndarray]) -> dict:
+    """The columns as a file holds them: the Fy sample of each combined row dropped (it repeats the
+    row of its Fx sample) and :data:`COMPARED_COLUMN` removed. Rows whose Fx sample is absent
+    (a subset of Fy samples) are kept."""
+    if COMPARED_COLUMN not in columns:
+        return dict(columns)
+    compared = np.asarray(columns[COMPARED_COLUMN])
+    keep = compared != "Fy" if np.any(compared == "Fx") else np.ones(compared.shape, dtype=bool)
+    return {k: np.asarray(v)[keep] for k, v in columns.items() if k != COMPARED_COLUMN}

@@ -1,0 +1,154 @@
+"""`vehsim import` on TTC files as rig software writes them (issue 17): title, names, units with
+`none`, SI and US units, back-to-back sweeps with load steps, warm-up and transients, combined slip.
+
+The files come from tests/ttc_rig.py (a brush and string formatting, no vehsim code).
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+from ttc_rig import SI, US, schedule, write_ttc
+from vehsim.analysis.fit import fit_model
+from vehsim.cli import main
+from vehsim.measurements import MeasurementError, read_measurements, validate_columns
+from vehsim.measurements.importers import import_rig_file
+from vehsim.measurements.profiles import load_profile, unit_factor
+
+SETS = {"tire": "nordic", "snow": "D7", "snow_depth_m": "0.025"}
+CLI_SETS = [a for k, v in SETS.items() for a in ("--set", f"{k}={v}")]
+PARAMS = ("rubber_snow.mu_kinetic", "rubber_snow.stiffness_x_per_load", "rubber_snow.stiffness_y_per_load")
+
+
+@pytest.fixture(scope="module")
+def rig():
+    return schedule(combined_steps_deg=(3.0, 6.0), seed=3)
+
+
+@pytest.fixture(scope="module")
+def imported(rig, tmp_path_factory):
+    rows, _ = rig
+    folder = tmp_path_factory.mktemp("ttc")
+    out = {}
+    for name, units in (("si", SI), ("us", US)):
+        out[name] = import_rig_file(write_ttc(folder / f"{name}.dat", rows, units), load_profile("ttc"), SETS)
+    return out
+
+
+def _truth_rows(truth, kinds):
+    return np.concatenate([np.arange(a, b) for kind, a, b in truth if kind in kinds])
+
+
+def test_every_dimensionless_spelling_is_a_slip_unit():
+    for spelling in ("none", "unitless", "[-]", "SAE", "-", "1", "", "None", "(-)"):
+        assert unit_factor(spelling, "slip")[1] == 1.0
+
+
+@pytest.mark.parametrize("units", ["si", "us"])
+def test_every_sweep_is_recovered_with_its_kind_and_conditions(imported, rig, units):
+    rows, truth = rig
+    result = imported[units]
+    assert [s.kind for s in result.sweeps] == [kind for kind, *_ in truth]
+    sweep_rows = set(_truth_rows(truth, ("longitudinal", "lateral", "combined")))
+    for sweep, (kind, a, b) in zip(result.sweeps, truth):
+        got = result.kept_rows[sweep.start:sweep.stop]
+        assert len(set(got) & set(range(a, b))) >= 0.95 * (b - a)        # the sweep, nearly to its last row
+        assert len(set(got) - sweep_rows) <= 3                             # and no load step or warm-up
+        load = np.median(rows["Fz_N"][a:b])
+        assert sweep.held["Fz_N"] == pytest.approx(load, abs=20)
+        assert sweep.held["pressure_Pa"] == pytest.approx(82.7e3, abs=300)
+        if kind == "combined":
+            assert sweep.held["slip_angle_deg"] == pytest.approx(np.median(rows["slip_angle_deg"][a:b]), abs=0.05)
+    reasons = " ".join(e.reason for e in result.excluded)
+    assert "load step" in reasons and "warm-up" in reasons and "transient" in reasons
+    data = result.data
+    assert {"camber_deg", "pressure_Pa", "tread_temp_centre_degC", "Mz_Nm"} <= set(data.extra_columns)
+
+
+def test_us_units_give_the_si_columns_to_the_file_digits(imported):
+    si, us = imported["si"].data, imported["us"].data
+    assert len(si) == len(us)
+    for name in ("vx_mps", "Fz_N", "Fx_N", "Fy_N", "slip_ratio", "slip_angle_deg", "pressure_Pa",
+                 "tread_temp_centre_degC", "loaded_radius_m"):
+        np.testing.assert_allclose(us[name], si[name], rtol=2e-5, atol=1e-5 * np.max(np.abs(si[name])))
+
+
+def test_fit_equals_the_fit_of_the_original_si_rows(imported, rig):
+    rows, truth = rig
+    result = imported["us"]
+    data = result.data.select(test="longitudinal") if False else result.data
+    pure = data.subset(data["test"] != "combined")
+    # the original SI data of the same rows, labelled with the generator's kinds
+    kind = np.empty(len(rows["vx_mps"]), dtype=object)
+    for k, a, b in truth:
+        kind[a:b] = k
+    file_rows = result.kept_rows[np.concatenate([np.arange(s.start, s.stop) for s in result.sweeps])]
+    labels = np.array([kind[r] or "" for r in file_rows], dtype=str)
+    own = labels == np.array([s.kind for s in result.sweeps for _ in range(s.n)])
+    assert own.mean() > 0.98
+    keep = (labels != "combined") & own
+    original = validate_columns({"test": labels[keep], "tire": np.full(keep.sum(), "nordic"),
+                                 "snow": np.full(keep.sum(), "D7"), "snow_depth_m": np.full(keep.sum(), 0.025),
+                                 **{c: rows[c][file_rows][keep] for c in ("vx_mps", "Fz_N", "slip_ratio",
+                                                                        "slip_angle_deg", "Fx_N", "Fy_N")}})
+    pure_kept = data.subset(np.flatnonzero((data["test"] != "combined"))[own[data["test"][:len(own)] != "combined"]])
+    a = fit_model(pure_kept, "single", starts=1, identifiability=False)
+    b = fit_model(original, "single", starts=1, identifiability=False)
+    for name in PARAMS:
+        assert a.params[name] == pytest.approx(b.params[name], rel=2e-4), name
+    assert len(pure) >= len(pure_kept)
+
+
+def test_set_test_never_relabels_a_sweep_whose_inputs_contradict_it(tmp_path):
+    rows, _ = schedule(loads=(3000.0,), seed=5)
+    path = write_ttc(tmp_path / "lon_lat.dat", rows)
+    with pytest.raises(MeasurementError, match=r"--set test=longitudinal contradicts .* the slip angle sweeps .* "
+                                               r"a lateral sweep"):
+        import_rig_file(path, load_profile("ttc"), {**SETS, "test": "longitudinal"})
+    # back-to-back longitudinal then lateral at one load and speed: two sweeps
+    result = import_rig_file(path, load_profile("ttc"), SETS)
+    assert [s.kind for s in result.sweeps] == ["longitudinal", "lateral"]
+
+
+def test_repeated_channel_is_refused(tmp_path):
+    rows, _ = schedule(loads=(3000.0,), seed=5)
+    order = ("ET", "V", "SA", "SL", "FX", "FY", "FZ", "FZ")
+    path = write_ttc(tmp_path / "twice.dat", rows, order=order)
+    with pytest.raises(MeasurementError, match=r"names channel\(s\) twice: FZ \(columns 7, 8\)"):
+        import_rig_file(path, load_profile("ttc"), SETS)
+
+
+def test_profile_unit_overrides_the_file_only_when_told(tmp_path):
+    rows, _ = schedule(loads=(3000.0,), seed=5)
+    path = write_ttc(tmp_path / "odd.dat", rows, units={**SI, "SL": "fraction of R_e"})
+    with pytest.raises(MeasurementError, match="write override = true"):
+        import_rig_file(path, load_profile("ttc"), SETS)
+    text = load_profile("ttc").source
+    profile = tmp_path / "mine.toml"
+    profile.write_text(open(text).read().replace('slip_ratio = {channel = "SL", unit = "1"}',
+                                                 'slip_ratio = {channel = "SL", unit = "1", override = true}'))
+    result = import_rig_file(path, load_profile(profile), SETS)
+    assert any("SL: 1 (profile unit, override = true; the file says 'fraction of R_e')" in c for c in result.conversions)
+
+
+def test_combined_file_is_fitted_and_diagnosed_with_fx_and_fy_together(tmp_path, capsys):
+    rows, _ = schedule(loads=(2000.0, 4000.0), combined_steps_deg=(2.0, 4.0, 8.0), seed=11)
+    src = write_ttc(tmp_path / "combined.dat", rows)
+    out = tmp_path / "combined.csv"
+    assert main(["import", str(src), "--profile", "ttc", *CLI_SETS, "--out", str(out)]) == 0
+    assert "recognised 2 longitudinal, 2 lateral, 6 combined sweep(s)" in capsys.readouterr().out
+    data = read_measurements(out)
+    combined = data.subset(data["test"] == "combined")
+    # each combined row is two samples: Fx compared once, Fy once
+    assert np.sum(combined.longitudinal) == np.sum(~combined.longitudinal) > 0
+    only = data.subset(data["test"] == "combined")
+    fit = fit_model(only, "single", starts=1, identifiability=False)
+    # the brush's friction and both stiffnesses from combined slip alone (truth mu 0.42, cx 9, cy 7)
+    assert fit.params["rubber_snow.mu_kinetic"] == pytest.approx(0.42, rel=0.05)
+    figure = tmp_path / "residuals.png"
+    assert main(["residuals", str(out), "--model", "single", "--starts", "1", "--plot", str(figure)]) == 0
+    printed = capsys.readouterr().out
+    for name in ("residuals_overlay.png", "residuals_residuals.png"):
+        assert (tmp_path / name).stat().st_size > 20_000
+    assert "compared       Fx" in printed and "compared       Fy" in printed    # both forces in the residual table
