@@ -18,7 +18,7 @@ import signal
 import sys
 
 #: Modules of :mod:`vehsim.commands` that contribute sub-commands, in help order.
-COMMAND_MODULES = ("tires", "vehicle", "diagnosis", "vehicle_diagnosis", "importing", "sweep")
+COMMAND_MODULES = ("tires", "vehicle", "diagnosis", "vehicle_diagnosis", "importing", "vehicle_import", "sweep")
 
 #: Exit statuses.
 EXIT_USER_ERROR = 2
