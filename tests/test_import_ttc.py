@@ -63,41 +63,38 @@ def test_every_sweep_is_recovered_with_its_kind_and_conditions(imported, rig, un
     reasons = " ".join(e.reason for e in result.excluded)
     assert "load step" in reasons and "warm-up" in reasons and "transient" in reasons
     data = result.data
-    assert {"camber_deg", "pressure_Pa", "tread_temp_centre_degC", "Mz_Nm"} <= set(data.extra_columns)
+    assert {"camber_deg", "pressure_Pa", "camber_deg_measured", "tread_temp_centre_degC", "response_Mz_Nm"} <= set(data.extra_columns)
+    assert set(data["camber_deg"]) == {0.0} and set(data["pressure_Pa"]) == {82700.0}     # --where camber_deg=0
 
 
 def test_us_units_give_the_si_columns_to_the_file_digits(imported):
     si, us = imported["si"].data, imported["us"].data
     assert len(si) == len(us)
     for name in ("vx_mps", "Fz_N", "Fx_N", "Fy_N", "slip_ratio", "slip_angle_deg", "pressure_Pa",
-                 "tread_temp_centre_degC", "loaded_radius_m"):
+                 "tread_temp_centre_degC", "response_loaded_radius_m", "response_Mz_Nm"):
         np.testing.assert_allclose(us[name], si[name], rtol=2e-5, atol=1e-5 * np.max(np.abs(si[name])))
 
 
-def test_fit_equals_the_fit_of_the_original_si_rows(imported, rig):
-    rows, truth = rig
-    result = imported["us"]
-    data = result.data.select(test="longitudinal") if False else result.data
-    pure = data.subset(data["test"] != "combined")
-    # the original SI data of the same rows, labelled with the generator's kinds
-    kind = np.empty(len(rows["vx_mps"]), dtype=object)
-    for k, a, b in truth:
-        kind[a:b] = k
-    file_rows = result.kept_rows[np.concatenate([np.arange(s.start, s.stop) for s in result.sweeps])]
-    labels = np.array([kind[r] or "" for r in file_rows], dtype=str)
-    own = labels == np.array([s.kind for s in result.sweeps for _ in range(s.n)])
-    assert own.mean() > 0.98
-    keep = (labels != "combined") & own
-    original = validate_columns({"test": labels[keep], "tire": np.full(keep.sum(), "nordic"),
-                                 "snow": np.full(keep.sum(), "D7"), "snow_depth_m": np.full(keep.sum(), 0.025),
-                                 **{c: rows[c][file_rows][keep] for c in ("vx_mps", "Fz_N", "slip_ratio",
-                                                                        "slip_angle_deg", "Fx_N", "Fy_N")}})
-    pure_kept = data.subset(np.flatnonzero((data["test"] != "combined"))[own[data["test"][:len(own)] != "combined"]])
-    a = fit_model(pure_kept, "single", starts=1, identifiability=False)
+@pytest.mark.parametrize("units", ["si", "us"])
+def test_fit_equals_the_fit_of_the_original_si_rows(imported, rig, units):
+    """The file holds 6 significant digits: the fit of the import equals the fit of the generator's
+    own SI values of the same rows (same tests) to the effect of that rounding (~1e-5)."""
+    rows, _ = rig
+    result = imported[units]
+    index = np.concatenate([np.arange(s.start, s.stop) for s in result.sweeps])
+    file_rows = result.kept_rows[index]
+    tests = np.concatenate([np.full(s.n, s.kind) for s in result.sweeps])
+    m = len(index)
+    original = validate_columns({"test": tests, "tire": np.full(m, "nordic"), "snow": np.full(m, "D7"),
+                                 "snow_depth_m": np.full(m, 0.025),
+                                 **{c: rows[c][file_rows] for c in ("vx_mps", "Fz_N", "slip_ratio", "slip_angle_deg",
+                                                                    "Fx_N", "Fy_N")}})
+    assert len(original) == len(result.data)
+    a = fit_model(result.data, "single", starts=1, identifiability=False)
     b = fit_model(original, "single", starts=1, identifiability=False)
     for name in PARAMS:
-        assert a.params[name] == pytest.approx(b.params[name], rel=2e-4), name
-    assert len(pure) >= len(pure_kept)
+        assert a.params[name] == pytest.approx(b.params[name], rel=1e-4), name
+    assert a.rmse_N == pytest.approx(b.rmse_N, rel=1e-4)
 
 
 def test_set_test_never_relabels_a_sweep_whose_inputs_contradict_it(tmp_path):
@@ -152,3 +149,22 @@ def test_combined_file_is_fitted_and_diagnosed_with_fx_and_fy_together(tmp_path,
     for name in ("residuals_overlay.png", "residuals_residuals.png"):
         assert (tmp_path / name).stat().st_size > 20_000
     assert "compared       Fx" in printed and "compared       Fy" in printed    # both forces in the residual table
+    assert main(["diagnose", str(out), "--where", "test=combined", "--base", "single", "--candidates", "snow_snow",
+                 "--starts", "1", "--folds", "3", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["n_samples"] == 2 * np.sum(data.combined & data.longitudinal)          # Fx and Fy of every row
+
+
+def test_combined_rows_are_written_once_and_read_back_as_two_samples(tmp_path):
+    from vehsim.measurements import write_measurements
+    rows, _ = schedule(loads=(3000.0,), combined_steps_deg=(4.0,), seed=2)
+    data = import_rig_file(write_ttc(tmp_path / "c.dat", rows), load_profile("ttc"), SETS).data
+    n_file = {k: int(np.sum((data["test"] == k) & (data["compared"] == ("Fy" if k == "lateral" else "Fx"))))
+              for k in ("longitudinal", "lateral", "combined")}
+    write_measurements(tmp_path / "c.csv", data)
+    lines = [ln for ln in (tmp_path / "c.csv").read_text().splitlines() if not ln.startswith("#")]
+    assert len(lines) - 1 == sum(n_file.values()) and "compared" not in lines[0]
+    back = read_measurements(tmp_path / "c.csv")
+    for k, n in n_file.items():
+        assert np.sum(back["test"] == k) == (2 * n if k == "combined" else n)
+    np.testing.assert_array_equal(back.measured_force, data.measured_force)

@@ -24,7 +24,7 @@ from ..measurements.schema import TireMeasurements
 
 __all__ = ["residual_regions", "residual_structure", "sliding_mask", "plot_fit", "plot_residuals"]
 
-_SKIP_EXTRA = ("sweep",)
+_SKIP_EXTRA = ("sweep",)   # and response_* columns (measured outputs, vehsim import: docs/import.md)
 _UNITS = {"Fz_N": " N", "vx_mps": " m/s", "snow_depth_m": " m"}
 
 
@@ -102,7 +102,7 @@ def residual_regions(data: TireMeasurements, residual, models=None) -> list[dict
         if mask.any():
             rows.append(_row("direction", label, r[mask]))
     variables = ["test", "snow", "snow_depth_m", "Fz_N", "vx_mps"]
-    variables += [c for c in data.extra_columns if c not in _SKIP_EXTRA]
+    variables += [c for c in data.extra_columns if c not in _SKIP_EXTRA and not c.startswith("response_")]
     for name in variables:
         ids, labels = _levels(data[name])
         if len(labels) < 2:
@@ -244,7 +244,7 @@ def residual_structure(data: TireMeasurements, residual, *, min_share: float = 0
 
     everything = np.ones(len(r), dtype=bool)
     variables = ["Fz_N", "vx_mps", "snow", "snow_depth_m", "test"]
-    variables += [c for c in data.extra_columns if c not in _SKIP_EXTRA]
+    variables += [c for c in data.extra_columns if c not in _SKIP_EXTRA and not c.startswith("response_")]
     nice = {"Fz_N": "load", "vx_mps": "speed", "snow": "snow type", "snow_depth_m": "snow depth", "test": "test"}
     for name in variables:
         ids, labels = _levels(data[name])

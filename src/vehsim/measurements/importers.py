@@ -341,21 +341,24 @@ def import_rig_file(path, profile: Profile, settings: dict | None = None) -> Imp
         cols[column] = values
         done.append(f"{channel}: {', '.join(parts)}: {column} = {expr}")
     conditions: dict[str, np.ndarray] = {}
-    for column, spec in profile.conditions.items():
-        channel, got = _convert_channel(rig, spec, condition_quantity(column), column, source, done, conv)
-        if channel is None:
-            if spec.optional:
-                continue
-            raise MeasurementError(f"{source}: channel {spec.channels[0]!r} for the condition {column} is not in the "
-                                   f"file{_suggest(spec.channels[0], list(rig.values))}")
-        used.add(channel)
-        values, expr, parts = got
-        if getattr(conv, _CONDITION_SIGN.get(column, ""), 1.0) < 0:
-            values, expr = -values, f"-{expr}" if " " not in expr else f"-({expr})"
-            parts.append(f"{conv.title.split(' (')[0]} (z down) -> vehsim")
-        conditions[column] = values
-        done.append(f"{channel}: {', '.join(parts)}: {column} = {expr} (condition)")
-
+    responses: dict[str, np.ndarray] = {}
+    for section, specs, target in (("condition", profile.conditions, conditions),
+                                   ("response", profile.responses, responses)):
+        for column, spec in specs.items():
+            channel, got = _convert_channel(rig, spec, condition_quantity(column), column, source, done, conv)
+            if channel is None:
+                if spec.optional:
+                    continue
+                raise MeasurementError(f"{source}: channel {spec.channels[0]!r} for the {section} {column} is not in "
+                                       f"the file{_suggest(spec.channels[0], list(rig.values))}")
+            used.add(channel)
+            values, expr, parts = got
+            if getattr(conv, _CONDITION_SIGN.get(column, ""), 1.0) < 0:
+                values, expr = -values, f"-{expr}" if " " not in expr else f"-({expr})"
+                parts.append(f"{conv.title.split(' (')[0]} (z down) -> vehsim")
+            name = column if section == "condition" else f"response_{column}"
+            target[name] = values
+            done.append(f"{channel}: {', '.join(parts)}: {name} = {expr} ({section})")
     keep = np.ones(n, dtype=bool)
     finite = np.all([np.isfinite(cols[c]) for c in ("vx_mps", "Fz_N", "slip_ratio", "slip_angle_deg")], axis=0)
     if (~finite).any():
@@ -381,6 +384,7 @@ def import_rig_file(path, profile: Profile, settings: dict | None = None) -> Imp
         used.add(profile.sweep_channel)
     cols = {k: v[keep] for k, v in cols.items()}
     conditions = {k: v[keep] for k, v in conditions.items()}
+    responses = {k: v[keep] for k, v in responses.items()}
     sweeps, excluded = segment_sweeps(
         {**cols, **conditions}, profile.hold, slip_angle_range_deg=profile.slip_angle_range_deg,
         slip_ratio_range=profile.slip_ratio_range, min_rows=profile.min_sweep_rows,
@@ -423,6 +427,14 @@ def import_rig_file(path, profile: Profile, settings: dict | None = None) -> Imp
     test = np.concatenate([np.full(s.n, s.kind) for s in sweeps])
     cols = {k: v[index] for k, v in cols.items()}
     conditions = {k: v[index] for k, v in conditions.items()}
+    responses = {k: v[index] for k, v in responses.items()}
+    for name in [c for c in conditions if c in profile.hold]:     # held conditions: one nominal value per sweep
+        step = 10.0 ** np.floor(np.log10(profile.hold[name] / 10))
+        nominal = np.array([np.round(s.held[name] / step) * step for s in sweeps]) + 0.0
+        conditions = {**{k: v for k, v in conditions.items() if k != name}, name: nominal[sweep_id],
+                      f"{name}_measured": conditions[name]}
+        done.append(f"{name}: each sweep's held value rounded to {step:g} (usable in --where {name}=...), the "
+                    f"samples as {name}_measured")
     extra = {name: np.asarray(v)[keep][index] for name, v in rig.values.items()
              if name not in used and name not in REQUIRED_COLUMNS and name != "sweep"}
     for key in ("tire", "snow", "snow_depth_m"):
@@ -438,9 +450,13 @@ def import_rig_file(path, profile: Profile, settings: dict | None = None) -> Imp
     raw["sweep"] = sweep_id.astype(float)
     raw.update({k: v for k, v in cols.items() if k not in raw})
     raw.update(conditions)
+    raw.update(responses)
     raw.update(extra)
     if conditions:
         done.append(f"kept {len(conditions)} condition column(s): {', '.join(conditions)}")
+    if responses:
+        done.append(f"kept {len(responses)} response column(s) (measured outputs, not residual variables): "
+                    f"{', '.join(responses)}")
     if extra:
         done.append(f"kept {len(extra)} other channel(s) as extra columns: {', '.join(extra)}")
     data = validate_columns(raw, source)

@@ -118,6 +118,7 @@ _SWEEP_KEYS = ("channel", "slip_angle_range_deg", "slip_ratio_range", "hold", "m
 _SECTIONS = {"profile": ("layout", "convention", "min_speed_mps", "description", "delimiter"),
              "channels": tuple(COLUMN_QUANTITY),
              "conditions": (),
+             "responses": (),
              "sweeps": _SWEEP_KEYS,
              "set": SETTABLE}
 _CHANNEL_KEYS = ("channel", "unit", "optional", "override")
@@ -181,6 +182,9 @@ class Profile:
     set: dict = field(default_factory=dict)
     #: condition columns (camber, pressure, temperatures, ...): name -> ChannelSpec
     conditions: dict = field(default_factory=dict)
+    #: measured outputs of the tire besides Fx, Fy (moments, normalised forces, wheel speed, radii):
+    #: kept as ``response_<name>`` columns, not used as residual variables
+    responses: dict = field(default_factory=dict)
     #: held-input tolerances of the sweep segmentation (column -> tolerance, vehsim units)
     hold: dict = field(default_factory=lambda: dict(DEFAULT_HOLD))
     #: a sweep has at least this many rows
@@ -241,7 +245,9 @@ def load_profile(name_or_path) -> Profile:
         if column in COLUMN_QUANTITY or column in SETTABLE:
             raise MeasurementError(f"{source}: [conditions] {column} is a vehsim column; map it in [channels]")
         conditions[column] = _channel_spec(column, spec, condition_quantity(column), "conditions", source, True)
-    mapped = [n for spec in [*channels.values(), *conditions.values()] for n in spec.channels]
+    responses = {column: _channel_spec(column, spec, condition_quantity(column), "responses", source, True)
+                 for column, spec in doc.get("responses", {}).items()}
+    mapped = [n for spec in [*channels.values(), *conditions.values(), *responses.values()] for n in spec.channels]
     missing = [c for c in MAPPED_REQUIRED if c not in channels]
     if missing:
         raise MeasurementError(f"{source}: [channels] must map {', '.join(missing)} to the file's channel names")
@@ -262,7 +268,7 @@ def load_profile(name_or_path) -> Profile:
                    sweep_channel=str(sweeps.get("channel", "")),
                    slip_angle_range_deg=float(sweeps.get("slip_angle_range_deg", 1.0)),
                    slip_ratio_range=float(sweeps.get("slip_ratio_range", 0.02)),
-                   set={k: str(v) for k, v in fixed.items()}, conditions=conditions, hold=hold,
+                   set={k: str(v) for k, v in fixed.items()}, conditions=conditions, responses=responses, hold=hold,
                    min_sweep_rows=int(sweeps.get("min_sweep_rows", 20)),
                    combined_slip_angle_deg=float(sweeps.get("combined_slip_angle_deg", 0.5)),
                    combined_slip_ratio=float(sweeps.get("combined_slip_ratio", 0.02)))

@@ -58,11 +58,10 @@ REQUIRED_COLUMNS = tuple(COLUMNS)
 TEXT_COLUMNS = ("test", "tire", "snow")
 #: Required columns holding numbers (all but ``test``, ``tire``, ``snow``).
 NUMERIC_COLUMNS = tuple(c for c in REQUIRED_COLUMNS if c not in TEXT_COLUMNS)
-#: Values of the ``test`` column: a slip-ratio sweep, a slip-angle sweep, or one input swept at a
-#: held non-zero value of the other (combined slip, both forces compared).
+#: Values of the ``test`` column: a slip-ratio sweep, a slip-angle sweep, or a combined-slip sweep.
 TEST_TYPES = ("longitudinal", "lateral", "combined")
-#: In-memory column saying which force a sample of a ``combined`` row compares (``"Fx"`` or
-#: ``"Fy"``): :func:`validate_columns` turns each combined row into two samples, one per force, so
+#: In-memory column saying which force a sample compares (``"Fx"`` or ``"Fy"``), present when the
+#: data hold combined rows: :func:`validate_columns` turns each combined row into two samples, one per force, so
 #: that every consumer (fit, residuals, diagnosis) sees one compared force per sample;
 #: :func:`vehsim.measurements.write_measurements` writes the row once again.
 COMPARED_COLUMN = "compared"
@@ -572,13 +571,13 @@ def validate_columns(raw: Mapping[str, Sequence], source: str = "<memory>", *,
 
 def _two_samples_per_combined_row(cols: dict, notes: list) -> dict:
     """Each combined-slip row as two samples, its Fx sample in place and its Fy sample appended
-    after all rows (in file order), marked by :data:`COMPARED_COLUMN`."""
+    after all rows (in file order); :data:`COMPARED_COLUMN` says the compared force of every sample."""
     combined = cols["test"] == "combined"
     if not combined.any():
         return cols
     index = np.concatenate([np.arange(len(combined)), np.flatnonzero(combined)])
     out = {k: v[index] for k, v in cols.items()}
-    mark = np.where(combined, "Fx", "")
+    mark = np.where(combined | (cols["test"] == "longitudinal"), "Fx", "Fy")
     out[COMPARED_COLUMN] = np.concatenate([mark, np.full(int(combined.sum()), "Fy")]).astype(str)
     notes.append(f"{int(combined.sum())} combined-slip row(s) compare Fx_N and Fy_N: each is two samples")
     return out
@@ -591,5 +590,7 @@ def one_row_per_combined_sample(columns: Mapping[str, np.ndarray]) -> dict:
     if COMPARED_COLUMN not in columns:
         return dict(columns)
     compared = np.asarray(columns[COMPARED_COLUMN])
-    keep = compared != "Fy" if np.any(compared == "Fx") else np.ones(compared.shape, dtype=bool)
+    combined = np.asarray(columns["test"]) == "combined"
+    fy_copy = combined & (compared == "Fy")
+    keep = ~fy_copy if np.any(combined & (compared == "Fx")) else np.ones(compared.shape, dtype=bool)
     return {k: np.asarray(v)[keep] for k, v in columns.items() if k != COMPARED_COLUMN}
