@@ -168,3 +168,17 @@ def test_combined_rows_are_written_once_and_read_back_as_two_samples(tmp_path):
     for k, n in n_file.items():
         assert np.sum(back["test"] == k) == (2 * n if k == "combined" else n)
     np.testing.assert_array_equal(back.measured_force, data.measured_force)
+
+
+def test_sweep_recognition_holds_under_a_1e9_perturbation(rig):
+    from vehsim.measurements.profiles import DEFAULT_HOLD
+    from vehsim.measurements.segmentation import segment_sweeps
+    rows, _ = rig
+    names = ("Fz_N", "vx_mps", "slip_angle_deg", "slip_ratio", "camber_deg", "pressure_Pa")
+    keep = rows["vx_mps"] > 0.5
+    cols = {c: rows[c][keep] for c in names}
+    base, _ = segment_sweeps(cols, DEFAULT_HOLD)
+    e = np.random.default_rng(1).standard_normal(len(cols["Fz_N"]))
+    for sign in (1, -1):
+        moved, _ = segment_sweeps({c: v * (1 + sign * 1e-9 * e) for c, v in cols.items()}, DEFAULT_HOLD)
+        assert [(s.kind, s.start, s.stop) for s in moved] == [(s.kind, s.start, s.stop) for s in base]

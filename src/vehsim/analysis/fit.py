@@ -197,8 +197,20 @@ class FitProblem:
             lo, hi = self.table[k][1]
             a = self.predict(values | {k: lo + 0.3 * (hi - lo)})
             b = self.predict(values | {k: lo + 0.7 * (hi - lo)})
-            (seen if np.max(np.abs(a - b)) > scale else unseen).append(k)
+            moved = np.max(np.abs(a - b)) > scale or self._moves_near(k, values, scale)
+            (seen if moved else unseen).append(k)
         return seen, unseen
+
+    def _moves_near(self, k, values, scale) -> bool:
+        """Whether ``k`` moves a prediction near its start value (+-10 % of its range): combined-slip
+        data at held slip angles of several degrees slide fully at large slip stiffnesses, so 30 % and
+        70 % of a wide range can both hide a stiffness that the adhesion region near the start shows."""
+        lo, hi = self.table[k][1]
+        v = float(np.clip(values[k], lo, hi))
+        step = 0.1 * (hi - lo)
+        a = self.predict(values | {k: max(v - step, lo)})
+        b = self.predict(values | {k: min(v + step, hi)})
+        return bool(np.max(np.abs(a - b)) > scale)
 
 
 @dataclass

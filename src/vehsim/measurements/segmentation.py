@@ -191,11 +191,11 @@ def _excluded(label, in_run, held, held_names, tol, sa, sl, tol_sa, tol_sl, firs
             c, d = int(c), int(d)
             lo, hi = max(c - 1, 0), min(d + 1, len(label))
             if not in_run[c]:
-                moved = [f"{_WHAT.get(name, name)} {name}" for i, name in enumerate(held_names)
-                         if np.ptp(held[i, lo:hi]) > 2 * tol[i]]
+                moved = [name for i, name in enumerate(held_names) if np.ptp(held[i, lo:hi]) > 2 * tol[i]]
                 if moved:
-                    what = "load step" if "Fz_N" in moved[0] else f"{_WHAT.get(moved[0].split()[-1], '')} change"
-                    reason = f"transition ({what}: {', '.join(m.split()[-1] for m in moved)} not held)"
+                    words = [_WHAT.get(name, name) for name in moved]
+                    what = "load step" if moved == ["Fz_N"] else " and ".join(words) + " change"
+                    reason = f"transition ({what}: {', '.join(moved)} not held)"
                 else:
                     reason = "held for fewer rows than a sweep needs"
             elif d <= first_sweep:

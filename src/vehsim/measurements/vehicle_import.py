@@ -214,8 +214,11 @@ def import_vehicle_log(path, vmap: VehicleMap, out, settings: dict | None = None
     tmp = out.with_name(f".{out.stem}.importing{out.suffix}")
     try:
         write_vehicle_test(tmp, columns, conditions, comment="\n".join(f"imported: {d}" for d in done))
-        read_vehicle_test(tmp, convention=vmap.convention)       # signs, units and time base as for any test
+        test = read_vehicle_test(tmp, convention=vmap.convention)   # signs, units and time base as for any test
         os.replace(tmp, out)
+        done.append(f"conditions: {' '.join(f'{k}={v}' for k, v in conditions.items())}")
+        done.append(f"checked as a vehicle test (time base, torque signs, wheel speeds; read_vehicle_test): "
+                    f"{test.kind} run, {len(test.data['time_s'])} samples")
     finally:
         if tmp.exists():
             tmp.unlink()
