@@ -136,13 +136,15 @@ def test_combined_file_is_fitted_and_diagnosed_with_fx_and_fy_together(tmp_path,
     assert main(["import", str(src), "--profile", "ttc", *CLI_SETS, "--out", str(out)]) == 0
     assert "recognised 2 longitudinal, 2 lateral, 6 combined sweep(s)" in capsys.readouterr().out
     data = read_measurements(out)
-    combined = data.subset(data["test"] == "combined")
-    # each combined row is two samples: Fx compared once, Fy once
-    assert np.sum(combined.longitudinal) == np.sum(~combined.longitudinal) > 0
     only = data.subset(data["test"] == "combined")
+    # each combined row is two samples: Fx compared once, Fy once
+    assert np.sum(only.longitudinal) == np.sum(~only.longitudinal) > 0
     fit = fit_model(only, "single", starts=1, identifiability=False)
-    # the brush's friction and both stiffnesses from combined slip alone (truth mu 0.42, cx 9, cy 7)
-    assert fit.params["rubber_snow.mu_kinetic"] == pytest.approx(0.42, rel=0.05)
+    # the generator's friction and both slip stiffnesses from combined slip alone (mu 0.42, cx 9, cy 7;
+    # vehsim's brush has other theoretical slips, so the stiffnesses agree only roughly)
+    assert fit.params["rubber_snow.mu_kinetic"] == pytest.approx(0.42, rel=0.03)
+    assert fit.params["rubber_snow.stiffness_x_per_load"] == pytest.approx(9.0, rel=0.1)
+    assert fit.params["rubber_snow.stiffness_y_per_load"] == pytest.approx(7.0, rel=0.1)
     figure = tmp_path / "residuals.png"
     assert main(["residuals", str(out), "--model", "single", "--starts", "1", "--plot", str(figure)]) == 0
     printed = capsys.readouterr().out

@@ -17,7 +17,7 @@ SI = {"ET": "s", "V": "kph", "N": "rpm", "SA": "deg", "IA": "deg", "RL": "cm", "
       "TSTC": "degC", "TSTO": "degC", "AMBTMP": "degC", "SR": "none", "SL": "none"}
 US = {**SI, "V": "mph", "RL": "in", "RE": "in", "P": "psi", "FX": "lb", "FY": "lb", "FZ": "lb", "MX": "ft-lb",
       "MZ": "ft-lb", "RST": "degF", "TSTI": "degF", "TSTC": "degF", "TSTO": "degF", "AMBTMP": "degF"}
-#: file unit -> (factor, offset): file value = (SI value - offset... ) written as SI * factor + offset
+#: file unit -> (factor, offset): file value = SI value * factor + offset
 _TO_FILE = {"kph": (3.6, 0.0), "mph": (1 / 0.44704, 0.0), "cm": (100.0, 0.0), "in": (1 / 0.0254, 0.0),
             "kPa": (1e-3, 0.0), "psi": (1 / 6894.757293168, 0.0), "N": (1.0, 0.0), "lb": (1 / 4.4482216152605, 0.0),
             "N-m": (1.0, 0.0), "ft-lb": (1 / 1.3558179483314, 0.0), "degC": (1.0, 0.0), "degF": (1.8, 32.0)}
@@ -26,8 +26,9 @@ BRUSH = {"mu": 0.42, "cx": 9.0, "cy": 7.0}      # friction, slip stiffnesses per
 
 
 def brush(s, alpha_rad, Fz, mu=BRUSH["mu"], cx=BRUSH["cx"], cy=BRUSH["cy"]):
-    """Combined-slip brush with a parabolic pressure (vehsim signs: Fx > 0 for s > 0, Fy < 0 for
-    alpha > 0): theoretical slips s/(1-s) in braking... kept simple: sigma_x = s, sigma_y = tan(alpha)."""
+    """Combined-slip brush, parabolic pressure, one friction coefficient, slips sigma_x = s and
+    sigma_y = tan(alpha) (simpler than vehsim's theoretical slips on purpose: the tests compare
+    imports, not models); vehsim signs: Fx > 0 for s > 0, Fy < 0 for alpha > 0."""
     sx, sy = s, np.tan(alpha_rad)
     psi = np.minimum(np.hypot(cx * sx, cy * sy) / (3 * mu), 1.0)
     beta = np.arctan2(sy, sx)
@@ -117,8 +118,6 @@ def write_ttc(path, rows, units=SI, digits=6, title="Run 42: cornering / drive-b
           "RST": r["road_temp_degC"], "TSTI": r["tread_temp_degC"] + 1, "TSTC": r["tread_temp_degC"],
           "TSTO": r["tread_temp_degC"] - 1, "AMBTMP": r["ambient_temp_degC"], "SR": kappa(r["slip_ratio"]) * 0.97,
           "SL": kappa(r["slip_ratio"])}
-    if units["V"] == "kph" or units["V"] == "mph":
-        pass
     values = {}
     for name in order:
         factor, offset = _TO_FILE.get(units[name], (1.0, 0.0))

@@ -9,10 +9,13 @@ Layouts (``[profile] layout`` of :mod:`vehsim.measurements.profiles`):
   lines ``NAME description UNIT VALUE`` (usable as channels that hold one value), ``**END``.
 * ``csv``: a header line of channel names, then data; units from the profile only.
 
-:func:`import_rig_file` maps the profile's channels onto vehsim's columns, converts units, signs
-and the slip definition, drops standstill rows, recognises each sweep's test and validates the
-result with :func:`vehsim.measurements.validate_columns`; every step is listed in
-:attr:`ImportResult.conversions`.
+:func:`import_rig_file` maps the profile's channels onto vehsim's columns (and its
+``[conditions]`` and ``[responses]`` onto extra columns), converts units, signs and the slip
+definition, drops standstill rows, splits the rows into sweeps by what sweeps
+(:mod:`vehsim.measurements.segmentation`: each sweep's test, ``longitudinal``, ``lateral`` or
+``combined``, from its inputs; every other row excluded with its reason) and validates the result
+with :func:`vehsim.measurements.validate_columns`; every step is listed in
+:attr:`ImportResult.conversions`. A channel named twice in a file is refused.
 """
 
 from __future__ import annotations
@@ -227,7 +230,7 @@ def _row_ranges(rows) -> str:
 _CONDITION_SIGN = {"Mz_Nm": "fz_sign"}
 
 
-def _convert_channel(rig, spec, quantity, column, source, done, conv):
+def _convert_channel(rig, spec, quantity, column, source):
     """Values of ``spec``'s channel in the vehsim unit (and sign) of ``column``; appends the line."""
     channel = next((c for c in spec.channels if c in rig.values), None)
     if channel is None:
@@ -316,7 +319,7 @@ def import_rig_file(path, profile: Profile, settings: dict | None = None) -> Imp
     sign = {"Fz_N": conv.fz_sign, "Fy_N": conv.fy_sign, "slip_angle_deg": conv.alpha_sign, "Fx_N": conv.fx_sign}
     for column, spec in profile.channels.items():
         quantity = COLUMN_QUANTITY[column]
-        channel, got = _convert_channel(rig, spec, quantity, column, source, done, conv)
+        channel, got = _convert_channel(rig, spec, quantity, column, source)
         if channel is None:
             if spec.optional:
                 continue
@@ -345,7 +348,7 @@ def import_rig_file(path, profile: Profile, settings: dict | None = None) -> Imp
     for section, specs, target in (("condition", profile.conditions, conditions),
                                    ("response", profile.responses, responses)):
         for column, spec in specs.items():
-            channel, got = _convert_channel(rig, spec, condition_quantity(column), column, source, done, conv)
+            channel, got = _convert_channel(rig, spec, condition_quantity(column), column, source)
             if channel is None:
                 if spec.optional:
                     continue

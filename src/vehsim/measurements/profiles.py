@@ -58,6 +58,7 @@ UNITS: dict[str, dict[str, float]] = {
 #: Spellings rig software writes for a dimensionless channel (TTC writes ``none``; the empty unit too).
 DIMENSIONLESS_SPELLINGS = ("1", "-", "", "none", "unitless", "dimensionless", "SAE", "ratio", "fraction", "n/a",
                            "no unit", "--")
+#: Rig and logger unit spellings and the condition quantities, merged into :data:`UNITS` below.
 IMPORT_UNITS: dict[str, dict[str, float]] = {
     "force": {"lb": 4.4482216152605, "lbs": 4.4482216152605, "daN": 10.0},
     "speed": {"km/hr": 1 / 3.6, "ft/s": 0.3048, "kn": 1852 / 3600},

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .profiles import TARGET_UNIT, UNITS, unit_conversion
+from .profiles import unit_conversion
 from .schema import MeasurementError, _suggest
 from .vehicle import OPTIONAL_VEHICLE_COLUMNS, TORQUE_COLUMNS, VEHICLE_COLUMNS
 from .vehicle_tests import BRAKE_PRESSURE_COLUMNS, CONDITION_KEYS, WHEEL_SPEED_COLUMNS
@@ -55,6 +55,7 @@ class VehicleMap:
 
 
 def shipped_maps() -> dict[str, Path]:
+    """Shipped map name -> path (``vehsim/data/maps/*.toml``)."""
     from importlib.resources import files
     folder = files("vehsim") / "data" / "maps"
     return {Path(str(p)).stem: Path(str(p)) for p in folder.iterdir() if str(p).endswith(".toml")}
