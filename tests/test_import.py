@@ -105,7 +105,7 @@ def test_tydex_import_applies_the_conversion_factor(tmp_path, original, capsys):
     assert "NOMPRES" in back.extra_columns and np.all(back["NOMPRES"] == 220)
 
 
-def test_set_test_overrides_the_recognition(tmp_path, original):
+def test_set_test_that_agrees_with_the_inputs_is_accepted(tmp_path, original):
     lateral = original.select(test="lateral")
     src = write_ttc(tmp_path / "lat.dat", lateral, standstill=0)
     out = tmp_path / "lat.csv"
