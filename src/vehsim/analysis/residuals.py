@@ -84,6 +84,11 @@ def _levels(values, max_levels=6, quantiles=4, ids=None):
     return ids, labels
 
 
+def _categories(data: TireMeasurements) -> list[str]:
+    """Categorical extra columns that split the residual: ``compared`` (Fx or Fy of a combined-slip row)."""
+    return [c for c in ("compared",) if c in data.extra_columns]
+
+
 def condition_columns(data: TireMeasurements) -> list[str]:
     """Numeric extra columns that are rig conditions: constant within every sweep (within 5 % of
     the column's spread). A column that changes within a sweep (time, sample number) is not one."""
@@ -181,7 +186,7 @@ def residual_regions(data: TireMeasurements, residual, models=None) -> list[dict
                         ("lateral, slip angle < 0", ~lon & (a < 0)), ("lateral, slip angle > 0", ~lon & (a > 0))):
         if mask.any():
             rows.append(_row("direction", label, r[mask]))
-    variables = ["test", "snow", "snow_depth_m", "Fz_N", "vx_mps"] + condition_columns(data)
+    variables = ["test", "snow", "snow_depth_m", "Fz_N", "vx_mps"] + condition_columns(data) + _categories(data)
     for name in variables:
         ids, labels = _levels(data[name], ids=_level_ids_of(data, name))
         if len(labels) < 2:
@@ -337,7 +342,7 @@ def residual_structure(data: TireMeasurements, residual, *, min_share: float = 0
         add("slip_angle_deg", full, ~lon, angle_text)
 
     everything = np.ones(len(r), dtype=bool)
-    variables = ["Fz_N", "vx_mps", "snow", "snow_depth_m", "test"] + condition_columns(data)
+    variables = ["Fz_N", "vx_mps", "snow", "snow_depth_m", "test"] + condition_columns(data) + _categories(data)
     nice = {"Fz_N": "load", "vx_mps": "speed", "snow": "snow type", "snow_depth_m": "snow depth", "test": "test"}
     levels = {name: _levels(data[name], ids=_level_ids_of(data, name)) for name in variables}
 
