@@ -1,10 +1,11 @@
 """The ``vehsim`` command line: one sub-command per job, each registered by a module in
 :mod:`vehsim.commands` (``register(subparsers)`` adds its parsers, each with ``func=run`` and, for
-the files it writes, ``outputs={dest: kind}``, see :mod:`vehsim.commands.outputs`).
+the files it writes, ``outputs={dest: kind}``; every file it reads has an ``InputFiles`` type, see
+:mod:`vehsim.commands.outputs`).
 
 Failure is a property of the CLI, handled here once: a user's mistake (:class:`UserError`, a bad
 value, a missing file) is one line on stderr, ``vehsim: error: ...``, exit status 2; output paths
-are checked before the work; Ctrl-C and SIGTERM end the run with one line and status 130/143; a
+are checked before the work (writable, the right suffix, none of them an input file); Ctrl-C and SIGTERM end the run with one line and status 130/143; a
 closed pipe (``vehsim slip-curve | head``) ends it quietly. ``--debug`` (or ``VEHSIM_DEBUG=1``)
 shows the traceback instead, for bug reports. Anything else is a bug: one line naming it, exit 1.
 """
@@ -51,7 +52,14 @@ class Parser(argparse.ArgumentParser):
     def add_argument(self, *args, **kwargs):
         if kwargs.get("type") is float:
             kwargs["type"] = finite_float
-        return super().add_argument(*args, **kwargs)
+        action = super().add_argument(*args, **kwargs)
+        from .commands.outputs import InputFiles
+        if isinstance(action.type, InputFiles):     # a file the command reads: no output may be it
+            if self.get_default("input_files") is None:
+                self.set_defaults(input_files={})
+            label = action.option_strings[0] if action.option_strings else (action.metavar or action.dest)
+            self.get_default("input_files")[action.dest] = (label, action.type)
+        return action
 
     def error(self, message):
         self.exit(EXIT_USER_ERROR, f"{self.prog}: error: {message} (see {self.prog} --help)\n")

@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .outputs import EFFECT_LIST, EFFECT_SPEC, INPUT_FILE, PARAMS_SOURCE
+
 __all__ = ["register"]
 
 
@@ -77,11 +79,11 @@ def _params(text):
 
 
 def _common(p, model_flag="--model", default="double"):
-    p.add_argument("data", metavar="DATA", help="measurements, .csv or .h5 (format: docs/diagnosis.md)")
+    p.add_argument("data", metavar="DATA", type=INPUT_FILE, help="measurements, .csv or .h5 (format: docs/diagnosis.md)")
     p.add_argument(model_flag, default=default, dest="model",
                    help=f"tire model: single, double, multi, asphalt (default {default})")
-    p.add_argument("--params", help="base parameter values, JSON object or file ('effect.field': value)")
-    p.add_argument("--effect", action="append", default=[], metavar="FILE.py:NAME",
+    p.add_argument("--params", type=PARAMS_SOURCE, help="base parameter values, JSON object or file ('effect.field': value)")
+    p.add_argument("--effect", action="append", default=[], metavar="FILE.py:NAME", type=EFFECT_SPEC,
                    help="a user effect (FILE.py:NAME or module:NAME); repeatable")
     p.add_argument("--where", action="append", metavar="COLUMN=VALUE",
                    help="use only rows with COLUMN == VALUE (e.g. tire=nordic); repeatable")
@@ -360,7 +362,7 @@ def register(subparsers) -> None:
     p.add_argument("--no-fit", action="store_true", help="use the model as given (with --params), do not fit")
     p.add_argument("--plot", metavar="FILE",
                    help="figure stem: writes FILE_overlay.png (data and model) and FILE_residuals.png")
-    p.set_defaults(func=_run_residuals, outputs={"plot": "figure"})
+    p.set_defaults(func=_run_residuals, outputs={"plot": "figure-stem"})
 
     p = subparsers.add_parser("diagnose", help="find the effect missing from a model",
                               description="Try candidate effects on the base model (joint refit), rank them by "
@@ -379,7 +381,7 @@ def register(subparsers) -> None:
                                           "cross-validate, and show the error after each step.")
     _common(p, model_flag="--base", default="single")
     _large_file_options(p)
-    p.add_argument("--add", help="comma-separated effects in order (built-ins or FILE.py:NAME); default greedy")
+    p.add_argument("--add", type=EFFECT_LIST, help="comma-separated effects in order (built-ins or FILE.py:NAME); default greedy")
     p.add_argument("--folds", type=int, default=5, help="cross-validation folds (default 5)")
     p.add_argument("--plot", metavar="FILE", help="write the ladder figure")
     p.set_defaults(func=_run_ladder, outputs={"plot": "figure"})
@@ -387,9 +389,9 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("compare-measured", help="a measured manoeuvre vs simulations of each tire model",
                               description="Replay the measured steer (time_s, speed_mps, steer_deg, ay_mps2, "
                                           "yaw_rate_radps) with each tire model and compare every measured signal.")
-    p.add_argument("data", metavar="DATA", help="vehicle time series, .csv or .h5 (docs/diagnosis.md)")
+    p.add_argument("data", metavar="DATA", type=INPUT_FILE, help="vehicle time series, .csv or .h5 (docs/diagnosis.md)")
     p.add_argument("--models", default="single,double,multi", help="comma-separated tire models")
-    p.add_argument("--effect", action="append", default=[], metavar="FILE.py:NAME",
+    p.add_argument("--effect", action="append", default=[], metavar="FILE.py:NAME", type=EFFECT_SPEC,
                    help="also simulate each model with this user effect added; repeatable")
     p.add_argument("--exclude-invalid", action="store_true", help="exclude invalid rows instead of stopping")
     _convention_options(p)

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .outputs import INPUT_FILE, PROFILE_SOURCE
+
 __all__ = ["register"]
 
 
@@ -26,9 +28,7 @@ def _run_import(args):
     from ..measurements import MeasurementError, write_measurements
     from ..measurements.importers import import_rig_file
     from ..measurements.profiles import load_profile
-    out = Path(args.out)
-    if out.resolve() == Path(args.file).resolve():
-        raise UserError(f"--out {out} is the input file; write the import to another file")
+    out = Path(args.out)     # not an input: vehsim.commands.outputs.check_outputs
     try:
         profile = load_profile(args.profile)
         result = import_rig_file(args.file, profile, _settings(args.set))
@@ -51,11 +51,11 @@ def register(subparsers) -> None:
         description="Read a rig file with a profile (shipped: ttc, tydex; or your PROFILE.toml) that maps its "
                     "channels, units and sign convention onto vehsim's columns; write the documented vehsim "
                     "format and print every conversion (units, signs, slip definition, dropped rows).")
-    p.add_argument("file", metavar="FILE", help="the rig file")
-    p.add_argument("--profile", required=True, metavar="NAME|PROFILE.toml",
+    p.add_argument("file", metavar="FILE", type=INPUT_FILE, help="the rig file")
+    p.add_argument("--profile", required=True, metavar="NAME|PROFILE.toml", type=PROFILE_SOURCE,
                    help="shipped profile name (ttc, tydex) or a TOML profile (docs/import.md)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="a column the file does not hold: tire=nordic, snow=D7, snow_depth_m=0.025, "
                         "test=longitudinal|lateral (overrides the per-sweep recognition); repeatable")
     p.add_argument("--out", required=True, metavar="DATA.csv", help="output, .csv or .h5 (written atomically)")
-    p.set_defaults(func=_run_import, outputs={"out": "file"})
+    p.set_defaults(func=_run_import, outputs={"out": "table"})

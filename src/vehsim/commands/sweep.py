@@ -8,6 +8,7 @@ import os
 import sys
 from pathlib import Path
 
+from .outputs import INPUT_FILE
 from .progress import show_progress
 
 __all__ = ["register", "run"]
@@ -50,7 +51,7 @@ def register(subparsers) -> None:
         "sweep", help="run a parameter sweep from a TOML spec (local cores or Dask), resumable",
         description="Run every case of a sweep spec and stream the results into one HDF5 file. Re-running "
                     "the same command resumes: finished cases are skipped, failed ones rerun.")
-    p.add_argument("spec", metavar="SPEC.toml", help="sweep specification (see docs/sweeps.md)")
+    p.add_argument("spec", metavar="SPEC.toml", type=INPUT_FILE, help="sweep specification (see docs/sweeps.md)")
     p.add_argument("--out", required=True, metavar="RESULTS.h5", help="results file (created or resumed)")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="Dask scheduler address, e.g. tcp://head:8786 (default: local processes)")
@@ -66,7 +67,7 @@ def register(subparsers) -> None:
                    help="allow --out to hold the results of a sweep with another name (its cases are added)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--check", action="store_true", help="only validate the spec and list the cases")
-    p.set_defaults(func=run, outputs={"out": "file", "summary": "dir"})
+    p.set_defaults(func=run, outputs={"out": "hdf5", "summary": "dir"})
 
 
 def run(args) -> int:

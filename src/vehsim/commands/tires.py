@@ -11,6 +11,7 @@ from ..snow import SNOW_TYPES, get_snow
 from ..tires.curves import DIRECTIONS, peak_contributions, slip_curve
 from ..tires.models import MODELS, SNOW_MODELS, make_tire
 from ..tires.params import DEFAULT_GEOMETRY, TIRE_TYPES
+from .outputs import INPUT_FILE
 
 
 def _add_tire_options(p, model_default="multi"):
@@ -19,7 +20,7 @@ def _add_tire_options(p, model_default="multi"):
     _add_snow_options(p)
     p.add_argument("--speed", type=float, default=8.33, metavar="MPS",
                    help="wheel speed [m/s] (default 8.33 = 30 km/h, the BV12 test)")
-    p.add_argument("--tir", default=None, metavar="FILE", help=".tir file for --model magic_formula")
+    p.add_argument("--tir", default=None, metavar="FILE", type=INPUT_FILE, help=".tir file for --model magic_formula")
 
 
 def _add_snow_options(p):

@@ -12,6 +12,7 @@ import numpy as np
 from ..cli import UserError
 from ..snow import SNOW_TYPES
 from ..tires import MODELS, TIRE_TYPES, make_tire
+from .outputs import INPUT_FILE
 from .progress import show_progress
 from .tires import tire_from_args
 
@@ -49,10 +50,10 @@ def _common_options(p):
     p.add_argument("--tire", default="nordic", choices=TIRE_TYPES, help="tire parameter set (Tables 5.1/5.2)")
     p.add_argument("--snow", default="D7", choices=SNOW_TYPES, help="snow type (default D7)")
     p.add_argument("--depth", type=float, default=0.025, metavar="M", help="snow depth [m] (default 0.025)")
-    p.add_argument("--tir", metavar="FILE", help=".tir file for --model magic_formula (default: the shipped one)")
+    p.add_argument("--tir", metavar="FILE", type=INPUT_FILE, help=".tir file for --model magic_formula (default: the shipped one)")
     p.add_argument("--speed-kmh", type=float, default=None, help="initial speed [km/h] (manoeuvre default if omitted)")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="end time [s]")
-    p.add_argument("--vehicle", metavar="FILE", help="vehicle parameters, TOML or JSON (fields of VehicleParams)")
+    p.add_argument("--vehicle", metavar="FILE", type=INPUT_FILE, help="vehicle parameters, TOML or JSON (fields of VehicleParams)")
     p.add_argument("--load-transfer", action="store_true", help="switch on quasi-static load transfer")
     p.add_argument("--method", default=None, choices=["RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA"],
                    help="solve_ivp method (default: per manoeuvre, see docs/vehicle.md)")
@@ -81,7 +82,7 @@ def register(sub):
                                 "default: near the tire's peak")
             p.add_argument("--thesis-road", action="store_true",
                            help="front wheels compress the snow, rear wheels run in the ruts (thesis Sec. 6.5)")
-        p.set_defaults(func=run_maneuver, maneuver=name, outputs={"h5": "file", "plot": "figure"})
+        p.set_defaults(func=run_maneuver, maneuver=name, outputs={"h5": "hdf5", "plot": "figure"})
 
     p = sub.add_parser("compare", help="every manoeuvre with every tire model: metrics table, HDF5, figures",
                        description="Run each manoeuvre with each tire model (thesis Sec. 6.4-6.5) and write "
@@ -91,7 +92,7 @@ def register(sub):
     p.add_argument("--snow", default="D7", help="comma-separated snow types (default %(default)s)")
     p.add_argument("--depth", type=float, default=0.025, metavar="M", help="snow depth [m] (default 0.025)")
     p.add_argument("--tire", default="nordic", choices=TIRE_TYPES)
-    p.add_argument("--vehicle", metavar="FILE", help="vehicle parameters, TOML or JSON")
+    p.add_argument("--vehicle", metavar="FILE", type=INPUT_FILE, help="vehicle parameters, TOML or JSON")
     p.add_argument("--out", default="vehsim-compare", metavar="DIR", help="output folder (default %(default)s)")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -106,9 +107,9 @@ def register(sub):
     p.add_argument("--tire", default="nordic", choices=TIRE_TYPES)
     p.add_argument("--snow", default="D7", choices=SNOW_TYPES)
     p.add_argument("--depth", type=float, default=0.025, metavar="M", help="snow depth [m] (default 0.025)")
-    p.add_argument("--tir", metavar="FILE", help=".tir file for --model magic_formula (default: the shipped one)")
+    p.add_argument("--tir", metavar="FILE", type=INPUT_FILE, help=".tir file for --model magic_formula (default: the shipped one)")
     p.add_argument("--speed-kmh", type=float, default=50.0, help="speed [km/h] (default 50)")
-    p.add_argument("--vehicle", metavar="FILE", help="vehicle parameters, TOML or JSON")
+    p.add_argument("--vehicle", metavar="FILE", type=INPUT_FILE, help="vehicle parameters, TOML or JSON")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run_linear)
 

@@ -9,6 +9,7 @@ import json
 import math
 from pathlib import Path
 
+from .outputs import EFFECT_SPEC, INPUT_FILE, PARAMS_SOURCE
 from .progress import show_progress
 
 __all__ = ["register"]
@@ -128,17 +129,17 @@ def _run_diagnose_vehicle(args):
 
 def _common(p):
     from .diagnosis import _convention_options
-    p.add_argument("runs", nargs="+", metavar="RUN", help="vehicle test files, .csv or .h5 (docs/vehicle-diagnosis.md)")
+    p.add_argument("runs", nargs="+", metavar="RUN", type=INPUT_FILE, help="vehicle test files, .csv or .h5 (docs/vehicle-diagnosis.md)")
     p.add_argument("--base", default="double", help="base tire model: single, double, multi (default double)")
-    p.add_argument("--vehicle", metavar="CAR.toml", help="vehicle parameters, TOML or JSON (wins over the runs' "
+    p.add_argument("--vehicle", metavar="CAR.toml", type=INPUT_FILE, help="vehicle parameters, TOML or JSON (wins over the runs' "
                                                          "vehicle= header)")
     p.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="a condition for every run: tire=, snow=, snow_depth_m=, brake_gain_*_Nm_per_bar=, "
                         "noise_<column>= (wins over the header line); repeatable")
-    p.add_argument("--effect", action="append", default=[], metavar="FILE.py:NAME",
+    p.add_argument("--effect", action="append", default=[], metavar="FILE.py:NAME", type=EFFECT_SPEC,
                    help="a user effect (FILE.py:NAME or module:NAME); repeatable")
     p.add_argument("--candidates", help="comma-separated built-in effects")
-    p.add_argument("--params", help="start values, JSON object or file ('effect.field': value)")
+    p.add_argument("--params", type=PARAMS_SOURCE, help="start values, JSON object or file ('effect.field': value)")
     p.add_argument("--starts", type=int, default=2, help="starts per fit (default 2)")
     p.add_argument("--exclude-invalid", action="store_true", help="exclude rows with invalid values instead of stopping")
     _convention_options(p)
@@ -155,7 +156,7 @@ def register(subparsers):
     _common(p)
     p.add_argument("--parameters", help="comma-separated parameters to fit (default: the effects' own and the base "
                                         "parameters the runs identify)")
-    p.set_defaults(func=_run_fit_vehicle, outputs={"out": "file"})
+    p.set_defaults(func=_run_fit_vehicle, outputs={"out": "json"})
 
     p = subparsers.add_parser("diagnose-vehicle", help="find the tire effect missing from a model, from vehicle tests",
                               description="Try candidate effects on the base model, cross-validate by holding out "
@@ -163,4 +164,4 @@ def register(subparsers):
     _common(p)
     p.add_argument("--folds", type=int, default=None, help="most folds (default 6; one run per fold below that)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.set_defaults(func=_run_diagnose_vehicle, outputs={"out": "file"})
+    p.set_defaults(func=_run_diagnose_vehicle, outputs={"out": "json"})
