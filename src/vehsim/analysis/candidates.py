@@ -262,7 +262,8 @@ def load_user_effect(spec) -> Candidate:
 def get_candidates(names=None, user_effects=()) -> list[Candidate]:
     """Built-in candidates by name (default :data:`DEFAULT_CANDIDATES`) plus user effects."""
     if isinstance(names, str):
-        names = [n.strip() for n in names.split(",") if n.strip()]
+        from ..options import name_list
+        names = name_list("candidates", names)
     names = DEFAULT_CANDIDATES if names is None else tuple(names)
     out = []
     for n in names:

@@ -569,6 +569,8 @@ def diagnose(data: TireMeasurements, base="double", candidates=None, effects=(),
     """
     t0 = time.perf_counter()
     from tqdm import tqdm
+    from ..options import check_count
+    starts, folds = check_count("starts", starts), check_count("folds", folds, 2)
     reduction = plan_reduction(data, max_samples)
     f_scale = robust_scale(data) if reduction is not None and loss != "linear" else None
     base_builder = model_builder(base)

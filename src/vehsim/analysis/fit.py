@@ -23,6 +23,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ..measurements.schema import TireMeasurements
+from ..options import check_count, check_data
 from ..tires.kinematics import wheel_kinematics
 from .blas_threads import single_blas_thread
 from .candidates import Candidate, Condition, add_candidates, get_candidates, model_builder
@@ -398,6 +399,8 @@ def fit_model(data: TireMeasurements, model="double", *, effects=(), parameters=
     >>> round(fit.params["rubber_snow.mu_kinetic"], 2)
     0.31
     """
+    check_data("data", data, TireMeasurements)
+    starts = check_count("starts", starts)
     if problem is None:
         builder = model_builder(model)
         if effects:

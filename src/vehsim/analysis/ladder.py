@@ -18,6 +18,7 @@ import numpy as np
 from scipy import stats
 
 from ..measurements.schema import TireMeasurements
+from ..options import name_list
 from .candidates import add_candidates, applicable_candidates, check_candidate_fits_base, get_candidates, model_builder
 from .diagnosis import cross_validate, evaluate_model, nested_f_test, paired_gain_t, sample_blocks, sweep_folds
 from .fit import FitProblem, _as_candidates, fit_model, noise_floor
@@ -103,6 +104,8 @@ def ladder(data: TireMeasurements, base="single", add=None, effects=(), *, folds
     """
     t0 = time.perf_counter()
     from tqdm import tqdm
+    from ..options import check_count
+    starts, folds = check_count("starts", starts), check_count("folds", folds, 2)
     reduction = plan_reduction(data, max_samples)
     f_scale = robust_scale(data) if reduction is not None and loss != "linear" else None
     base_builder = model_builder(base)
@@ -124,7 +127,7 @@ def ladder(data: TireMeasurements, base="single", add=None, effects=(), *, folds
     if greedy:
         pool, _ = applicable_candidates(get_candidates(None, effects), present, problem.model_name)
     else:
-        specs = [a.strip() for a in add.split(",")] if isinstance(add, str) else list(add)
+        specs = list(name_list("add", add, "snow_snow,FILE.py:NAME"))
         pool = [_as_candidates([a])[0] for a in specs if not (isinstance(a, str) and not a)]
         effects_so_far = tuple(present)
         for c in pool:     # in the given order: a later step may replace an effect an earlier one added

@@ -225,6 +225,10 @@ def diagnose_vehicle(tests, base="double", candidates=None, effects=(), *, base_
     """
     t0 = time.perf_counter()
     from tqdm import tqdm
+
+    from ..options import check_count
+    starts = check_count("starts", starts)
+    folds = None if folds is None else check_count("folds", folds, 2)
     tests = list(tests)
     base_builder = model_builder(base)
     base_name = getattr(base_builder, "model_name", "base")
@@ -236,6 +240,9 @@ def diagnose_vehicle(tests, base="double", candidates=None, effects=(), *, base_
     K = int(fold.max()) + 1
     bar = tqdm(total=1 + K, desc="diagnose-vehicle", unit="fit", file=sys.stderr, disable=not progress, leave=False)
     base_problem = VehicleFitProblem(tests, base_builder, fixed, engine)
+    if base_params and fit_base:    # as the rig commands: unknown or out-of-bounds values are refused
+        from .fit import check_parameter_values
+        check_parameter_values(base_problem.table, dict(base_params), "base parameter values (--params)")
     start = base_problem.defaults() | dict(base_params or {})
     base_names, held = screen_parameters(base_problem, list(base_problem.table), start)
     values, res = solve_vehicle(base_problem, base_names, start, max_nfev=max_nfev)

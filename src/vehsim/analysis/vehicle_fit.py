@@ -373,9 +373,15 @@ def fit_vehicle(tests, base="double", effects=(), *, candidates=(), parameters=N
         Compute the identifiability report.
     """
     t0 = time.perf_counter()
+    from ..options import check_count
+    starts = check_count("starts", starts)
     cands = get_candidates(list(candidates), effects)
     builder = add_candidates(model_builder(base), cands) if cands else model_builder(base)
     problem = VehicleFitProblem(tests, builder, fixed, engine)
+    if x0:      # as the rig fits (fit_model): an unknown or out-of-bounds start value is refused
+        from .fit import check_parameter_values
+        check_parameter_values(problem.table, {k: v for k, v in x0.items() if k not in (fixed or {})},
+                               "starting values (--params, x0)")
     own = [k for k in problem.table if any(k.startswith(c.name + ".") for c in cands)]
     start = problem.defaults() | dict(x0 or {})
     if parameters is None:

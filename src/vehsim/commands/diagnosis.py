@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..options import Count, name_list
 from .outputs import EFFECT_LIST, EFFECT_SPEC, INPUT_FILE, PARAMS_SOURCE
 
 __all__ = ["register"]
@@ -97,7 +98,7 @@ def _common(p, model_flag="--model", default="double"):
                         "standard errors by sqrt(2))")
     p.add_argument("--loss", default="linear", choices=("linear", "soft_l1", "huber", "cauchy", "arctan"),
                    help="least-squares loss; soft_l1/huber are robust to outliers (default linear)")
-    p.add_argument("--starts", type=int, default=3, help="starting points per fit (default 3)")
+    p.add_argument("--starts", type=Count(1), default=3, help="starting points per fit (default 3)")
     p.add_argument("--seed", type=int, default=0, help="seed of random starts and folds")
     p.add_argument("--json", action="store_true", help="print a JSON report")
 
@@ -114,7 +115,7 @@ def _convention_options(p):
 def _large_file_options(p):
     """``--max-samples`` and ``--quiet`` (fit, residuals, diagnose, ladder; docs/diagnosis.md section 9)."""
     from ..analysis.reduction import DEFAULT_MAX_FIT_SAMPLES
-    p.add_argument("--max-samples", type=int, default=DEFAULT_MAX_FIT_SAMPLES, metavar="N",
+    p.add_argument("--max-samples", type=Count(0), default=DEFAULT_MAX_FIT_SAMPLES, metavar="N",
                    help="above N rows, fit on a stratified subsample of about N samples (every sweep, spread "
                         "along slip) and compute errors on all rows; 0 = fit on all rows "
                         f"(default {DEFAULT_MAX_FIT_SAMPLES})")
@@ -246,7 +247,7 @@ def _run_diagnose(args):
     params = _params(args.params)
     if args.fixed_base and not params:
         raise _user_error("--fixed-base needs --params with the base parameter values")
-    result = diagnose(data, args.model, candidates=args.candidates, effects=args.effect, base_params=params,
+    result = diagnose(data, args.model, candidates=name_list("--candidates", args.candidates), effects=args.effect, base_params=params,
                       fit_base=not args.fixed_base, folds=args.folds, starts=args.starts, loss=args.loss,
                       seed=args.seed, max_samples=max_samples, progress=_show_progress(args))
     if args.plot:
@@ -281,7 +282,7 @@ def _run_ladder(args):
     from ..analysis.ladder import ladder, plot_ladder
     max_samples = _check_max_samples(args)
     data = _load(args)
-    result = ladder(data, args.model, add=args.add, effects=args.effect, folds=args.folds, starts=args.starts,
+    result = ladder(data, args.model, add=name_list("--add", args.add, "snow_snow,FILE.py:NAME"), effects=args.effect, folds=args.folds, starts=args.starts,
                     loss=args.loss, seed=args.seed, max_samples=max_samples, progress=_show_progress(args))
     if args.plot:
         plot_ladder(result, args.plot, title=f"error ladder on {Path(args.data).name}")
@@ -306,7 +307,7 @@ def _run_compare_measured(args):
                                          check_convention=not args.no_convention_check)
     except MeasurementError as exc:
         raise _user_error(str(exc)) from None
-    tires = {name.strip(): make_tire(name.strip()) for name in args.models.split(",") if name.strip()}
+    tires = {name: make_tire(name) for name in name_list("--models", args.models, "single,double")}
     for spec in args.effect:
         candidate = load_user_effect(spec)
         effect = candidate.effect(Condition())
@@ -372,7 +373,7 @@ def register(subparsers) -> None:
     p.add_argument("--candidates", help="comma-separated built-ins (default: snow_snow, snow_braking, "
                                         "bulldozing, digging, offset, rolling_resistance)")
     p.add_argument("--fixed-base", action="store_true", help="hold the --params base values, fit only the effects")
-    p.add_argument("--folds", type=int, default=5, help="cross-validation folds (default 5)")
+    p.add_argument("--folds", type=Count(2), default=5, help="cross-validation folds (default 5)")
     p.add_argument("--plot", metavar="FILE", help="figure of the data and the best model")
     p.set_defaults(func=_run_diagnose, outputs={"plot": "figure"})
 
@@ -382,7 +383,7 @@ def register(subparsers) -> None:
     _common(p, model_flag="--base", default="single")
     _large_file_options(p)
     p.add_argument("--add", type=EFFECT_LIST, help="comma-separated effects in order (built-ins or FILE.py:NAME); default greedy")
-    p.add_argument("--folds", type=int, default=5, help="cross-validation folds (default 5)")
+    p.add_argument("--folds", type=Count(2), default=5, help="cross-validation folds (default 5)")
     p.add_argument("--plot", metavar="FILE", help="write the ladder figure")
     p.set_defaults(func=_run_ladder, outputs={"plot": "figure"})
 

@@ -3,25 +3,18 @@
 from __future__ import annotations
 
 import argparse
+import itertools
 import logging
 import os
 import sys
 from pathlib import Path
 
+from ..options import Count
+from ..sweep.spec import DEFAULT_MAX_CASES
 from .outputs import INPUT_FILE
 from .progress import show_progress
 
 __all__ = ["register", "run"]
-
-
-def _positive_int(text):
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
-    return value
 
 
 def _nonnegative_float(text):
@@ -55,18 +48,20 @@ def register(subparsers) -> None:
     p.add_argument("--out", required=True, metavar="RESULTS.h5", help="results file (created or resumed)")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="Dask scheduler address, e.g. tcp://head:8786 (default: local processes)")
-    p.add_argument("--workers", type=_positive_int, metavar="N",
+    p.add_argument("--workers", type=Count(1), metavar="N",
                    help="local worker processes (default: all cores; 1 runs in this process)")
     p.add_argument("--summary", metavar="DIR", help="write the summary table (CSV) and figures into DIR")
     p.add_argument("--flush-every", type=_nonnegative_float, default=2.0, metavar="SECONDS",
                    help="commit finished cases into the results file at most this often (default 2)")
-    p.add_argument("--batch", type=_positive_int, default=1, metavar="N",
+    p.add_argument("--batch", type=Count(1), default=1, metavar="N",
                    help="cases per task (default 1); maneuver cases differing only in numeric maneuver.* "
                         "parameters run as one ODE system of up to N cars")
     p.add_argument("--append", action="store_true",
                    help="allow --out to hold the results of a sweep with another name (its cases are added)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--check", action="store_true", help="only validate the spec and list the cases")
+    p.add_argument("--max-cases", type=Count(1), default=DEFAULT_MAX_CASES, metavar="N",
+                   help="refuse a spec of more cases, counted before any is built (default %(default)s)")
     p.set_defaults(func=run, outputs={"out": "hdf5", "summary": "dir"})
 
 
@@ -75,13 +70,14 @@ def run(args) -> int:
     from ..sweep import load_spec, run_sweep
     from ..sweep.store import StoreLockedError
 
-    spec = load_spec(args.spec)
+    spec = load_spec(args.spec, max_cases=args.max_cases)
     if args.check:
-        print(f"{args.spec}: {len(spec.cases)} {spec.kind} cases, swept: {', '.join(spec.varied) or 'nothing'}")
-        for case in spec.cases[:20]:
+        n = spec.n_cases
+        print(f"{args.spec}: {n} {spec.kind} cases, swept: {', '.join(spec.varied) or 'nothing'}")
+        for case in itertools.islice(spec.iter_cases(), 20):
             print(f"  {case.index + 1:5d}  {case.params_json()}")
-        if len(spec.cases) > 20:
-            print(f"  ... {len(spec.cases) - 20} more")
+        if n > 20:
+            print(f"  ... {n - 20} more")
         return 0
     from ..sweep.runner import SweepInterrupted
     from ..sweep.store import StoreError

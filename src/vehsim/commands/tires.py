@@ -11,6 +11,7 @@ from ..snow import SNOW_TYPES, get_snow
 from ..tires.curves import DIRECTIONS, peak_contributions, slip_curve
 from ..tires.models import MODELS, SNOW_MODELS, make_tire
 from ..tires.params import DEFAULT_GEOMETRY, TIRE_TYPES
+from ..options import Count
 from .outputs import INPUT_FILE
 
 
@@ -48,7 +49,7 @@ def register(sub):
     p = sub.add_parser("slip-curve", help="force vs slip of one tire model, with each effect's contribution")
     _add_tire_options(p)
     p.add_argument("--direction", default="longitudinal", choices=DIRECTIONS)
-    p.add_argument("--points", type=int, default=201, help="samples along the curve (default 201)")
+    p.add_argument("--points", type=Count(3), default=201, help="samples along the curve (default 201)")
     p.add_argument("--max-slip-angle-deg", type=float, default=20.0, help="lateral range +- (default 20 deg)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", metavar="FILE", help="write the figure (PNG, PDF, SVG)")
@@ -99,9 +100,6 @@ def _check_positive(args):
     if angle is not None and not 0 < angle < 90:
         raise ValueError(f"--max-slip-angle-deg must be in (0, 90) deg, got {angle:g} (the slip angle of "
                          "Eq. 4.4, arctan(vy/vx), stays below 90 deg)")
-    points = getattr(args, "points", None)
-    if points is not None and points < 3:
-        raise ValueError(f"--points must be >= 3, got {points}")
 
 
 def _print_curve_table(curves, every=10):

@@ -12,6 +12,7 @@ import numpy as np
 from ..cli import UserError
 from ..snow import SNOW_TYPES
 from ..tires import MODELS, TIRE_TYPES, make_tire
+from ..options import name_list
 from .outputs import INPUT_FILE
 from .progress import show_progress
 from .tires import tire_from_args
@@ -235,12 +236,12 @@ def _plot_single(result, args):
 def run_compare(args):
     from ..compare import format_table, run_comparison, write_outputs
 
-    split = lambda text: tuple(s.strip() for s in text.split(",") if s.strip())  # noqa: E731
-    snow = split(args.snow)
+    snow = name_list("--snow", args.snow, "D3,D7")
     unknown = [s for s in snow if s not in SNOW_TYPES]
     if unknown:
         raise UserError(f"unknown snow type(s) {unknown}; choose from {', '.join(SNOW_TYPES)}")
-    comparison = run_comparison(split(args.maneuvers), split(args.models), snow, depth_m=args.depth,
+    comparison = run_comparison(name_list("--maneuvers", args.maneuvers, "sine-steer,brake"),
+                                name_list("--models", args.models, "single,double"), snow, depth_m=args.depth,
                                 tire_set=args.tire, vehicle=_vehicle(args), progress=show_progress(args))
     paths = write_outputs(comparison, args.out, plots=not args.no_plots)
     if args.json:

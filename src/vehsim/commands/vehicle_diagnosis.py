@@ -9,6 +9,7 @@ import json
 import math
 from pathlib import Path
 
+from ..options import Count, name_list
 from .outputs import EFFECT_SPEC, INPUT_FILE, PARAMS_SOURCE
 from .progress import show_progress
 
@@ -75,7 +76,7 @@ def _clean(obj):
 def _run_fit_vehicle(args):
     from ..analysis.vehicle_fit import fit_vehicle
     tests = _load_tests(args)
-    parameters = [p.strip() for p in args.parameters.split(",") if p.strip()] if args.parameters else None
+    parameters = name_list("--parameters", args.parameters, "snow_braking.scale")
     result = fit_vehicle(tests, args.base, args.effect, candidates=_candidates(args) or (),
                          parameters=parameters, x0=_params(args), starts=args.starts)
     payload = _clean({"runs": [t.name for t in tests], **result.to_dict()})
@@ -96,9 +97,7 @@ def _run_fit_vehicle(args):
 
 
 def _candidates(args):
-    if not args.candidates:
-        return None
-    return [c.strip() for c in args.candidates.split(",") if c.strip()]
+    return name_list("--candidates", args.candidates)
 
 
 def _run_diagnose_vehicle(args):
@@ -106,8 +105,6 @@ def _run_diagnose_vehicle(args):
     tests = _load_tests(args)
     if len(tests) < 2:
         raise _user_error("diagnose-vehicle cross-validates by holding out whole runs: give at least 2 runs")
-    if args.folds is not None and args.folds < 2:
-        raise _user_error(f"--folds must be >= 2, got {args.folds}")
     result = diagnose_vehicle(tests, args.base, _candidates(args), args.effect, base_params=_params(args),
                               folds=args.folds, starts=args.starts, progress=show_progress(args))
     payload = _clean(result.to_dict())
@@ -140,7 +137,7 @@ def _common(p):
                    help="a user effect (FILE.py:NAME or module:NAME); repeatable")
     p.add_argument("--candidates", help="comma-separated built-in effects")
     p.add_argument("--params", type=PARAMS_SOURCE, help="start values, JSON object or file ('effect.field': value)")
-    p.add_argument("--starts", type=int, default=2, help="starts per fit (default 2)")
+    p.add_argument("--starts", type=Count(1), default=2, help="starts per fit (default 2)")
     p.add_argument("--exclude-invalid", action="store_true", help="exclude rows with invalid values instead of stopping")
     _convention_options(p)
     p.add_argument("--out", metavar="FILE.json", help="also write the JSON report to this file")
@@ -162,6 +159,6 @@ def register(subparsers):
                               description="Try candidate effects on the base model, cross-validate by holding out "
                                           "whole runs, name one only when significant.")
     _common(p)
-    p.add_argument("--folds", type=int, default=None, help="most folds (default 6; one run per fold below that)")
+    p.add_argument("--folds", type=Count(2), default=None, help="most folds (default 6; one run per fold below that)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_run_diagnose_vehicle, outputs={"out": "json"})

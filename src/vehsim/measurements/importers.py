@@ -211,8 +211,9 @@ def import_rig_file(path, profile: Profile, settings: dict | None = None) -> Imp
     ----------
     path : str or Path
         The rig file.
-    profile : Profile
-        From :func:`vehsim.measurements.profiles.load_profile`.
+    profile : Profile or str
+        From :func:`vehsim.measurements.profiles.load_profile`, or what it takes: a shipped
+        profile's name (``"ttc"``) or a ``PROFILE.toml`` path.
     settings : mapping, optional
         Fixed columns ``tire``, ``snow``, ``snow_depth_m`` and optionally ``test`` (overriding the
         per-sweep recognition); they override the profile's ``[set]``.
@@ -223,6 +224,12 @@ def import_rig_file(path, profile: Profile, settings: dict | None = None) -> Imp
         The validated :class:`TireMeasurements` (with a ``sweep`` column and the file's other
         channels as extra columns) and the list of conversions.
     """
+    if isinstance(profile, (str, Path)):
+        from .profiles import load_profile
+        profile = load_profile(profile)       # an unknown name: "no profile 'ttx' (did you mean 'ttc'?)"
+    elif not isinstance(profile, Profile):
+        raise TypeError(f"profile must be a Profile, a shipped profile name or a PROFILE.toml path, "
+                        f"got {type(profile).__name__}")
     settings = {**profile.set, **{k: str(v) for k, v in (settings or {}).items()}}
     for key in settings:
         if key not in SETTABLE:

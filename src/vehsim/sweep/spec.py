@@ -19,9 +19,11 @@ dotted names such as ``snow.type``, ``geometry.void_ratio``, ``vehicle.mass_kg``
     "geometry.void_ratio" = {start = 0.1, stop = 0.4, num = 4}
 
 Cases are the grid's product for every ``[[cases]]`` entry (one empty entry if there is no list),
-each merged onto ``[base]``. Every key and value is checked when the spec is loaded, with the
-nearest valid name suggested for a misspelt one; :func:`check_cases` then builds each distinct
-tire, vehicle and manoeuvre once so that bad values fail before any case runs.
+each merged onto ``[base]``. Their number is a product (:func:`count_cases`), known before any case
+is built and refused above ``max_cases``. Every key and value is checked when the spec is loaded,
+with the nearest valid name suggested for a misspelt one; :func:`check_cases` then builds each
+distinct tire, vehicle and manoeuvre once (a product over only the keys each depends on, not
+over the whole grid) so that bad values fail before any case runs.
 """
 
 from __future__ import annotations
@@ -52,7 +54,13 @@ __all__ = [
     "parse_spec",
     "parameter_names",
     "check_cases",
+    "count_cases",
+    "DEFAULT_MAX_CASES",
 ]
+
+#: Most cases a sweep may have unless told otherwise (``vehsim sweep --max-cases``): the count is
+#: an arithmetic product known before any case is built, so a 10^10-case grid is refused at once.
+DEFAULT_MAX_CASES = 10**6
 
 #: Kinds of case a sweep can run (see :mod:`vehsim.sweep.cases`).
 KINDS = ("tire", "maneuver")
@@ -281,25 +289,90 @@ class SweepSpec:
     source: str = ""
 
     @property
-    def cases(self) -> list[Case]:
-        """All cases, in order: for each explicit entry, the grid product (last key fastest)."""
+    def n_cases(self) -> int:
+        """Number of cases, the product of the grid's lengths and the ``[[cases]]`` entries (none built)."""
+        return count_cases({k: len(v) for k, v in self.grid.items()}, len(self.explicit))
+
+    def iter_cases(self):
+        """The cases one at a time, in order (:attr:`cases` without holding them all)."""
         keys = list(self.grid)
-        out = []
+        index = 0
         for entry in (self.explicit or ({},)):
             for values in itertools.product(*(self.grid[k] for k in keys)):
-                params = {**self.base, **entry, **dict(zip(keys, values))}
-                out.append(Case(len(out), self.kind, params, self.series))
-        return out
+                yield Case(index, self.kind, {**self.base, **entry, **dict(zip(keys, values))}, self.series)
+                index += 1
+
+    def case_at(self, index: int) -> Case:
+        """Case number ``index`` (0-based), built alone: the grid index in mixed radix, last key fastest."""
+        if not 0 <= index < self.n_cases:
+            raise IndexError(f"case index {index} outside 0..{self.n_cases - 1}")
+        keys = list(self.grid)
+        per_entry = count_cases({k: len(v) for k, v in self.grid.items()}, 0)
+        entry, rest = divmod(index, per_entry)
+        values = {}
+        for k in reversed(keys):
+            rest, position = divmod(rest, len(self.grid[k]))
+            values[k] = self.grid[k][position]
+        params = {**self.base, **(self.explicit[entry] if self.explicit else {}), **{k: values[k] for k in keys}}
+        return Case(index, self.kind, params, self.series)
+
+    @property
+    def cases(self) -> list[Case]:
+        """All cases, in order: for each explicit entry, the grid product (last key fastest)."""
+        return list(self.iter_cases())
 
     @property
     def varied(self) -> list[str]:
-        """Parameters that take more than one value across the cases, in spec order."""
+        """Parameters that take more than one value across the cases, in spec order (no case built)."""
         names = list(self.grid) + [k for e in self.explicit for k in e]
+        entries = [{**self.base, **e} for e in (self.explicit or ({},))]
         seen = []
         for k in names:
-            if k not in seen and len({json.dumps(c.params.get(k)) for c in self.cases}) > 1:
+            if k in seen:
+                continue
+            if k in self.grid:
+                many = len(self.grid[k]) > 1
+            else:
+                many = len({json.dumps(e.get(k)) for e in entries}) > 1
+            if many:
                 seen.append(k)
         return seen
+
+    def distinct_cases(self, prefixes: tuple[str, ...]):
+        """The first case of each distinct combination of the parameters starting with ``prefixes``.
+
+        A product over the grid keys with those prefixes only (for each ``[[cases]]`` entry), so a
+        sweep of 10^5 speeds over one tire yields one case for ``("tire.", "snow.", ...)``.
+        """
+        keys = list(self.grid)
+        lengths = [len(self.grid[k]) for k in keys]
+        strides = [math.prod(lengths[i + 1:]) for i in range(len(keys))]
+        per_entry = math.prod(lengths)
+        relevant = [i for i, k in enumerate(keys) if k.startswith(prefixes)]
+        seen = set()
+        for e, entry in enumerate(self.explicit or ({},)):
+            fixed = {k: v for k, v in {**self.base, **entry}.items() if k.startswith(prefixes)}
+            for positions in itertools.product(*(range(lengths[i]) for i in relevant)):
+                sub = {**fixed, **{keys[i]: self.grid[keys[i]][p] for i, p in zip(relevant, positions)}}
+                key = json.dumps(sub, sort_keys=True, default=str)
+                if key in seen:
+                    continue
+                seen.add(key)
+                yield self.case_at(e * per_entry + sum(strides[i] * p for i, p in zip(relevant, positions)))
+
+
+def count_cases(grid_lengths: Mapping[str, int], n_explicit: int) -> int:
+    """Cases of a sweep: the product of the grid's value counts, times the ``[[cases]]`` entries (or 1)."""
+    return math.prod(grid_lengths.values()) * max(n_explicit, 1)
+
+
+def _grid_length(value) -> int | None:
+    """Values a raw ``[grid]`` entry holds, without expanding it (a list's length, a range's ``num``)."""
+    if isinstance(value, list):
+        return len(value)
+    if isinstance(value, dict) and isinstance(value.get("num"), int) and not isinstance(value.get("num"), bool):
+        return value["num"]
+    return None
 
 
 # -- parsing -----------------------------------------------------------------------------------
@@ -433,7 +506,8 @@ def _check_value(p: Parameter, value, where: str):
     return value
 
 
-def parse_spec(text: str, source_name: str = "<spec>", check: bool = True) -> SweepSpec:
+def parse_spec(text: str, source_name: str = "<spec>", check: bool = True,
+               max_cases: int | None = DEFAULT_MAX_CASES) -> SweepSpec:
     """Parse and validate the TOML text of a sweep.
 
     Parameters
@@ -444,6 +518,8 @@ def parse_spec(text: str, source_name: str = "<spec>", check: bool = True) -> Sw
         Name used in error messages, e.g. the file name.
     check : bool
         Also build every distinct tire, vehicle and manoeuvre (:func:`check_cases`).
+    max_cases : int or None
+        Refuse a sweep of more cases (counted before any is built); ``None``: no limit.
 
     Returns
     -------
@@ -490,6 +566,15 @@ def parse_spec(text: str, source_name: str = "<spec>", check: bool = True) -> Sw
     explicit_raw = [_flatten(e, f"{source_name} [[cases]] #{i + 1}") for i, e in enumerate(explicit_raw)]
     if not grid_raw and not explicit_raw:
         raise SpecError(f"{source_name}: the sweep has no cases; add a [grid] of value lists or [[cases]] entries")
+    lengths = {k: n for k, n in ((k, _grid_length(v)) for k, v in grid_raw.items()) if n is not None and n >= 1}
+    if max_cases is not None:       # before any range is expanded or case built (bad entries fail below)
+        n_cases = count_cases(lengths, len(explicit_raw))
+        if n_cases > max_cases:
+            factors = [f"{n} {k}" for k, n in lengths.items()] + ([f"{len(explicit_raw)} [[cases]]"]
+                                                                   if explicit_raw else [])
+            raise SpecError(f"{source_name}: the sweep has {n_cases:,} cases ({' x '.join(factors)}), more than "
+                            f"the limit of {max_cases:,}; shorten the grid, or raise the limit with --max-cases "
+                            f"(parse_spec/load_spec max_cases=)")
 
     # manoeuvre names in play (needed to resolve maneuver.* keys)
     maneuver_names = []
@@ -534,7 +619,10 @@ def parse_spec(text: str, source_name: str = "<spec>", check: bool = True) -> Sw
         if not v:
             raise SpecError(f"{where}: the grid list is empty; give at least one value")
         values = [checked(k, x, where) for x in v]
-        repeated = sorted({json.dumps(x) for x in values if values.count(x) > 1})
+        counts = {}
+        for x in values:
+            counts[json.dumps(x)] = counts.get(json.dumps(x), 0) + 1
+        repeated = sorted(text for text, n in counts.items() if n > 1)
         if repeated:
             raise SpecError(f"{where}: repeated value(s) {', '.join(repeated)} would run the same case twice")
         if k in base:
@@ -561,10 +649,8 @@ def parse_spec(text: str, source_name: str = "<spec>", check: bool = True) -> Sw
     known_series = _series_names()
     if series and known_series:     # a manoeuvre's own controller states (e.g. slip_integral_FL)
         from .cases import build_maneuver
-        firsts = {}
-        for case in SweepSpec(name=name, kind=kind, base=base, grid=grid, explicit=tuple(explicit)).cases:
-            firsts.setdefault(case.params.get("maneuver.name"), case)
-        for case in firsts.values():
+        draft = SweepSpec(name=name, kind=kind, base=base, grid=grid, explicit=tuple(explicit))
+        for case in draft.distinct_cases(("maneuver.name",)):
             try:
                 states = build_maneuver(dict(case.params)).controller_states
             except Exception:  # noqa: BLE001 - a manoeuvre that cannot be built is reported by check_cases
@@ -589,13 +675,17 @@ def parse_spec(text: str, source_name: str = "<spec>", check: bool = True) -> Sw
 
     spec = SweepSpec(name=name, kind=kind, base=base, grid=grid, explicit=tuple(explicit),
                      series=tuple(series), summary=dict(summary), description=description, source=text)
-    cases = spec.cases
+    # grid values are distinct and [[cases]] entries set no grid key, so two cases are equal only
+    # when two entries merged onto [base] are: compare those, not the whole product
+    per_entry = count_cases({k: len(v) for k, v in grid.items()}, 0)
     keys = {}
-    for case in cases:
-        if case.key in keys:
-            raise SpecError(f"{source_name}: cases {keys[case.key] + 1} and {case.index + 1} have the same "
+    for i in range(len(explicit)):
+        case = spec.case_at(i * per_entry)
+        identity = Case(0, kind, {**base, **explicit[i]}).key
+        if identity in keys:
+            raise SpecError(f"{source_name}: cases {keys[identity] + 1} and {case.index + 1} have the same "
                             f"parameters {case.params_json()}; remove the duplicate")
-        keys[case.key] = case.index
+        keys[identity] = case.index
     varied_names = set(grid) | {k for e in explicit for k in e}
     for key in ("x", "group"):
         if key in summary and summary[key] not in varied_names:
@@ -615,12 +705,21 @@ def _series_names() -> list[str]:
     return list(dict.fromkeys([*STATE_UNITS, *SIGNAL_UNITS, *WHEEL_QUANTITIES]))
 
 
-def load_spec(path, check: bool = True) -> SweepSpec:
-    """Read and validate a sweep spec file (see :func:`parse_spec`)."""
+def load_spec(path, check: bool = True, max_cases: int | None = DEFAULT_MAX_CASES) -> SweepSpec:
+    """Read and validate a sweep spec file (see :func:`parse_spec`); UTF-8, with or without a BOM."""
     path = Path(path)
+    if path.is_dir():
+        raise SpecError(f"sweep spec {str(path)!r} is a folder; give the spec's TOML file, e.g. "
+                        f"{str(path / 'sweep.toml')!r}")
     if not path.is_file():
         raise FileNotFoundError(f"sweep spec {str(path)!r} not found")
-    return parse_spec(path.read_text(encoding="utf-8"), path.name, check=check)
+    raw = path.read_bytes()
+    try:
+        text = raw.decode("utf-8-sig")      # a BOM (Windows editors) is not TOML's; drop it
+    except UnicodeDecodeError as exc:
+        raise SpecError(f"{path}: not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset {exc.start}); save the spec "
+                        "as UTF-8 (TOML files are UTF-8)") from None
+    return parse_spec(text, path.name, check=check, max_cases=max_cases)
 
 
 def check_cases(spec: SweepSpec, source_name: str = "<spec>") -> None:
@@ -634,7 +733,10 @@ def check_cases(spec: SweepSpec, source_name: str = "<spec>") -> None:
     from .cases import prepare_case
 
     seen: dict[str, str | None] = {}
-    for case in spec.cases:
+    groups = [("tire.", "snow.", "geometry.", "effect.")]
+    groups += [("operating.",)] if spec.kind == "tire" else [("vehicle.",), ("maneuver.",)]
+    firsts = {case.index: case for prefixes in groups for case in spec.distinct_cases(prefixes)}
+    for case in (firsts[i] for i in sorted(firsts)):
         try:
             prepare_case(case, seen)
         except SpecError:
