@@ -132,15 +132,11 @@ def main(argv=None) -> int:
         print(f"vehsim: {'terminated' if terminated else 'interrupted'}; files already written are complete "
               "(every output is written atomically)", file=sys.stderr)
         return 143 if terminated else 130
-    except USER_EXCEPTIONS as exc:
+    except (*USER_EXCEPTIONS, OSError) as exc:
         if debug:
             raise
-        print(f"vehsim: error: {_message(exc)}", file=sys.stderr)
-        return EXIT_USER_ERROR
-    except OSError as exc:
-        if debug:
-            raise
-        print(f"vehsim: error: {_message(exc)}", file=sys.stderr)
+        from .commands.input_errors import explain_input_error
+        print(f"vehsim: error: {explain_input_error(exc, args) or _message(exc)}", file=sys.stderr)
         return EXIT_USER_ERROR
     except Exception as exc:  # a bug: say so in one line, the traceback with --debug
         if debug:

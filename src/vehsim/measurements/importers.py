@@ -63,6 +63,12 @@ def read_ttc(path, delimiter: str | None = None) -> RigChannels:
         return [f.strip() for f in (line.split(sep) if sep != " " else line.split())]
 
     names, units = split(lines[1]), split(lines[2])
+    if units and all(_is_number(u) for u in units if u) and any(units):
+        raise MeasurementError(f"{path}: line 3 holds numbers, not the units of the channels of line 2: a TTC file "
+                               "has a title line, a channel-name line and a unit line (s, kph, N, ...) before the "
+                               "data; add the unit line, or read the file with a profile of layout \"csv\" that "
+                               "gives each channel's unit (docs/import.md)")
+    _refuse_duplicates(names, path, "line 2")
     if len(units) != len(names):
         raise MeasurementError(f"{path}: line 3 has {len(units)} units for the {len(names)} channels of line 2 "
                                f"(is the file {'tab' if sep == chr(9) else repr(sep)}-separated?)")
@@ -84,6 +90,16 @@ def _is_number(token: str) -> bool:
 
 def _number(token: str) -> float:
     return float(token.replace("D", "e").replace("d", "e"))
+
+
+def _refuse_duplicates(names, path, where) -> None:
+    """A channel named twice is refused: which of the two is meant cannot be guessed."""
+    seen = {}
+    for i, name in enumerate(names):
+        if name in seen:
+            raise MeasurementError(f"{path}: channel {name!r} appears twice in {where} (columns {seen[name] + 1} and "
+                                   f"{i + 1}); keep one or rename the other, so that it is clear which is used")
+        seen[name] = i
 
 
 def read_tydex(path) -> RigChannels:
@@ -121,6 +137,10 @@ def read_tydex(path) -> RigChannels:
             if any(v != 0 for v in numbers[1:]):
                 raise MeasurementError(f"{path}: line {number}: channel {tokens[0]} has offsets {numbers[1:]}; only "
                                        f"a conversion factor is supported, apply the offsets first")
+            if numbers[0] == 0:
+                raise MeasurementError(f"{path}: line {number}: channel {tokens[0]} has conversion factor 0, which "
+                                       "would make every value 0; give the factor the values are stored with "
+                                       "(physical value = stored value * factor; 1 for values in the unit)")
             channels.append((tokens[0], tokens[len(tokens) - trailing - 1], numbers[0]))
         elif section == "CONSTANTS" and len(tokens) >= 3 and _is_number(tokens[-1]):
             constants[tokens[0]] = (tokens[-2], _number(tokens[-1]))
@@ -135,6 +155,7 @@ def read_tydex(path) -> RigChannels:
                                    f"{', '.join('**' + s for s in sorted(seen)) or 'none'})")
     if not rows:
         raise MeasurementError(f"{path}: **MEASURDATA holds no rows")
+    _refuse_duplicates([name for name, _, _ in channels], path, "**MEASURCHANNELS")
     values, units, notes = {}, {}, []
     for j, (name, unit, factor) in enumerate(channels):
         raw = np.array([_number(r[j]) if _is_number(r[j]) else np.nan for r in rows])
@@ -158,6 +179,7 @@ def read_csv_channels(path, delimiter: str | None = None) -> RigChannels:
     if len(rows) < 2:
         raise MeasurementError(f"{path}: expected a header line of channel names and data rows")
     names = [h.strip() for h in rows[0]]
+    _refuse_duplicates(names, path, "the header")
     bad = [i + 2 for i, r in enumerate(rows[1:]) if len(r) != len(names)]
     if bad:
         raise MeasurementError(f"{path}: rows {bad[:12]} have a different number of fields than the header")
@@ -260,7 +282,15 @@ def import_rig_file(path, profile: Profile, settings: dict | None = None) -> Imp
         if unit is None:
             raise MeasurementError(f"{source}: the file gives no unit for {channel}; set it in the profile: "
                                    f"[channels] {column} = {{channel = \"{channel}\", unit = \"...\"}}")
-        unit, factor = unit_factor(unit, quantity, f"{source}: channel {channel} ({column}): ")
+        try:
+            unit, factor = unit_factor(unit, quantity, f"{source}: channel {channel} ({column}): ")
+        except MeasurementError as exc:
+            if profile.layout != "tydex" or spec.unit is not None:
+                raise
+            raise MeasurementError(f"{exc}. In TYDEX the unit is the word before the conversion factor on the "
+                                   f"channel's **MEASURCHANNELS line: if it is blank there, the description's last "
+                                   f"word is read instead; write the unit (e.g. km/h), or give it in a profile: "
+                                   f"[channels] {column} = {{channel = \"{channel}\", unit = \"...\"}}") from None
         if spec.unit is not None and file_unit not in (None, ""):
             file_name, file_factor = unit_factor(file_unit, quantity, f"{source}: channel {channel}: ")
             if file_factor != factor:
@@ -352,6 +382,14 @@ def import_rig_file(path, profile: Profile, settings: dict | None = None) -> Imp
                                    f"{key}={example} (profile {profile.name} has no [set] {key})")
     m = len(sweeps)
     fixed = {k: np.full(m, settings[k]) for k in ("tire", "snow", "snow_depth_m") if k not in cols}
+    if "snow_depth_m" in fixed:      # one value for every row: name it, not the rows it fills
+        try:
+            depth = float(settings["snow_depth_m"])
+        except ValueError:
+            depth = float("nan")
+        if not (np.isfinite(depth) and depth >= 0):
+            raise MeasurementError(f"--set snow_depth_m={settings['snow_depth_m']}: the snow depth must be a number "
+                                   "of metres >= 0, e.g. --set snow_depth_m=0.025 for 25 mm")
     done.append("set " + ", ".join(f"{k} = {settings[k]}" for k in fixed))
     merged = {"test": test.astype(str), **fixed, **cols}
     raw = {c: merged[c] for c in REQUIRED_COLUMNS}
@@ -360,6 +398,13 @@ def import_rig_file(path, profile: Profile, settings: dict | None = None) -> Imp
     raw.update(extra)
     if extra:
         done.append(f"kept {len(extra)} other channel(s) as extra columns: {', '.join(extra)}")
-    data = validate_columns(raw, source)
+    try:
+        data = validate_columns(raw, source)
+    except MeasurementError as exc:    # `vehsim import` converts every row; it has no --exclude-invalid
+        text = str(exc).replace("Fix them, or exclude them with exclude_invalid=True (CLI: --exclude-invalid); "
+                                "the report then lists every excluded row",
+                                "Fix those rows in the rig file (or the --set value that fills them); vehsim import "
+                                "converts every row, it excludes none")
+        raise MeasurementError(text) from None
     done.append(f"{len(data)} of {n} rows imported")
     return ImportResult(data, tuple(done))
