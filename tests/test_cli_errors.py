@@ -265,18 +265,26 @@ def _required(name, sub):
         argv.append({"sweep": "spec.toml", "compare-measured": RUN}.get(name, RIG))
     for action in sub._actions:
         if action.option_strings and action.required:
-            argv += [action.option_strings[0], {"profile": "ttc"}.get(action.dest, f"out_{action.dest}.csv")]
+            argv += [action.option_strings[0], {"profile": "ttc"}.get(action.dest, _output_name(sub, action.dest))]
     return argv
+
+
+def _output_name(sub, dest):
+    """A new file name with a suffix the output ``dest`` of command ``sub`` writes."""
+    kind = (sub.get_default("outputs") or {}).get(dest, "file")
+    return f"out_{dest}" + {"hdf5": ".h5", "json": ".json", "figure": ".png"}.get(kind, ".csv")
 
 
 def _numeric_cases():
     from vehsim.cli import finite_float
+    from vehsim.options import Count
     cases = []
     for name, sub in _commands().items():
         for action in sub._actions:
-            if action.option_strings and action.type in (finite_float, int):
+            integer = action.type is int or isinstance(action.type, Count)
+            if action.option_strings and (action.type is finite_float or integer):
                 for bad in ("nan", "inf", "-inf", "x"):
-                    if action.type is int and bad != "x":
+                    if integer and bad != "x":
                         bad = "1.5"
                     cases.append((f"{name} {action.option_strings[0]} {bad}",
                                   [name] + _required(name, sub) + [action.option_strings[0], bad]))
@@ -303,7 +311,7 @@ def _file_cases():
         if not positionals:
             continue
         rest = [x for a in sub._actions if a.option_strings and a.required
-                for x in (a.option_strings[0], {"profile": "ttc"}.get(a.dest, "out.csv"))]
+                for x in (a.option_strings[0], {"profile": "ttc"}.get(a.dest, _output_name(sub, a.dest)))]
         for bad in ("nothere.csv", "adir", "binary.csv", "empty.csv"):
             cases.append((f"{name} {bad}", [name, bad] + rest))
     return cases
@@ -399,3 +407,262 @@ def test_a_plugin_mistake_is_named_as_the_plugins_in_one_line_exit_2(case, workd
     assert phrase in lines[0], lines[0]
     assert "claw.py" in lines[0] and "internal error" not in lines[0] and "Traceback" not in captured.err
     assert _snapshot(workdir) == before
+
+
+# -- issue 16 (helper cli): outputs that are inputs, nothing silently ignored, bounded sweeps, messages ------
+def _ttc_text(units=True, twice=None, bad_fx_row=None):
+    """A small TTC-style rig file written here (title, names, units, data; SAE signs, FZ < 0)."""
+    import numpy as np
+    n = 24
+    slip = np.linspace(-0.3, 0.3, n)
+    fx = 3000 * np.tanh(5 * slip)
+    cols = {"ET": (np.arange(n) * 0.01, "s"), "V": (np.full(n, 30.0), "kph"), "SA": (np.zeros(n), "deg"),
+            "SL": (slip, "-"), "FX": (fx, "N"), "FY": (np.zeros(n), "N"), "FZ": (np.full(n, -4000.0), "N")}
+    names, units_line = list(cols), [u for _, u in cols.values()]
+    rows = [[f"{v[i]:.6g}" for v, _ in cols.values()] for i in range(n)]
+    if twice:
+        names.append(twice)
+        units_line.append(cols[twice][1])
+        rows = [r + [r[names.index(twice)]] for r in rows]
+    if bad_fx_row is not None:
+        rows[bad_fx_row][names.index("FX")] = "nan"
+    lines = ["Run 1: written by the test", "\t".join(names)] + (["\t".join(units_line)] if units else [])
+    return "\n".join(lines + ["\t".join(r) for r in rows]) + "\n"
+
+
+def _tydex_text(blank_unit=None, zero_factor=None):
+    """A small TYDEX 1.3 file written here (W axes, LONGSLIP in %, speed in km/h)."""
+    import numpy as np
+    n = 24
+    slip = np.linspace(-0.3, 0.3, n)
+    channels = [("MEASNUMB", "Measurement point number", "-", np.arange(1, n + 1)),
+                ("LONGVEL", "Longitudinal velocity", "km/h", np.full(n, 30.0)),
+                ("SLIPANGL", "Slip angle", "deg", np.zeros(n)),
+                ("LONGSLIP", "Longitudinal slip", "%", 100 * slip),
+                ("FX", "Longitudinal force", "N", 3000 * np.tanh(5 * slip)),
+                ("FYW", "Lateral force W-axis", "N", np.zeros(n)),
+                ("FZW", "Vertical force W-axis", "N", np.full(n, 4000.0))]
+    lines = ["**HEADER", "RELEASE   Release of TYDEX-Format                  1.3", "**MEASURCHANNELS"]
+    for name, desc, unit, _ in channels:
+        unit = "" if name == blank_unit else unit
+        lines.append(f"{name:<10}{desc:<30}{unit:<10}{0 if name == zero_factor else 1:g}")
+    lines += ["**MEASURDATA"] + [" ".join(f"{c[3][i]:.6g}" for c in channels) for i in range(n)] + ["**END"]
+    return "\n".join(lines) + "\n"
+
+
+def _grid_spec(sizes):
+    keys = ["operating.Fz_N", "operating.vx_mps", "snow.depth_m", "geometry.void_ratio", "operating.slip_ratio"]
+    grid = "\n".join(f'"{k}" = {{start = 0.1, stop = 0.2, num = {n}}}' for k, n in zip(keys, sizes))
+    return f'[sweep]\nkind = "tire"\n[grid]\n{grid}\n'
+
+
+@pytest.fixture
+def workdir16(workdir):
+    import shutil
+    for name, source in (("run.csv", VT), ("a.csv", VT), ("b.csv", VT2), ("rig.csv", RIG)):
+        shutil.copy(source, workdir / name)
+    (workdir / "data.png").write_bytes(Path(RIG).read_bytes())
+    (workdir / "car.json").write_text('{"mass_kg": 1500.0}\n')
+    (workdir / "car.toml").write_text("mass_kg = 1500.0\n")
+    (workdir / "rig.toml").write_text('[profile]\nname = "rig"\nlayout = "csv"\n')
+    (workdir / "fz_twice.dat").write_text(_ttc_text(twice="FZ"))
+    (workdir / "no_units.dat").write_text(_ttc_text(units=False))
+    (workdir / "nan_row.dat").write_text(_ttc_text(bad_fx_row=5))
+    (workdir / "ok.dat").write_text(_ttc_text())
+    (workdir / "blank_unit.tdx").write_text(_tydex_text(blank_unit="LONGVEL"))
+    (workdir / "zero_factor.tdx").write_text(_tydex_text(zero_factor="LONGSLIP"))
+    text = Path(RIG).read_text()
+    (workdir / "latin1.csv").write_bytes(text.replace("\n", "\n# 25\xb0C\n", 1).encode("latin-1"))
+    (workdir / "not_hdf5.h5").write_bytes(text.encode())
+    (workdir / "grid_1e9.toml").write_text(_grid_spec([1000, 1000, 1000]))
+    (workdir / "grid_1e10.toml").write_text(_grid_spec([100, 100, 100, 100, 100]))
+    return workdir
+
+
+SETS16 = ["--set", "tire=nordic", "--set", "snow=D7", "--set", "snow_depth_m=0.025"]
+
+#: (id, argv, text the one line must hold, text it must not hold). Each: exit 2, one line, files intact.
+BAD16 = [
+    # outputs that are inputs (the issue's list; the generated pairs are in test_cli_output_is_not_input.py)
+    ("fit-vehicle-out-is-the-run", ["fit-vehicle", "run.csv", "--base", "double", "--out", "run.csv"],
+     "would overwrite the input RUN run.csv", None),
+    ("fit-vehicle-out-is-the-vehicle", ["fit-vehicle", "run.csv", "--vehicle", "car.json", "--out", "car.json"],
+     "would overwrite the input --vehicle car.json", None),
+    ("diagnose-vehicle-out-is-a-run", ["diagnose-vehicle", "a.csv", "b.csv", "--out", "b.csv"],
+     "would overwrite the input RUN b.csv", None),
+    ("diagnose-vehicle-out-is-the-vehicle", ["diagnose-vehicle", "a.csv", "b.csv", "--vehicle", "car.toml",
+                                             "--out", "car.toml"], "would overwrite the input --vehicle car.toml", None),
+    ("import-out-is-the-profile", ["import", "rig.csv", "--profile", "rig.toml", "--out", "rig.toml"],
+     "would overwrite the input --profile rig.toml", None),
+    ("brake-h5-is-the-vehicle", ["brake", "--vehicle", "car.toml", "--h5", "car.toml"], "would overwrite the input --vehicle car.toml", None),
+    ("fit-plot-is-the-data", ["fit", "data.png", "--plot", "data.png"], "would overwrite the input DATA data.png",
+     None),
+    ("import-out-is-the-file", ["import", "rig.csv", "--profile", "ttc", "--out", "rig.csv"],
+     "would overwrite the input FILE rig.csv", None),
+    # nothing silently ignored
+    ("import-channel-twice", ["import", "fz_twice.dat", "--profile", "ttc", *SETS16, "--out", "o.csv"],
+     "'FZ' appears twice", None),
+    ("out-xlsx", ["import", "ok.dat", "--profile", "ttc", *SETS16, "--out", "out.xlsx"], "must end in .csv", None),
+    ("fit-vehicle-starts-0", ["fit-vehicle", "run.csv", "--starts", "0"], "--starts", None),
+    ("fit-vehicle-starts-negative", ["fit-vehicle", "run.csv", "--starts", "-2"], "--starts", None),
+    ("fit-starts-0", ["fit", RIG, "--starts", "0"], "--starts", None),
+    ("fit-vehicle-params-unknown", ["fit-vehicle", "run.csv", "--params", '{"rubber_snow.mu": 0.3}'],
+     "unknown parameter 'rubber_snow.mu'", None),
+    ("fit-vehicle-params-out-of-bounds", ["fit-vehicle", "run.csv", "--params", '{"rubber_snow.mu_kinetic": -1}'],
+     "outside its bounds", None),
+    ("diagnose-vehicle-params-unknown", ["diagnose-vehicle", "a.csv", "b.csv", "--params",
+                                         '{"rubber_snow.mu": 0.3}'], "unknown parameter", None),
+    ("diagnose-candidates-empty", ["diagnose", RIG, "--candidates", ""], "names nothing", None),
+    ("diagnose-vehicle-candidates-empty", ["diagnose-vehicle", "a.csv", "b.csv", "--candidates", ""],
+     "names nothing", None),
+    ("fit-vehicle-parameters-empty", ["fit-vehicle", "run.csv", "--parameters", ""], "names nothing", None),
+    ("ladder-add-empty-item", ["ladder", RIG, "--add", "snow_snow,,digging"], "empty item", None),
+    ("compare-measured-models-empty", ["compare-measured", RUN, "--models", ""], "names nothing", "max()"),
+    ("compare-models-empty", ["compare", "--models", "", "--out", "cmp"], "names nothing", None),
+    # bounded before running
+    ("sweep-check-1e9-cases", ["sweep", "grid_1e9.toml", "--out", "r.h5", "--check"], "1,000,000,000 cases",
+     None),
+    ("sweep-check-1e10-cases", ["sweep", "grid_1e10.toml", "--out", "r.h5", "--check"], "10,000,000,000 cases",
+     None),
+    ("sweep-max-cases", ["sweep", "grid_1e9.toml", "--out", "r.h5", "--max-cases", "10"], "more than the limit of 10",
+     None),
+    ("sweep-max-cases-0", ["sweep", "grid_1e9.toml", "--out", "r.h5", "--max-cases", "0"], "--max-cases", None),
+    # messages that do not mislead
+    ("import-invalid-row", ["import", "nan_row.dat", "--profile", "ttc", *SETS16, "--out", "o.csv"],
+     "Fix those rows in the rig file", "--exclude-invalid"),
+    ("import-bad-snow-depth", ["import", "ok.dat", "--profile", "ttc", "--set", "tire=nordic", "--set", "snow=D7",
+                               "--set", "snow_depth_m=deep", "--out", "o.csv"], "--set snow_depth_m=deep", "rows"),
+    ("latin1-rig-file", ["fit", "latin1.csv"], "latin1.csv: not UTF-8 text", "codec"),
+    ("latin1-import", ["import", "latin1.csv", "--profile", "ttc", "--out", "o.csv"], "latin1.csv: not UTF-8",
+     "codec"),
+    ("ttc-without-unit-line", ["import", "no_units.dat", "--profile", "ttc", *SETS16, "--out", "o.csv"],
+     "add the unit line", "unknown time unit"),
+    ("tydex-blank-unit", ["import", "blank_unit.tdx", "--profile", "tydex", *SETS16, "--out", "o.csv"],
+     "description's last word", None),
+    ("tydex-factor-0", ["import", "zero_factor.tdx", "--profile", "tydex", *SETS16, "--out", "o.csv"],
+     "conversion factor 0", "no sweep is"),
+    ("sweep-spec-is-a-folder", ["sweep", "adir", "--out", "r.h5"], "is a folder", "not found"),
+    ("h5-not-hdf5", ["fit", "not_hdf5.h5"], "not_hdf5.h5: not an HDF5 file", "synchronously"),
+    ("h5-not-hdf5-vehicle", ["compare-measured", "not_hdf5.h5"], "not an HDF5 file", "synchronously"),
+]
+
+
+@pytest.mark.parametrize("case", BAD16, ids=[c[0] for c in BAD16])
+def test_issue16_bad_input_is_named_in_one_line(case, workdir16, capsys):
+    _, argv, wanted, unwanted = case
+    test_bad_input_is_one_line_exit_2_and_nothing_is_lost((case[0], argv), workdir16, capsys)
+    # the helper consumed stderr: run again for the text (nothing was written the first time)
+    with pytest.raises(SystemExit) if _is_usage_error(argv) else _no_exit():
+        main(argv)
+    line = capsys.readouterr().err.strip()
+    assert wanted in line, line
+    assert unwanted is None or unwanted not in line, line
+
+
+def _count_options():
+    from vehsim.options import Count
+    return [(name, action.option_strings[0], action.type.minimum)
+            for name, sub in _commands().items() for action in sub._actions
+            if action.option_strings and isinstance(action.type, Count)]
+
+
+COUNTS = _count_options()
+
+
+@pytest.mark.parametrize("case", COUNTS, ids=[f"{c[0]} {c[1]}" for c in COUNTS])
+def test_every_count_option_refuses_values_below_its_minimum(case, workdir, capsys):
+    name, flag, minimum = case
+    sub = _commands()[name]
+    for bad in (minimum - 1, -2):
+        with pytest.raises(SystemExit) as exc:
+            main([name] + _required(name, sub) + [flag, str(bad)])
+        assert exc.value.code == 2
+        line = capsys.readouterr().err.strip()
+        assert flag in line and f">= {minimum}" in line, line
+
+
+def test_count_options_cover_starts_folds_and_workers():
+    found = {(c[0], c[1]) for c in COUNTS}
+    assert {("fit", "--starts"), ("fit-vehicle", "--starts"), ("diagnose", "--folds"), ("diagnose-vehicle", "--folds"),
+            ("sweep", "--workers"), ("sweep", "--max-cases"), ("slip-curve", "--points")} <= found
+
+
+def test_the_api_validates_as_the_cli_does():
+    from vehsim.analysis.diagnosis import diagnose
+    from vehsim.analysis.fit import fit_model
+    from vehsim.analysis.ladder import ladder
+    from vehsim.measurements import MeasurementError, read_measurements
+    from vehsim.measurements.importers import import_rig_file
+    data = read_measurements(RIG)
+    with pytest.raises(ValueError, match="starts must be an integer >= 1, got 0"):
+        fit_model(data, "single", starts=0)
+    with pytest.raises(ValueError, match="starts must be an integer >= 1, got -1"):
+        diagnose(data, starts=-1)
+    with pytest.raises(ValueError, match="folds must be an integer >= 2, got 1"):
+        ladder(data, folds=1)
+    with pytest.raises(TypeError, match="starts must be an integer"):
+        fit_model(data, "single", starts=1.5)
+    with pytest.raises(TypeError, match="data must be TireMeasurements"):
+        fit_model(None)
+    with pytest.raises(ValueError, match="candidates '' names nothing"):
+        diagnose(data, candidates="")
+    with pytest.raises(MeasurementError, match="no profile 'ttx'.*did you mean 'ttc'"):
+        import_rig_file(RIG, "ttx")
+    with pytest.raises(TypeError, match="profile must be a Profile"):
+        import_rig_file(RIG, 3)
+
+
+def test_vehicle_column_names_are_matched_ignoring_case(workdir):
+    # lower-case torque and wheel-speed columns are the documented ones, not dropped (a coast-down)
+    import numpy as np
+    from vehsim.measurements.vehicle_tests import read_vehicle_test
+    lines = Path(VT).read_text().splitlines()
+    i = next(k for k, line in enumerate(lines) if not line.startswith("#"))
+    lines[i] = lines[i].lower()
+    (workdir / "lower.csv").write_text("\n".join(lines) + "\n")
+    given, lower = read_vehicle_test(VT), read_vehicle_test(workdir / "lower.csv")
+    assert given.torque is not None and lower.torque is not None
+    np.testing.assert_array_equal(lower.torque, given.torque)
+    assert sorted(lower.data.columns) == sorted(given.data.columns)
+
+
+def test_a_bom_in_a_sweep_spec_is_accepted(workdir, capsys):
+    (workdir / "bom.toml").write_bytes(b"\xef\xbb\xbf" + _grid_spec([3, 2]).encode())
+    assert main(["sweep", "bom.toml", "--out", "r.h5", "--check"]) == 0
+    assert "6 tire cases" in capsys.readouterr().out
+
+
+def test_check_of_a_huge_grid_builds_no_case(workdir, monkeypatch, capsys):
+    # the count is a product: no Case is made (and no range expanded) before the refusal
+    import vehsim.sweep.spec as spec_module
+    built = []
+    real = spec_module.Case
+
+    def counting(*args, **kwargs):
+        built.append(1)
+        return real(*args, **kwargs)
+    monkeypatch.setattr(spec_module, "Case", counting)
+    monkeypatch.setattr(spec_module, "_expand_range", lambda *a: pytest.fail("a range was expanded"))
+    (workdir / "huge.toml").write_text(_grid_spec([100, 100, 100, 100, 100]))
+    assert main(["sweep", "huge.toml", "--out", "r.h5", "--check"]) == 2
+    assert "10,000,000,000 cases" in capsys.readouterr().err
+    assert built == []
+
+
+def test_check_builds_each_distinct_tire_once_not_each_case(workdir, monkeypatch, capsys):
+    # 10 000 cases = 100 snow depths x 100 loads: the spec is checked by building the 100 tires and
+    # the 100 operating points (a product over the keys each depends on), and --check lists 20
+    import vehsim.sweep.spec as spec_module
+    built = []
+    real = spec_module.Case
+
+    def counting(*args, **kwargs):
+        built.append(1)
+        return real(*args, **kwargs)
+    monkeypatch.setattr(spec_module, "Case", counting)
+    (workdir / "wide.toml").write_text('[sweep]\nkind = "tire"\n[grid]\n'
+                                       '"snow.depth_m" = {start = 0.01, stop = 0.03, num = 100}\n'
+                                       '"operating.Fz_N" = {start = 1000, stop = 6000, num = 100}\n')
+    assert main(["sweep", "wide.toml", "--out", "r.h5", "--check"]) == 0
+    assert "10000 tire cases" in capsys.readouterr().out
+    assert len(built) <= 100 + 100 + 20

@@ -379,7 +379,6 @@ def fit_vehicle(tests, base="double", effects=(), *, candidates=(), parameters=N
     builder = add_candidates(model_builder(base), cands) if cands else model_builder(base)
     problem = VehicleFitProblem(tests, builder, fixed, engine)
     if x0:      # as the rig fits (fit_model): an unknown or out-of-bounds start value is refused
-        from .fit import check_parameter_values
         check_parameter_values(problem.table, {k: v for k, v in x0.items() if k not in (fixed or {})},
                                "starting values (--params, x0)")
     own = [k for k in problem.table if any(k.startswith(c.name + ".") for c in cands)]

@@ -208,13 +208,10 @@ def input_paths(args) -> list[tuple[str, str]]:
 def check_outputs(args) -> None:
     """Check every output the parsed command declared (``args.outputs``: dest -> kind): writable,
     the right suffix, not one of the command's input files (:func:`same_file`), not another output."""
-    written = []
-    for dest, kind in (getattr(args, "outputs", None) or {}).items():
-        value = getattr(args, dest, None)
-        if value is not None:
-            flag = "--" + dest.replace("_", "-")
-            check_output_path(flag, value, kind)
-            written += [(flag, p) for p in written_paths(value, kind)]
+    declared = [("--" + dest.replace("_", "-"), getattr(args, dest, None), kind)
+                for dest, kind in (getattr(args, "outputs", None) or {}).items()]
+    declared = [(flag, value, kind) for flag, value, kind in declared if value is not None]
+    written = [(flag, p) for flag, value, kind in declared if str(value).strip() for p in written_paths(value, kind)]
     inputs = input_paths(args)
     for i, (flag, path) in enumerate(written):
         for label, source in inputs:
@@ -226,3 +223,5 @@ def check_outputs(args) -> None:
             if same_file(path, other):
                 raise _user_error(f"{flag} {path} and {other_flag} {other} are the same file; give each output "
                                   "its own name")
+    for flag, value, kind in declared:      # after the clash with an input, the worse mistake
+        check_output_path(flag, value, kind)

@@ -417,7 +417,8 @@ def validate_columns(raw: Mapping[str, Sequence], source: str = "<memory>", *,
         Listing every problem found, each with the rows concerned and how to fix it.
     """
     header = [str(h).strip() for h in raw]
-    raw = {str(k).strip(): v for k, v in raw.items()}
+    from .column_names import match_columns
+    raw = match_columns(raw, COLUMNS, source)      # fx_n is Fx_N (column_names)
     missing = [c for c in REQUIRED_COLUMNS if c not in raw]
     if missing:
         unknown = [h for h in header if h not in REQUIRED_COLUMNS]

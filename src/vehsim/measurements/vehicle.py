@@ -98,7 +98,10 @@ def validate_vehicle_columns(raw: dict, source: str = "<memory>", *, exclude_inv
         (:func:`vehsim.measurements.conventions.check_vehicle_convention`).
     """
     from .conventions import check_vehicle_convention, vehicle_to_vehsim
-    raw = {str(k).strip(): v for k, v in raw.items()}
+    from .column_names import match_columns
+    from .vehicle_tests import BRAKE_PRESSURE_COLUMNS, WHEEL_SPEED_COLUMNS
+    raw = match_columns(raw, [*VEHICLE_COLUMNS, *OPTIONAL_VEHICLE_COLUMNS, *TORQUE_COLUMNS, *BRAKE_PRESSURE_COLUMNS,
+                              *WHEEL_SPEED_COLUMNS], source)      # torque_fl_nm is torque_FL_Nm
     missing = [c for c in VEHICLE_COLUMNS if c not in raw]
     if missing:
         others = [h for h in raw if h not in VEHICLE_COLUMNS]
