@@ -666,3 +666,26 @@ def test_check_builds_each_distinct_tire_once_not_each_case(workdir, monkeypatch
     assert main(["sweep", "wide.toml", "--out", "r.h5", "--check"]) == 0
     assert "10000 tire cases" in capsys.readouterr().out
     assert len(built) <= 100 + 100 + 20
+
+
+def test_summary_metrics_are_checked_at_load(workdir, capsys):
+    (workdir / "brake.toml").write_text('[sweep]\nkind = "maneuver"\n[base]\n"maneuver.name" = "brake"\n[grid]\n'
+                                        '"snow.depth_m" = [0.01, 0.02]\n[summary]\nmetrics = ["stoping_distance_m"]\n')
+    assert main(["sweep", "brake.toml", "--out", "r.h5"]) == 2
+    err = capsys.readouterr().err
+    assert "'stoping_distance_m' is not a metric" in err and "did you mean 'stopping_distance_m'" in err
+    assert not (workdir / "r.h5").exists()          # refused at load, before any case ran
+
+
+def test_declared_metric_names_are_what_the_cases_record():
+    from vehsim.maneuvers import make_maneuver
+    from vehsim.sweep.cases import tire_characteristics, tire_metric_names
+    from vehsim.tires import make_tire
+    from vehsim.vehicle import linear_tire, simulate
+    for model in ("single", "multi"):
+        tire = make_tire(model)
+        assert set(tire_characteristics(tire, points=41)[0]) == set(tire_metric_names(tire))
+    for name, duration in (("swept-sine", 3.0), ("sine-steer", 1.5)):
+        m = make_maneuver(name, duration_s=duration)
+        r = simulate(m, tire=linear_tire())
+        assert set(r.metrics) == set(m.metric_names), name

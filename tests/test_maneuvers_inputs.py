@@ -22,6 +22,7 @@ def test_maneuvers_run_and_report(name):
     assert r.success, r.message
     assert r.metrics["peak_lateral_accel_mps2"] > 0.5
     assert r.metrics["peak_yaw_rate_radps"] > 0.05
+    assert set(r.metrics) <= set(make_maneuver(name).metric_names)     # what sweeps check [summary] against
 
 
 def test_sine_with_dwell_profile():
@@ -83,6 +84,7 @@ def test_steady_state_circle_understeer_gradient_matches_linear_formula():
     assert r.success
     Kus = v.mass_kg / v.wheelbase_m * (v.cg_to_rear_axle_m / (2 * C) - v.cg_to_front_axle_m / (2 * C))
     assert_allclose(r.metrics["understeer_gradient_rad_per_mps2"], Kus, rtol=0.1)
+    assert set(r.metrics) <= set(make_maneuver("steady-state-circle").metric_names)
 
 
 def test_slip_controller_design_places_the_poles():
@@ -144,6 +146,7 @@ def test_braking_metrics_when_the_run_goes_on_past_the_stop():
     going_on = simulate(make_maneuver("brake", mode="open_loop", stop_at_standstill=False,
                                       duration_s=stopping.t[-1] + 1.0), tire=make_tire("double"))
     assert going_on.metrics["stopped"] == 1.0
+    assert set(stopping.metrics) == set(make_maneuver("brake").metric_names)
     for key in ("stopping_time_s", "stopping_distance_m", "mean_deceleration_mps2"):
         assert going_on.metrics[key] == pytest.approx(stopping.metrics[key], rel=0.01), key
 

@@ -128,6 +128,9 @@ class Maneuver:
     _vehicle: object = dataclasses.field(default=None, repr=False, compare=False)
 
     name: ClassVar[str] = "maneuver"
+    #: Every metric :meth:`metrics` can report (sweeps check ``[summary] metrics`` against it at load).
+    metric_names: ClassVar[tuple[str, ...]] = ("peak_lateral_accel_mps2", "peak_yaw_rate_radps", "peak_sideslip_rad",
+                                               "final_speed_mps", "final_lateral_position_m")
     kind: ClassVar[str] = "steering"
     #: Solver chosen from ``benchmarks/vehicle_solvers.py`` (see docs/vehicle.md).
     default_method: ClassVar[str] = "BDF"

@@ -165,6 +165,9 @@ class DoubleLaneChange(SpeedHold, Maneuver):
     speed_gain_per_s: float = 2.0
 
     name: ClassVar[str] = "double-lane-change"
+    #: Every metric :meth:`metrics` can report (sweeps check ``[summary] metrics`` against it at load).
+    metric_names: ClassVar[tuple[str, ...]] = Maneuver.metric_names + ("max_path_error_m", "max_cone_violation_m", "course_completed", "distance_reached_m",
+        "first_cone_x_m", "first_cone_section", "first_cone_side", "max_steer_rad", "max_steer_rate_radps", "passed")
     default_method: ClassVar[str] = "BDF"
     default_rtol: ClassVar[float] = 1e-3
     controller_states: ClassVar[tuple] = ("driver_steer",)

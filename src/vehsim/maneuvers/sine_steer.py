@@ -62,6 +62,8 @@ class SineSteer(Maneuver):
     cycles: float | None = None
 
     name: ClassVar[str] = "sine-steer"
+    #: Every metric :meth:`metrics` can report (sweeps check ``[summary] metrics`` against it at load).
+    metric_names: ClassVar[tuple[str, ...]] = Maneuver.metric_names
     default_method: ClassVar[str] = "odeint"   # no events: the Fortran loop (vehicle/integrate.py)
     default_rtol: ClassVar[float] = 1e-4   # issue 10: every metric within 1 % of converged (benchmarks/accuracy.py, docs/vehicle.md)
     default_atol: ClassVar[float] = 1e-7

@@ -64,6 +64,9 @@ class SineWithDwell(Maneuver):
     steering_ratio: float | None = None
 
     name: ClassVar[str] = "sine-with-dwell"
+    #: Every metric :meth:`metrics` can report (sweeps check ``[summary] metrics`` against it at load).
+    metric_names: ClassVar[tuple[str, ...]] = Maneuver.metric_names + ("yaw_rate_ratio_1s", "yaw_rate_ratio_1_75s",
+                                                                      "lateral_displacement_1_07s_m")
     default_method: ClassVar[str] = "odeint"   # no events: the Fortran loop (vehicle/integrate.py)
     default_rtol: ClassVar[float] = 1e-5   # issue 10: every metric within 1 % of a converged run (benchmarks/accuracy.py)
     default_atol: ClassVar[float] = 1e-8

@@ -48,6 +48,9 @@ class SteadyStateCircle(SpeedHold, Maneuver):
     speed_gain_per_s: float = 1.0
 
     name: ClassVar[str] = "steady-state-circle"
+    #: Every metric :meth:`metrics` can report (sweeps check ``[summary] metrics`` against it at load).
+    metric_names: ClassVar[tuple[str, ...]] = Maneuver.metric_names + ("max_steady_lateral_accel_mps2",
+        "understeer_gradient_rad_per_mps2", "understeer_gradient_deg_per_g")
     default_method: ClassVar[str] = "BDF"
     default_rtol: ClassVar[float] = 1e-3
     output_step_s: ClassVar[float] = 0.05

@@ -65,6 +65,9 @@ class StepSteer(SpeedHold, Maneuver):
     speed_gain_per_s: float = 2.0
 
     name: ClassVar[str] = "step-steer"
+    #: Every metric :meth:`metrics` can report (sweeps check ``[summary] metrics`` against it at load).
+    metric_names: ClassVar[tuple[str, ...]] = Maneuver.metric_names + ("steady_yaw_rate_radps", "yaw_rate_gain_per_s",
+        "yaw_rate_response_time_s", "yaw_rate_peak_time_s", "yaw_rate_overshoot")
     default_method: ClassVar[str] = "odeint"   # no events: the Fortran loop (vehicle/integrate.py)
     default_rtol: ClassVar[float] = 1e-4   # issue 10: every metric within 1 % of converged (benchmarks/accuracy.py, docs/vehicle.md)
     default_atol: ClassVar[float] = 1e-7

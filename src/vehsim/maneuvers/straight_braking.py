@@ -136,6 +136,9 @@ class StraightBraking(Maneuver):
     _arrays: dict | None = dataclasses.field(default=None, repr=False, compare=False)
 
     name: ClassVar[str] = "brake"
+    #: Every metric :meth:`metrics` can report (sweeps check ``[summary] metrics`` against it at load).
+    metric_names: ClassVar[tuple[str, ...]] = ("stopped", "stopping_time_s", "stopping_distance_m", "mean_deceleration_mps2",
+                                               "mfdd_mps2", "peak_deceleration_mps2")
     kind: ClassVar[str] = "braking"
     default_method: ClassVar[str] = "LSODA"
     default_rtol: ClassVar[float] = 1e-5   # issue 10: every metric within 1 % of a converged run (benchmarks/accuracy.py)

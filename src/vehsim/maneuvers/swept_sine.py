@@ -64,6 +64,9 @@ class SweptSine(SpeedHold, Maneuver):
     speed_gain_per_s: float = 2.0
 
     name: ClassVar[str] = "swept-sine"
+    #: Every metric :meth:`metrics` can report (sweeps check ``[summary] metrics`` against it at load).
+    metric_names: ClassVar[tuple[str, ...]] = Maneuver.metric_names + tuple(f"yaw_rate_{what}_{f:g}hz_{unit}" for f in (0.2, 0.5, 1.0)
+                                                                  for what, unit in (("gain", "per_s"), ("phase", "deg")))
     default_method: ClassVar[str] = "odeint"   # no events: the Fortran loop (vehicle/integrate.py)
     default_rtol: ClassVar[float] = 1e-5   # issue 10: every metric within 1 % of a converged run (benchmarks/accuracy.py)
     default_atol: ClassVar[float] = 1e-8

@@ -34,7 +34,7 @@ from ..tires.characteristics import cornering_stiffness, longitudinal_slip_stiff
 from .spec import Case, SpecError
 
 __all__ = ["CaseResult", "run_case", "run_cases", "run_maneuver_batch", "batch_key", "prepare_case",
-           "tire_characteristics", "metric_unit"]
+           "tire_characteristics", "metric_unit", "tire_metric_names", "maneuver_metric_names", "TIRE_METRIC_NAMES"]
 
 #: Operating point of a ``tire`` case unless the spec sets ``operating.*``: the thesis's 4 kN
 #: wheel load at the 30 km/h of the VTI BV12 measurements.
@@ -189,6 +189,26 @@ def prepare_case(case: Case, cache: dict | None = None):
 
 
 # -- tire cases --------------------------------------------------------------------------------
+#: The metrics :func:`tire_characteristics` reports for every tire, before the per-effect shares.
+TIRE_METRIC_NAMES = ("peak_braking_force_N", "peak_braking_slip", "peak_traction_force_N", "peak_traction_slip",
+                     "locked_wheel_force_N", "peak_lateral_force_N", "peak_lateral_slip_angle_deg",
+                     "longitudinal_slip_stiffness_N", "cornering_stiffness_N_per_rad")
+
+
+def tire_metric_names(tire) -> tuple[str, ...]:
+    """Every metric a ``tire`` case of ``tire`` records (:func:`tire_characteristics`), known before it runs."""
+    return TIRE_METRIC_NAMES + tuple(f"{where}_contribution_{name}_N" for where in ("braking", "lateral")
+                                     for name in tire.effect_names)
+
+
+def maneuver_metric_names(name: str) -> tuple[str, ...] | None:
+    """Every metric a ``maneuver`` case of manoeuvre ``name`` records, or None if the manoeuvre does
+    not declare its ``metric_names`` (a user's own: its metrics are known after its first case)."""
+    from ..maneuvers import MANEUVERS
+    names = getattr(MANEUVERS.get(name), "metric_names", None)
+    return None if names is None else tuple(names) + ("rhs_evaluations_count",)
+
+
 def tire_characteristics(tire, Fz_N=4000.0, vx_mps=8.33, slip_angle_deg=0.0, slip_ratio=0.0,
                          max_slip_angle_deg=20.0, points=401):
     """Peak forces, slips at the peaks and slip stiffnesses of a tire at one operating point.

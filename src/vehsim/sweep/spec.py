@@ -693,7 +693,33 @@ def parse_spec(text: str, source_name: str = "<spec>", check: bool = True,
                             f"{_suggest(summary[key], varied_names)}; swept: {', '.join(sorted(varied_names))}")
     if check:
         check_cases(spec, source_name)
+        _check_summary_metrics(spec, source_name, maneuver_names)
     return spec
+
+
+def _check_summary_metrics(spec: SweepSpec, source_name: str, maneuver_names) -> None:
+    """``[summary] metrics`` against what the cases record: every tire's metrics (built once per
+    distinct tire), every built-in manoeuvre's declared ``metric_names``; a manoeuvre that declares
+    none (a user's own) leaves its metrics to be found in its results."""
+    wanted = spec.summary.get("metrics") or []
+    if not wanted:
+        return
+    from .cases import build_tire, maneuver_metric_names, tire_metric_names
+    known: list[str] = []
+    if spec.kind == "tire":
+        for case in spec.distinct_cases(("tire.", "snow.", "geometry.", "effect.")):
+            known += tire_metric_names(build_tire(case.params))
+    else:
+        for name in maneuver_names:
+            names = maneuver_metric_names(name)
+            if names is None:
+                return
+            known += names
+    known = list(dict.fromkeys(known))
+    for metric in wanted:
+        if metric not in known:
+            raise SpecError(f"{source_name}: [summary] metrics {metric!r} is not a metric of these cases"
+                            f"{_suggest(metric, known)}; they record {', '.join(known)}")
 
 
 def _series_names() -> list[str]:
