@@ -269,6 +269,15 @@ def _required(name, sub):
     return argv
 
 
+def _count_type():
+    """vehsim.options.Count (an empty tuple, matching nothing, on a vehsim without it)."""
+    try:
+        from vehsim.options import Count
+    except ImportError:
+        return ()
+    return Count
+
+
 def _output_name(sub, dest):
     """A new file name with a suffix the output ``dest`` of command ``sub`` writes."""
     kind = (sub.get_default("outputs") or {}).get(dest, "file")
@@ -277,7 +286,7 @@ def _output_name(sub, dest):
 
 def _numeric_cases():
     from vehsim.cli import finite_float
-    from vehsim.options import Count
+    Count = _count_type()
     cases = []
     for name, sub in _commands().items():
         for action in sub._actions:
@@ -464,7 +473,7 @@ def workdir16(workdir):
     (workdir / "data.png").write_bytes(Path(RIG).read_bytes())
     (workdir / "car.json").write_text('{"mass_kg": 1500.0}\n')
     (workdir / "car.toml").write_text("mass_kg = 1500.0\n")
-    (workdir / "rig.toml").write_text('[profile]\nname = "rig"\nlayout = "csv"\n')
+    shutil.copy(ROOT / "src" / "vehsim" / "data" / "profiles" / "ttc.toml", workdir / "rig.toml")  # a valid profile
     (workdir / "fz_twice.dat").write_text(_ttc_text(twice="FZ"))
     (workdir / "no_units.dat").write_text(_ttc_text(units=False))
     (workdir / "nan_row.dat").write_text(_ttc_text(bad_fx_row=5))
@@ -492,7 +501,7 @@ BAD16 = [
      "would overwrite the input RUN b.csv", None),
     ("diagnose-vehicle-out-is-the-vehicle", ["diagnose-vehicle", "a.csv", "b.csv", "--vehicle", "car.toml",
                                              "--out", "car.toml"], "would overwrite the input --vehicle car.toml", None),
-    ("import-out-is-the-profile", ["import", "rig.csv", "--profile", "rig.toml", "--out", "rig.toml"],
+    ("import-out-is-the-profile", ["import", "ok.dat", "--profile", "rig.toml", *SETS16, "--out", "rig.toml"],
      "would overwrite the input --profile rig.toml", None),
     ("brake-h5-is-the-vehicle", ["brake", "--vehicle", "car.toml", "--h5", "car.toml"], "would overwrite the input --vehicle car.toml", None),
     ("fit-plot-is-the-data", ["fit", "data.png", "--plot", "data.png"], "would overwrite the input DATA data.png",
@@ -560,7 +569,7 @@ def test_issue16_bad_input_is_named_in_one_line(case, workdir16, capsys):
 
 
 def _count_options():
-    from vehsim.options import Count
+    Count = _count_type()
     return [(name, action.option_strings[0], action.type.minimum)
             for name, sub in _commands().items() for action in sub._actions
             if action.option_strings and isinstance(action.type, Count)]

@@ -289,10 +289,9 @@ def run_sweep(spec: SweepSpec, out, *, scheduler=None, workers: int | None = Non
     if scheduler is not None and workers is not None:
         raise ValueError("--workers sets local processes; with --scheduler the Dask cluster's workers run the "
                          "cases (scale the cluster instead), so give only one of them")
-    if workers is not None and (not isinstance(workers, int) or workers < 1):
-        raise ValueError(f"--workers must be an integer >= 1, got {workers!r}")
-    if not isinstance(batch_size, int) or batch_size < 1:
-        raise ValueError(f"batch_size must be an integer >= 1, got {batch_size!r}")
+    from ..options import check_count       # the rule of --workers and --batch (vehsim.options)
+    workers = None if workers is None else check_count("workers", workers)
+    batch_size = check_count("batch_size", batch_size)
     start = time.perf_counter()
     cases = spec.cases
     keys = [c.key for c in cases]
