@@ -115,7 +115,7 @@ def _convention_options(p):
 def _large_file_options(p):
     """``--max-samples`` and ``--quiet`` (fit, residuals, diagnose, ladder; docs/diagnosis.md section 9)."""
     from ..analysis.reduction import DEFAULT_MAX_FIT_SAMPLES
-    p.add_argument("--max-samples", type=Count(0), default=DEFAULT_MAX_FIT_SAMPLES, metavar="N",
+    p.add_argument("--max-samples", type=int, default=DEFAULT_MAX_FIT_SAMPLES, metavar="N",
                    help="above N rows, fit on a stratified subsample of about N samples (every sweep, spread "
                         "along slip) and compute errors on all rows; 0 = fit on all rows "
                         f"(default {DEFAULT_MAX_FIT_SAMPLES})")
