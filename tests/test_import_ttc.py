@@ -112,7 +112,7 @@ def test_repeated_channel_is_refused(tmp_path):
     rows, _ = schedule(loads=(3000.0,), seed=5)
     order = ("ET", "V", "SA", "SL", "FX", "FY", "FZ", "FZ")
     path = write_ttc(tmp_path / "twice.dat", rows, order=order)
-    with pytest.raises(MeasurementError, match=r"names channel\(s\) twice: FZ \(columns 7, 8\)"):
+    with pytest.raises(MeasurementError, match=r"'FZ' appears twice in line 2 \(columns 7 and 8\)"):
         import_rig_file(path, load_profile("ttc"), SETS)
 
 

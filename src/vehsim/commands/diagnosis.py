@@ -12,6 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..options import Count, name_list
+from .outputs import EFFECT_LIST, EFFECT_SPEC, INPUT_FILE, PARAMS_SOURCE
+
 __all__ = ["register"]
 
 
@@ -77,11 +80,11 @@ def _params(text):
 
 
 def _common(p, model_flag="--model", default="double"):
-    p.add_argument("data", metavar="DATA", help="measurements, .csv or .h5 (format: docs/diagnosis.md)")
+    p.add_argument("data", metavar="DATA", type=INPUT_FILE, help="measurements, .csv or .h5 (format: docs/diagnosis.md)")
     p.add_argument(model_flag, default=default, dest="model",
                    help=f"tire model: single, double, multi, asphalt (default {default})")
-    p.add_argument("--params", help="base parameter values, JSON object or file ('effect.field': value)")
-    p.add_argument("--effect", action="append", default=[], metavar="FILE.py:NAME",
+    p.add_argument("--params", type=PARAMS_SOURCE, help="base parameter values, JSON object or file ('effect.field': value)")
+    p.add_argument("--effect", action="append", default=[], metavar="FILE.py:NAME", type=EFFECT_SPEC,
                    help="a user effect (FILE.py:NAME or module:NAME); repeatable")
     p.add_argument("--where", action="append", metavar="COLUMN=VALUE",
                    help="use only rows with COLUMN == VALUE (e.g. tire=nordic); repeatable")
@@ -95,7 +98,7 @@ def _common(p, model_flag="--model", default="double"):
                         "standard errors by sqrt(2))")
     p.add_argument("--loss", default="linear", choices=("linear", "soft_l1", "huber", "cauchy", "arctan"),
                    help="least-squares loss; soft_l1/huber are robust to outliers (default linear)")
-    p.add_argument("--starts", type=int, default=3, help="starting points per fit (default 3)")
+    p.add_argument("--starts", type=Count(1), default=3, help="starting points per fit (default 3)")
     p.add_argument("--seed", type=int, default=0, help="seed of random starts and folds")
     p.add_argument("--json", action="store_true", help="print a JSON report")
 
@@ -245,7 +248,7 @@ def _run_diagnose(args):
     params = _params(args.params)
     if args.fixed_base and not params:
         raise _user_error("--fixed-base needs --params with the base parameter values")
-    result = diagnose(data, args.model, candidates=args.candidates, effects=args.effect, base_params=params,
+    result = diagnose(data, args.model, candidates=name_list("--candidates", args.candidates), effects=args.effect, base_params=params,
                       fit_base=not args.fixed_base, folds=args.folds, starts=args.starts, loss=args.loss,
                       seed=args.seed, max_samples=max_samples, progress=_show_progress(args))
     if args.plot:
@@ -290,7 +293,7 @@ def _run_ladder(args):
     from ..analysis.ladder import ladder, plot_ladder
     max_samples = _check_max_samples(args)
     data = _load(args)
-    result = ladder(data, args.model, add=args.add, effects=args.effect, folds=args.folds, starts=args.starts,
+    result = ladder(data, args.model, add=name_list("--add", args.add, "snow_snow,FILE.py:NAME"), effects=args.effect, folds=args.folds, starts=args.starts,
                     loss=args.loss, seed=args.seed, max_samples=max_samples, progress=_show_progress(args))
     if args.plot:
         plot_ladder(result, args.plot, title=f"error ladder on {Path(args.data).name}")
@@ -315,7 +318,7 @@ def _run_compare_measured(args):
                                          check_convention=not args.no_convention_check)
     except MeasurementError as exc:
         raise _user_error(str(exc)) from None
-    tires = {name.strip(): make_tire(name.strip()) for name in args.models.split(",") if name.strip()}
+    tires = {name: make_tire(name) for name in name_list("--models", args.models, "single,double")}
     for spec in args.effect:
         candidate = load_user_effect(spec)
         effect = candidate.effect(Condition())
@@ -371,7 +374,7 @@ def register(subparsers) -> None:
     p.add_argument("--no-fit", action="store_true", help="use the model as given (with --params), do not fit")
     p.add_argument("--plot", metavar="FILE",
                    help="figure stem: writes FILE_overlay.png (data and model) and FILE_residuals.png")
-    p.set_defaults(func=_run_residuals, outputs={"plot": "figure"})
+    p.set_defaults(func=_run_residuals, outputs={"plot": "figure-stem"})
 
     p = subparsers.add_parser("diagnose", help="find the effect missing from a model",
                               description="Try candidate effects on the base model (joint refit), rank them by "
@@ -381,7 +384,7 @@ def register(subparsers) -> None:
     p.add_argument("--candidates", help="comma-separated built-ins (default: snow_snow, snow_braking, "
                                         "bulldozing, digging, offset, rolling_resistance)")
     p.add_argument("--fixed-base", action="store_true", help="hold the --params base values, fit only the effects")
-    p.add_argument("--folds", type=int, default=5, help="cross-validation folds (default 5)")
+    p.add_argument("--folds", type=Count(2), default=5, help="cross-validation folds (default 5)")
     p.add_argument("--plot", metavar="FILE", help="figure of the residual (measured - model) against slip per load, "
                                                   "base and best candidate, with the noise band")
     p.set_defaults(func=_run_diagnose, outputs={"plot": "figure"})
@@ -391,17 +394,17 @@ def register(subparsers) -> None:
                                           "cross-validate, and show the error after each step.")
     _common(p, model_flag="--base", default="single")
     _large_file_options(p)
-    p.add_argument("--add", help="comma-separated effects in order (built-ins or FILE.py:NAME); default greedy")
-    p.add_argument("--folds", type=int, default=5, help="cross-validation folds (default 5)")
+    p.add_argument("--add", type=EFFECT_LIST, help="comma-separated effects in order (built-ins or FILE.py:NAME); default greedy")
+    p.add_argument("--folds", type=Count(2), default=5, help="cross-validation folds (default 5)")
     p.add_argument("--plot", metavar="FILE", help="write the ladder figure")
     p.set_defaults(func=_run_ladder, outputs={"plot": "figure"})
 
     p = subparsers.add_parser("compare-measured", help="a measured manoeuvre vs simulations of each tire model",
                               description="Replay the measured steer (time_s, speed_mps, steer_deg, ay_mps2, "
                                           "yaw_rate_radps) with each tire model and compare every measured signal.")
-    p.add_argument("data", metavar="DATA", help="vehicle time series, .csv or .h5 (docs/diagnosis.md)")
+    p.add_argument("data", metavar="DATA", type=INPUT_FILE, help="vehicle time series, .csv or .h5 (docs/diagnosis.md)")
     p.add_argument("--models", default="single,double,multi", help="comma-separated tire models")
-    p.add_argument("--effect", action="append", default=[], metavar="FILE.py:NAME",
+    p.add_argument("--effect", action="append", default=[], metavar="FILE.py:NAME", type=EFFECT_SPEC,
                    help="also simulate each model with this user effect added; repeatable")
     p.add_argument("--exclude-invalid", action="store_true", help="exclude invalid rows instead of stopping")
     _convention_options(p)

@@ -54,15 +54,6 @@ def _numeric_or_text(values):
     return numeric if not bad.any() else np.char.strip(np.asarray(values, dtype=str))
 
 
-def _refuse_repeated(names, path, where):
-    repeated = sorted({n for n in names if names.count(n) > 1})
-    if repeated:
-        shown = ", ".join(f"{n} (columns {', '.join(str(i + 1) for i, m in enumerate(names) if m == n)})"
-                          for n in repeated)
-        raise MeasurementError(f"{path}: {where} names channel(s) twice: {shown}; which one holds the data is "
-                               f"ambiguous, so rename or delete the repeated column")
-
-
 def read_ttc(path, delimiter: str | None = None) -> RigChannels:
     """Read a TTC-style text file: title line, channel-name line, unit line, data (tab-separated)."""
     path = Path(path)
@@ -77,7 +68,12 @@ def read_ttc(path, delimiter: str | None = None) -> RigChannels:
         return [f.strip() for f in (line.split(sep) if sep != " " else line.split())]
 
     names, units = split(lines[1]), split(lines[2])
-    _refuse_repeated(names, path, "line 2")
+    if units and all(_is_number(u) for u in units if u) and any(units):
+        raise MeasurementError(f"{path}: line 3 holds numbers, not the units of the channels of line 2: a TTC file "
+                               "has a title line, a channel-name line and a unit line (s, kph, N, ...) before the "
+                               "data; add the unit line, or read the file with a profile of layout \"csv\" that "
+                               "gives each channel's unit (docs/import.md)")
+    _refuse_duplicates(names, path, "line 2")
     if len(units) != len(names):
         raise MeasurementError(f"{path}: line 3 has {len(units)} units for the {len(names)} channels of line 2 "
                                f"(is the file {'tab' if sep == chr(9) else repr(sep)}-separated?)")
@@ -99,6 +95,16 @@ def _is_number(token: str) -> bool:
 
 def _number(token: str) -> float:
     return float(token.replace("D", "e").replace("d", "e"))
+
+
+def _refuse_duplicates(names, path, where) -> None:
+    """A channel named twice is refused: which of the two is meant cannot be guessed."""
+    seen = {}
+    for i, name in enumerate(names):
+        if name in seen:
+            raise MeasurementError(f"{path}: channel {name!r} appears twice in {where} (columns {seen[name] + 1} and "
+                                   f"{i + 1}); keep one or rename the other, so that it is clear which is used")
+        seen[name] = i
 
 
 def read_tydex(path) -> RigChannels:
@@ -136,6 +142,10 @@ def read_tydex(path) -> RigChannels:
             if any(v != 0 for v in numbers[1:]):
                 raise MeasurementError(f"{path}: line {number}: channel {tokens[0]} has offsets {numbers[1:]}; only "
                                        f"a conversion factor is supported, apply the offsets first")
+            if numbers[0] == 0:
+                raise MeasurementError(f"{path}: line {number}: channel {tokens[0]} has conversion factor 0, which "
+                                       "would make every value 0; give the factor the values are stored with "
+                                       "(physical value = stored value * factor; 1 for values in the unit)")
             channels.append((tokens[0], tokens[len(tokens) - trailing - 1], numbers[0]))
         elif section == "CONSTANTS" and len(tokens) >= 3 and _is_number(tokens[-1]):
             constants[tokens[0]] = (tokens[-2], _number(tokens[-1]))
@@ -150,6 +160,7 @@ def read_tydex(path) -> RigChannels:
                                    f"{', '.join('**' + s for s in sorted(seen)) or 'none'})")
     if not rows:
         raise MeasurementError(f"{path}: **MEASURDATA holds no rows")
+    _refuse_duplicates([name for name, _, _ in channels], path, "**MEASURCHANNELS")
     values, units, notes = {}, {}, []
     for j, (name, unit, factor) in enumerate(channels):
         raw = np.array([_number(r[j]) if _is_number(r[j]) else np.nan for r in rows])
@@ -173,7 +184,7 @@ def read_csv_channels(path, delimiter: str | None = None) -> RigChannels:
     if len(rows) < 2:
         raise MeasurementError(f"{path}: expected a header line of channel names and data rows")
     names = [h.strip() for h in rows[0]]
-    _refuse_repeated(names, path, "the header")
+    _refuse_duplicates(names, path, "the header")
     bad = [i + 2 for i, r in enumerate(rows[1:]) if len(r) != len(names)]
     if bad:
         raise MeasurementError(f"{path}: rows {bad[:12]} have a different number of fields than the header")
@@ -230,7 +241,7 @@ def _row_ranges(rows) -> str:
 _CONDITION_SIGN = {"Mz_Nm": "fz_sign"}
 
 
-def _convert_channel(rig, spec, quantity, column, source):
+def _convert_channel(rig, spec, quantity, column, source, layout=None):
     """Values of ``spec``'s channel in the vehsim unit (and sign) of ``column``; appends the line."""
     channel = next((c for c in spec.channels if c in rig.values), None)
     if channel is None:
@@ -260,7 +271,15 @@ def _convert_channel(rig, spec, quantity, column, source):
         if unit is None:
             raise MeasurementError(f"{source}: the file gives no unit for {channel}; set it in the profile: "
                                    f"{column} = {{channel = \"{channel}\", unit = \"...\"}}")
-    unit, factor, offset = unit_conversion(unit, quantity, f"{source}: channel {channel} ({column}): ")
+    try:
+        unit, factor, offset = unit_conversion(unit, quantity, f"{source}: channel {channel} ({column}): ")
+    except MeasurementError as exc:
+        if layout != "tydex" or spec.unit is not None:
+            raise
+        raise MeasurementError(f"{exc}. In TYDEX the unit is the word before the conversion factor on the "
+                               f"channel's **MEASURCHANNELS line: if it is blank there, the description's last "
+                               f"word is read instead; write the unit (e.g. km/h), or give it in a profile: "
+                               f"[channels] {column} = {{channel = \"{channel}\", unit = \"...\"}}") from None
     values = np.asarray(rig.values[channel])
     if values.dtype.kind not in "fiu":
         raise MeasurementError(f"{source}: channel {channel} ({column}) holds text, not numbers")
@@ -288,8 +307,9 @@ def import_rig_file(path, profile: Profile, settings: dict | None = None) -> Imp
     ----------
     path : str or Path
         The rig file.
-    profile : Profile
-        From :func:`vehsim.measurements.profiles.load_profile`.
+    profile : Profile or str
+        From :func:`vehsim.measurements.profiles.load_profile`, or what it takes: a shipped
+        profile's name (``"ttc"``) or a ``PROFILE.toml`` path.
     settings : mapping, optional
         Fixed columns ``tire``, ``snow``, ``snow_depth_m`` and optionally ``test``; they override
         the profile's ``[set]``.
@@ -301,6 +321,12 @@ def import_rig_file(path, profile: Profile, settings: dict | None = None) -> Imp
         columns and the file's other channels as extra columns), the list of conversions, and the
         sweeps and excluded stretches found.
     """
+    if isinstance(profile, (str, Path)):
+        from .profiles import load_profile
+        profile = load_profile(profile)       # an unknown name: "no profile 'ttx' (did you mean 'ttc'?)"
+    elif not isinstance(profile, Profile):
+        raise TypeError(f"profile must be a Profile, a shipped profile name or a PROFILE.toml path, "
+                        f"got {type(profile).__name__}")
     settings = {**profile.set, **{k: str(v) for k, v in (settings or {}).items()}}
     for key in settings:
         if key not in SETTABLE:
@@ -319,7 +345,7 @@ def import_rig_file(path, profile: Profile, settings: dict | None = None) -> Imp
     sign = {"Fz_N": conv.fz_sign, "Fy_N": conv.fy_sign, "slip_angle_deg": conv.alpha_sign, "Fx_N": conv.fx_sign}
     for column, spec in profile.channels.items():
         quantity = COLUMN_QUANTITY[column]
-        channel, got = _convert_channel(rig, spec, quantity, column, source)
+        channel, got = _convert_channel(rig, spec, quantity, column, source, profile.layout)
         if channel is None:
             if spec.optional:
                 continue
@@ -348,7 +374,7 @@ def import_rig_file(path, profile: Profile, settings: dict | None = None) -> Imp
     for section, specs, target in (("condition", profile.conditions, conditions),
                                    ("response", profile.responses, responses)):
         for column, spec in specs.items():
-            channel, got = _convert_channel(rig, spec, condition_quantity(column), column, source)
+            channel, got = _convert_channel(rig, spec, condition_quantity(column), column, source, profile.layout)
             if channel is None:
                 if spec.optional:
                     continue
@@ -447,6 +473,14 @@ def import_rig_file(path, profile: Profile, settings: dict | None = None) -> Imp
                                    f"{key}={example} (profile {profile.name} has no [set] {key})")
     m = len(index)
     fixed = {k: np.full(m, settings[k]) for k in ("tire", "snow", "snow_depth_m") if k not in cols}
+    if "snow_depth_m" in fixed:      # one value for every row: name it, not the rows it fills
+        try:
+            depth = float(settings["snow_depth_m"])
+        except ValueError:
+            depth = float("nan")
+        if not (np.isfinite(depth) and depth >= 0):
+            raise MeasurementError(f"--set snow_depth_m={settings['snow_depth_m']}: the snow depth must be a number "
+                                   "of metres >= 0, e.g. --set snow_depth_m=0.025 for 25 mm")
     done.append("set " + ", ".join(f"{k} = {settings[k]}" for k in fixed))
     merged = {"test": test.astype(str), **fixed, **cols}
     raw = {c: merged[c] for c in REQUIRED_COLUMNS}
@@ -462,7 +496,14 @@ def import_rig_file(path, profile: Profile, settings: dict | None = None) -> Imp
                     f"{', '.join(responses)}")
     if extra:
         done.append(f"kept {len(extra)} other channel(s) as extra columns: {', '.join(extra)}")
-    data = validate_columns(raw, source)
+    try:
+        data = validate_columns(raw, source)
+    except MeasurementError as exc:    # `vehsim import` converts every row; it has no --exclude-invalid
+        text = str(exc).replace("Fix them, or exclude them with exclude_invalid=True (CLI: --exclude-invalid); "
+                                "the report then lists every excluded row",
+                                "Fix those rows in the rig file (or the --set value that fills them); vehsim import "
+                                "converts every row, it excludes none")
+        raise MeasurementError(text) from None
     done.append(f"{m} of {n} rows imported")
     return ImportResult(data, tuple(done), tuple(sweeps), tuple(excluded), kept_rows)
 
