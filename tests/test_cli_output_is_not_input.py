@@ -63,7 +63,7 @@ def _argv(name, out_dest, out_value, in_dest, in_value):
         elif action.dest == in_dest:
             argv += [flag, in_value]
         elif action.required:
-            argv += [flag, {"profile": "ttc", "out": "other" + SUFFIX[(sub.get_default("outputs") or {})
+            argv += [flag, {"profile": "ttc", "map": "vehsim", "out": "other" + SUFFIX[(sub.get_default("outputs") or {})
                                                                       .get(action.dest, "file")]}[action.dest]]
     return argv
 

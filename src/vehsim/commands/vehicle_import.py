@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from pathlib import Path
+from .outputs import INPUT_FILE, PROFILE_SOURCE
 
 __all__ = ["register"]
 
@@ -12,8 +12,6 @@ def _run(args):
     from ..measurements import MeasurementError
     from ..measurements.vehicle_import import import_vehicle_log, load_vehicle_map
     from .importing import _settings
-    if Path(args.out).resolve() == Path(args.file).resolve():
-        raise UserError(f"--out {args.out} is the input file; write the import to another file")
     try:
         out, done = import_vehicle_log(args.file, load_vehicle_map(args.map), args.out, _settings(args.set))
     except (MeasurementError, ValueError) as exc:
@@ -31,10 +29,10 @@ def register(subparsers) -> None:
         description="Map a logger's channels onto vehsim's vehicle-test columns, convert units, resample every "
                     "channel onto one time base (method printed), validate signs and units as read_vehicle_test "
                     "does, and write the test atomically.")
-    p.add_argument("file", metavar="FILE", help="the log: .mf4 (needs asammdf: pip install 'vehsim[mdf]') or .csv")
-    p.add_argument("--map", required=True, metavar="MAP.toml|vehsim",
+    p.add_argument("file", metavar="FILE", type=INPUT_FILE, help="the log: .mf4 (needs asammdf: pip install 'vehsim[mdf]') or .csv")
+    p.add_argument("--map", required=True, metavar="MAP.toml|vehsim", type=PROFILE_SOURCE,
                    help="channel map (TOML; shipped example: example_logger) or 'vehsim' for vehsim's own layout")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="run conditions: tire=nordic snow=D7 snow_depth_m=0.025 brake_gain_front_Nm_per_bar=20 ...")
     p.add_argument("--out", required=True, metavar="RUN.csv", help="output vehicle test, .csv or .h5")
-    p.set_defaults(func=_run, outputs={"out": "file"})
+    p.set_defaults(func=_run, outputs={"out": "table"})
