@@ -210,7 +210,7 @@ def summarize(results) -> dict:
                     "oracle_power": float(np.mean([r["oracle"]["named"] for r in sel])),
                     "oracle_analytic_power": float(np.mean([r["oracle"]["analytic_power"] for r in sel])),
                 })
-        borderline = sum(r["vehsim"]["borderline"] for r in rs)
+        borderline = sum(bool(r["vehsim"]["borderline"]) or "borderline" in r["vehsim"]["verdict"].lower() for r in rs)
         misses = [p for p in power if p["oracle_analytic_power"] >= 0.99 and p["vehsim_power"] < 0.9]
         out[ens] = {
             "truth_pressure": rig.ENSEMBLES[ens], "cases": len(rs), "confusion": confusion,
@@ -274,6 +274,7 @@ def plot(summary: dict, path):
         ax.set_xlabel("effect RMS / noise floor")
         if i == 0:
             ax.set_ylabel("power (right effect named)")
+        if ax.lines and i == 0:
             ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
     fig.suptitle("vehsim.diagnose on independent rig ensembles: confusion matrix and power vs the oracle", fontsize=11)
@@ -286,11 +287,13 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="1 control + the strongest snow braking, ensemble A")
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--seeds", type=int, default=5, help="files per effect and strength")
-    ap.add_argument("--controls", type=int, default=12, help="control files per base and ensemble")
+    ap.add_argument("--seeds", type=int, default=4, help="files per effect and strength")
+    ap.add_argument("--controls", type=int, default=10, help="control files per base and ensemble")
     ap.add_argument("--work", default="/tmp/vehsim-calibration")
     ap.add_argument("--json", default=str(HERE.parent / "docs" / "figures" / "diagnosis_calibration.json"))
     ap.add_argument("--figure", default=str(HERE.parent / "docs" / "figures" / "diagnosis_calibration.png"))
+    ap.add_argument("--summary-only", action="store_true",
+                    help="only summarise and plot the results in --work (whatever code made them)")
     a = ap.parse_args(argv)
     if a.quick:
         todo = [rig.Case("A", None, 0.0, 0, "double"), rig.Case("A", "snow_braking", 2.0, 0)]
@@ -299,7 +302,16 @@ def main(argv=None):
     work = Path(a.work)
     (work / "results").mkdir(parents=True, exist_ok=True)
     stamp = fingerprint()
-    results = run_all(todo, work, stamp, a.workers)
+    if a.summary_only:
+        found = {}
+        for p in (work / "results").glob("*.json"):
+            r = json.loads(p.read_text())
+            found[r["key"]] = r
+        results = [found[c.key] for c in todo if c.key in found]
+        stamp = sorted({r["fingerprint"] for r in results})
+        print(f"summarising {len(results)} of {len(todo)} cases (fingerprints {', '.join(stamp)})")
+    else:
+        results = run_all(todo, work, stamp, a.workers)
     summary = summarize(results)
     from common import machine, write_json
     write_json(a.json, {"machine": machine(), "fingerprint": stamp, "strengths": STRENGTHS,

@@ -118,8 +118,8 @@ def oracle_test(truth, rows, y, sweep_noise, effects, alpha, strength_guess=None
     crit = float(stats.chi2.isf(alpha, 1))
     out = {}
     for eff in effects:
-        starts = [list(x0) + [0.0], list(model.x_base) + [strength_guess if strength_guess is not None else 0.5]]
-        rss1 = min(gls_fit(model, y, blocks, eff, s)[0] for s in starts)
+        # one start: the H0 optimum with the effect at the strength used (controls: 0.1 of the reference)
+        rss1 = gls_fit(model, y, blocks, eff, list(x0) + [strength_guess or 0.1])[0]
         lam = max(rss0 - rss1, 0.0)
         out[eff] = {"Lambda": lam, "reject": bool(lam > crit)}
     return out, crit

@@ -31,6 +31,7 @@ import csv
 import os
 import zlib
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -84,6 +85,11 @@ def sweeps():
     return out
 
 
+@lru_cache(maxsize=4)
+def _layer(depth):
+    return P.SnowLayer(depth)
+
+
 class Truth:
     """The true tire of one case: base contacts (+ hidden effect at its strength), our own physics."""
 
@@ -91,7 +97,12 @@ class Truth:
         self.rubber = P.rubber_brush(pressure)
         self.snow = P.snow_brush(pressure)
         self.base, self.effect, self.strength = base, effect, float(strength)
-        self.layer = layer or P.SnowLayer(0.025)
+        self._layer = layer
+
+    @property
+    def layer(self):
+        """The snow layer's tables (built on first use: a control needs none)."""
+        return self._layer or _layer(0.025)
 
     def base_forces(self, s, alpha, Fz, rubber=None, snow=None):
         sx, sy = P.theoretical_slips(s, alpha)

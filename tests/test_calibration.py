@@ -1,0 +1,106 @@
+"""Issue 14 item 6: the calibration benchmark's generator is independent of vehsim and physically
+sane, and on its tiny ensemble (one control, one strong effect) the diagnosis decides right.
+
+The full calibration (confusion matrix, power against the oracle) is
+``benchmarks/diagnosis_calibration.py``; here only what makes its numbers trustworthy.
+"""
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
+sys.path.insert(0, str(BENCH))
+
+from calibration import physics as P  # noqa: E402
+from calibration import rig  # noqa: E402
+
+
+def test_generator_does_not_use_vehsim():
+    for path in (BENCH / "calibration").glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, (ast.Import, ast.ImportFrom)):
+                names = [a.name for a in node.names] if isinstance(node, ast.Import) else [node.module or ""]
+                assert not any(n.split(".")[0] == "vehsim" for n in names), f"{path.name} imports vehsim"
+    code = ("import sys; sys.path.insert(0, %r); from calibration import physics, rig, oracle; "
+            "c = rig.Case('B', None, 0.0, 0); rig.make_case(c); "
+            "print(any(m.split('.')[0] == 'vehsim' for m in sys.modules))" % str(BENCH))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+
+
+def closed_form_x(sigma_x, Fz, mu, C):
+    """Eq. (4.28) for pure longitudinal slip, written here: psi = C sigma / (3 mu)."""
+    psi = np.minimum(np.abs(C * sigma_x) / (3 * mu), 1.0)
+    return -np.sign(sigma_x) * mu * Fz * psi**2 * (3 - 2 * psi) - C * sigma_x * Fz * (1 - psi) ** 2
+
+
+@pytest.mark.parametrize("pressure", ["parabolic", "flat"])
+def test_numerical_brush_has_the_thesis_limits(pressure):
+    mu, Cx, Cy = P.RUBBER_NORDIC
+    brush = P.rubber_brush(pressure)
+    Fz = 4000.0
+    # slip stiffness at small slip: F = -C F_z sigma, whatever the pressure (no sliding yet)
+    fx, _ = brush.forces(1e-4, 0.0, Fz)
+    _, fy = brush.forces(0.0, 1e-4, Fz)
+    assert fx == pytest.approx(-Cx * Fz * 1e-4, rel=2e-3)
+    assert fy == pytest.approx(-Cy * Fz * 1e-4, rel=2e-3)
+    # full sliding beyond the limit slip 3 mu / C (Eq. 4.25): |F| = mu F_z along the slip
+    fx, fy = brush.forces(2.0 * 3 * mu / Cx, 0.05, Fz)
+    assert np.hypot(fx, fy) == pytest.approx(mu * Fz, rel=1e-6)
+
+
+def test_parabolic_brush_is_the_closed_form_and_flat_is_not():
+    mu, Cx, _ = P.RUBBER_NORDIC
+    sigma = np.linspace(-0.2, 0.2, 81)
+    exact = closed_form_x(sigma, 4000.0, mu, Cx)
+    parabolic, _ = P.rubber_brush("parabolic").forces(sigma, 0.0, 4000.0)
+    flat, _ = P.rubber_brush("flat").forces(sigma, 0.0, 4000.0)
+    assert np.max(np.abs(parabolic - exact)) < 1e-3 * mu * 4000.0
+    assert np.max(np.abs(flat - exact)) > 5e-3 * mu * 4000.0      # the discrepancy ensemble B is real
+
+
+def test_snow_brush_forms_after_the_void_fills():
+    # bristles from H behind the leading edge: lumped stiffness C ((2a - H) / 2a)^2, Eq. (5.3)-(5.7)
+    mu, Cx, _ = P.SNOW_NORDIC
+    fx, _ = P.snow_brush().forces(1e-4, 0.0, 4000.0)
+    ratio = (2 * P.HALF_LENGTH - P.VOID_DEPTH) / (2 * P.HALF_LENGTH)
+    assert fx == pytest.approx(-Cx * ratio**2 * 4000.0 * 1e-4, rel=2e-3)
+
+
+def test_snow_layer_is_physical():
+    loads = np.array([500.0, 2000.0, 4000.0, 6000.0])
+    h0 = P.sinkage(loads)
+    assert np.all(np.diff(h0) > 0) and np.all(h0 < 0.025)
+    assert P.support(h0) == pytest.approx(loads, rel=1e-6)          # vertical equilibrium, Eq. (5.8)-(5.9)
+    Fb = P.snow_braking_magnitude(loads)
+    assert np.all(np.diff(Fb) > 0) and np.all(Fb > 0) and np.all(Fb < 0.05 * loads)
+    assert np.all(np.diff(P.bulldozing_per_slip(loads)) > 0)
+
+
+def _perturbed(rows, seed=1):
+    rng = np.random.default_rng(seed)
+    return {k: (v * (1 + 1e-9 * rng.standard_normal(v.shape)) if v.dtype.kind == "f" and k != "sweep" else v)
+            for k, v in rows.items()}
+
+
+def test_tiny_ensemble_control_and_strong_effect(tmp_path):
+    """The strong snow braking (200 %, ~2 noise floors) is named with margin, the control is not."""
+    from vehsim import diagnose, read_measurements
+
+    verdicts = {}
+    for case in (rig.Case("A", None, 0.0, 0, "double"), rig.Case("A", "snow_braking", 2.0, 0)):
+        rows, info = rig.make_case(case)
+        path = rig.write_rig_csv(tmp_path / f"{case.key}.csv", _perturbed(rows))
+        verdicts[case.effect] = diagnose(read_measurements(path), base=info["base"], starts=2)
+    strong = verdicts["snow_braking"]
+    assert strong.missing_effect == "snow_braking"
+    row = next(c for c in strong.candidates if c["effect"] == "snow_braking")
+    assert row["explained_fraction"] > 0.8 and row["f_test_p"] < 1e-20          # thresholds 0.5, 2e-3
+    control = verdicts[None]
+    assert control.missing_effect is None
+    assert max(c["cv_improvement"] for c in control.candidates) < 0.01              # threshold 0.02
