@@ -176,6 +176,41 @@ COLUMNS = ("none", "partly", "borderline", "snow_snow", "snow_braking", "bulldoz
            "rolling_resistance")
 
 
+def _miss_reasons(sel, eff) -> dict:
+    """Why vehsim did not name ``eff`` where it was hidden: counts per reason.
+
+    ``partly``: its candidate was significant but removed < 50 % of the CV error above vehsim's
+    noise floor; ``partly_but_explains_with_true_floor``: of those, how many would explain with the
+    true noise RMS of the file (vehsim's floor, from sample-to-sample differences, misses the slow
+    rig oscillation); ``f_test``, ``block_t`` (t <= 1.69), ``cv_gain`` (< 2 %): failed tests of a
+    candidate that was not significant; ``other_named``: another effect was named.
+    """
+    out = {"partly": 0, "partly_but_explains_with_true_floor": 0, "f_test": 0, "block_t": 0, "cv_gain": 0,
+           "other_named": 0}
+    for r in sel:
+        v = r["vehsim"]
+        if v["missing_effect"] == eff:
+            continue
+        if v["missing_effect"]:
+            out["other_named"] += 1
+            continue
+        c = next((c for c in v["candidates"] if c["effect"] == eff), None)
+        if c is None:
+            continue
+        if c["significant"]:
+            out["partly"] += 1
+            floor = r["noise_floor_true_N"]
+            base = v["base_cv_rmse_N"]
+            if base > floor and 1 - (c["cv_rmse_N"] ** 2 - floor**2) / (base**2 - floor**2) >= 0.5:
+                out["partly_but_explains_with_true_floor"] += 1
+            continue
+        alpha = FAMILY_ALPHA / N_CANDIDATES[r["base"]]
+        out["f_test"] += int(not (c["f_test_p"] is not None and c["f_test_p"] < alpha))
+        out["block_t"] += int(not c["cv_block_t"] > 1.69)
+        out["cv_gain"] += int(not c["cv_improvement"] >= 0.02)
+    return out
+
+
 def summarize(results) -> dict:
     out = {}
     for ens in sorted({r["ensemble"] for r in results}):
@@ -207,6 +242,7 @@ def summarize(results) -> dict:
                          for r in sel])),
                     "vehsim_wrong_effect": float(np.mean(
                         [bool(r["vehsim"]["missing_effect"]) and r["vehsim"]["missing_effect"] != eff for r in sel])),
+                    "misses": _miss_reasons(sel, eff),
                     "oracle_power": float(np.mean([r["oracle"]["named"] for r in sel])),
                     "oracle_analytic_power": float(np.mean([r["oracle"]["analytic_power"] for r in sel])),
                 })
@@ -269,6 +305,10 @@ def plot(summary: dict, path):
             ax.plot(x, [p["oracle_analytic_power"] for p in pts], markers[e] + "--", color="C3", mfc="none",
                     label=f"oracle, {e}")
         ax.set_xscale("log")
+        from matplotlib.ticker import NullFormatter, ScalarFormatter
+        ax.xaxis.set_major_formatter(ScalarFormatter())
+        ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.set_xticks([0.3, 1, 3])
         ax.set_ylim(-0.03, 1.03)
         ax.set_title(eff, fontsize=9)
         ax.set_xlabel("effect RMS / noise floor")
