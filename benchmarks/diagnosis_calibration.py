@@ -355,7 +355,7 @@ def main(argv=None):
     summary = summarize(results)
     from common import machine, write_json
     write_json(a.json, {"machine": machine(), "fingerprint": stamp, "strengths": STRENGTHS,
-                        "summary": summary, "cases": results})
+                        "summary": summary, "cases": results}, indent=None)
     plot(summary, a.figure)
     for e, s in summary.items():
         print(f"ensemble {e}: false positives {s['false_positives']}/{s['controls']} "
