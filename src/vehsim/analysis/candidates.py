@@ -12,6 +12,10 @@ name                      effect                                                
 ``digging``               claw ploughing and excavation, Sec. 5.5                  n_e, l_e
 ``offset``                constant sensor offset of the measured forces            Fx0, Fy0
 ``rolling_resistance``    ``Fx = -f_r F_z``, opposing travel                       f_r
+``rubber_snow_load``      rubber-snow brush with load-dependent mu and C           mu, C, p_mu1, p_c1
+                          (MF ``dfz``, :mod:`vehsim.tires.load_sensitivity`);
+                          replaces ``rubber_snow``
+``snow_snow_load``        the same for the snow-snow brush; replaces ``snow_snow``  mu, C, p_mu1, p_c1
 ========================  ======================================================  ==============
 
 ``offset`` is a property of the measurement, not of the tire: never simulate a vehicle with it.
@@ -46,7 +50,8 @@ from ..tires.base import TireModel, _check_effect, replaced_effect
 from ..tires.plugin import PluginError
 from ..tires.effects import Bulldozing, Digging, SnowBraking
 from ..tires.rolling_resistance import RollingResistance
-from ..tires.models import make_tire, multi_effects, snow_snow
+from ..tires.load_sensitivity import load_sensitive
+from ..tires.models import make_tire, multi_effects, rubber_snow, snow_snow
 
 __all__ = [
     "Condition", "Candidate", "SensorOffset", "RollingResistance", "BUILTIN_CANDIDATES",
@@ -146,6 +151,12 @@ BUILTIN_CANDIDATES: dict[str, Candidate] = {
     "offset": Candidate("offset", lambda c: SensorOffset(), "constant sensor offset of the measured forces"),
     "rolling_resistance": Candidate("rolling_resistance", lambda c: RollingResistance(),
                                     "rolling resistance proportional to load, independent of snow"),
+    "rubber_snow_load": Candidate("rubber_snow_load", lambda c: load_sensitive(rubber_snow(c.tire)),
+                                  "rubber-snow friction and stiffness as functions of load, mu0 (1 + p dfz)",
+                                  replaces="rubber_snow"),
+    "snow_snow_load": Candidate("snow_snow_load", lambda c: load_sensitive(snow_snow(c.tire)),
+                                "snow-snow friction and stiffness as functions of load, mu0 (1 + p dfz)",
+                                replaces="snow_snow"),
 }
 
 #: Candidates tried when none are named.
