@@ -21,7 +21,8 @@ from .tires import MODELS, make_tire
 from .tires.models import _no_other_keywords, _renamed_tire_set
 from .vehicle import VehicleParams, simulate
 
-__all__ = ["Comparison", "run_comparison", "write_outputs", "format_table", "DEFAULT_MANEUVERS", "DEFAULT_MODELS"]
+__all__ = ["Comparison", "run_comparison", "write_outputs", "format_table", "with_user_effects", "DEFAULT_MANEUVERS",
+           "DEFAULT_MODELS"]
 
 #: Manoeuvres :func:`run_comparison` runs by default.
 DEFAULT_MANEUVERS = ("sine-steer", "brake")
@@ -52,6 +53,42 @@ class Comparison:
         return out
 
 
+def with_user_effects(tire, effects, tire_set: str = "nordic", snow="D7", depth_m: float = 0.025,
+                      skip_missing: bool = False):
+    """``tire`` with user effects added, or swapped in for the effect each ``replaces``.
+
+    Parameters
+    ----------
+    tire : TireModel
+    effects : sequence
+        ``"FILE.py:NAME"``, ``"module:NAME"``, effect objects, factories or
+        :class:`~vehsim.analysis.candidates.Candidate` (loaded by
+        :func:`~vehsim.analysis.candidates.load_user_effect`, as ``diagnose --effect``), each built
+        for the condition ``(tire_set, snow, depth_m)``.
+    skip_missing : bool
+        Leave out an effect that replaces an effect ``tire`` does not have (e.g. a law for
+        ``snow_snow`` on the single model) instead of raising.
+
+    Raises
+    ------
+    ValueError
+        A plug-in error (:class:`~vehsim.tires.plugin.PluginError`, naming the file and object) or
+        an effect that replaces an effect the tire lacks (unless ``skip_missing``).
+    """
+    from .analysis.candidates import Candidate, Condition, load_user_effect, unknown_replacement
+    from .tires.plugin import PluginError
+
+    condition = Condition(tire_set, getattr(snow, "name", snow), float(depth_m))
+    for spec in effects:
+        candidate = spec if isinstance(spec, Candidate) else load_user_effect(spec)
+        if candidate.replaces is not None and candidate.replaces not in tire.effect_names:
+            if skip_missing:
+                continue
+            raise PluginError(unknown_replacement(candidate, tire.effect_names, tire.name))
+        tire = tire.with_effect(candidate.effect(condition))
+    return tire
+
+
 def _check_names(kind, names, valid):
     unknown = [n for n in names if n not in valid]
     if unknown:
@@ -60,7 +97,7 @@ def _check_names(kind, names, valid):
 
 def run_comparison(maneuvers=DEFAULT_MANEUVERS, models=DEFAULT_MODELS, snow=("D7",), depth_m=0.025,
                    tire_set: str | None = None, vehicle: VehicleParams | None = None, maneuver_options=None,
-                   progress: bool = True, **deprecated) -> Comparison:
+                   progress: bool = True, effects=(), **deprecated) -> Comparison:
     """Run every manoeuvre with every tire model on every snow type.
 
     Parameters
@@ -81,6 +118,9 @@ def run_comparison(maneuvers=DEFAULT_MANEUVERS, models=DEFAULT_MODELS, snow=("D7
         ``{maneuver name: {parameter: value}}``.
     progress : bool
         Show a tqdm progress bar (on stderr).
+    effects : sequence, optional
+        User effects on every tire (:func:`with_user_effects`; an effect that replaces an effect a
+        model lacks is left out of that model, and is an error if no model has it).
 
     Returns
     -------
@@ -95,6 +135,7 @@ def run_comparison(maneuvers=DEFAULT_MANEUVERS, models=DEFAULT_MODELS, snow=("D7
     _check_names("manoeuvre", maneuvers, list(MANEUVERS))
     _check_names("tire model", models, list(MODELS))
     options = dict(maneuver_options or {})
+    effects = _loaded(effects, models, tire_set, snow[0], depth_m)
     jobs = []
     for name in maneuvers:
         man = make_maneuver(name, **options.get(name, {}))
@@ -113,7 +154,8 @@ def run_comparison(maneuvers=DEFAULT_MANEUVERS, models=DEFAULT_MODELS, snow=("D7
         for name, man, s, model in jobs:
             key = (model, s if model != "asphalt" else "-")
             if key not in tires:
-                tires[key] = make_tire(model, tire_set=tire_set, snow=s, depth_m=depth_m)
+                tires[key] = with_user_effects(make_tire(model, tire_set=tire_set, snow=s, depth_m=depth_m),
+                                               effects, tire_set, s, depth_m, skip_missing=True)
             if bar is not None:
                 bar.set_postfix_str(f"{name} {model} {s if model != 'asphalt' else ''}".strip())
             out.results[(name, s if model != "asphalt" else "-", model)] = simulate(man, tire=tires[key], vehicle=vehicle)
@@ -123,6 +165,19 @@ def run_comparison(maneuvers=DEFAULT_MANEUVERS, models=DEFAULT_MODELS, snow=("D7
         if bar is not None:
             bar.close()
     return out
+
+
+def _loaded(effects, models, tire_set, snow, depth_m):
+    """``effects`` as candidates, loaded once; an effect replacing an effect no model has is an error."""
+    from .analysis.candidates import Candidate, load_user_effect, unknown_replacement
+    from .tires.plugin import PluginError
+
+    loaded = [e if isinstance(e, Candidate) else load_user_effect(e) for e in effects]
+    names = sorted({n for m in models for n in make_tire(m, tire_set=tire_set, snow=snow, depth_m=depth_m).effect_names})
+    for c in loaded:
+        if c.replaces is not None and c.replaces not in names:
+            raise PluginError(unknown_replacement(c, names, ",".join(models)))
+    return loaded
 
 
 def _fmt(value):

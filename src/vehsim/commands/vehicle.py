@@ -58,9 +58,16 @@ def _common_options(p):
                    help="solve_ivp method (default: per manoeuvre, see docs/vehicle.md)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="any manoeuvre parameter, e.g. --set amplitude_deg=2 (repeatable)")
+    _effect_option(p)
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
     p.add_argument("--h5", metavar="FILE", help="save the full result to HDF5 (re-runnable from its attributes)")
     p.add_argument("--plot", metavar="FILE", help="write a figure of the main time histories")
+
+
+def _effect_option(p):
+    p.add_argument("--effect", action="append", default=[], metavar="FILE.py:NAME",
+                   help="a user effect on every wheel (FILE.py:NAME or module:NAME, as diagnose --effect); one that "
+                        "declares replaces= takes the place of that effect; repeatable")
 
 
 def register(sub):
@@ -95,6 +102,7 @@ def register(sub):
     p.add_argument("--out", default="vehsim-compare", metavar="DIR", help="output folder (default %(default)s)")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _effect_option(p)
     p.add_argument("--json", action="store_true", help="print the metrics rows as JSON instead of the table")
     p.set_defaults(func=run_compare, outputs={"out": "dir"})
 
@@ -180,8 +188,10 @@ def run_maneuver(args):
     from ..tires import make_tire
     from ..vehicle import simulate, thesis_braking_road
 
+    from ..compare import with_user_effects
+
     maneuver = make_maneuver(args.maneuver, **_maneuver_kwargs(args))
-    tire = tire_from_args(args)
+    tire = with_user_effects(tire_from_args(args), args.effect, args.tire, args.snow, args.depth)
     road = thesis_braking_road(args.snow, args.depth) if getattr(args, "thesis_road", False) else None
     result = simulate(maneuver, tire=tire, vehicle=_vehicle(args), road=road, method=args.method)
     if args.h5:
@@ -190,11 +200,13 @@ def run_maneuver(args):
     if args.plot:
         _plot_single(result, args)
     if args.json:
-        print(json.dumps({"maneuver": args.maneuver, "model": args.model, "snow": args.snow, "success": result.success,
+        print(json.dumps({"maneuver": args.maneuver, "model": args.model, "tire": tire.name, "snow": args.snow,
+                          "engine": result.attrs.get("engine"), "success": result.success,
                           "message": result.message, **_jsonable(result.metrics)}, indent=2))
     else:
-        print(f"{args.maneuver} with the {args.model} tire on {args.snow} ({args.depth * 1e3:.0f} mm): "
-              f"{'ok' if result.success else 'FAILED'}; {result.nfev} RHS evaluations, {result.wall_time_s:.2f} s")
+        print(f"{args.maneuver} with the {tire.name} tire on {args.snow} ({args.depth * 1e3:.0f} mm): "
+              f"{'ok' if result.success else 'FAILED'}; {result.nfev} RHS evaluations, {result.wall_time_s:.2f} s "
+              f"({result.attrs.get('engine', '?')} engine)")
         for k, v in result.metrics.items():
             print(f"  {k:36s} {v:.4g}")
         verdict = getattr(maneuver, "verdict", None)     # e.g. the double lane change: where it failed
@@ -240,12 +252,15 @@ def run_compare(args):
     if unknown:
         raise UserError(f"unknown snow type(s) {unknown}; choose from {', '.join(SNOW_TYPES)}")
     comparison = run_comparison(split(args.maneuvers), split(args.models), snow, depth_m=args.depth,
-                                tire_set=args.tire, vehicle=_vehicle(args), progress=show_progress(args))
+                                tire_set=args.tire, vehicle=_vehicle(args), progress=show_progress(args),
+                                effects=args.effect)
     paths = write_outputs(comparison, args.out, plots=not args.no_plots)
     if args.json:
         print(json.dumps([_jsonable(r) for r in comparison.rows()], indent=2))
     else:
         print(format_table(comparison), end="")
+        if args.effect:
+            print(f"every tire with the user effect(s) {', '.join(args.effect)}")
         print(f"wrote {', '.join(str(p) for p in paths.values())}")
     failed = [k for k, r in comparison.results.items() if not r.success]
     for k in failed:
