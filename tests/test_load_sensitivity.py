@@ -178,3 +178,16 @@ def test_diagnose_does_not_name_it_on_a_load_proportional_tire(tmp_path):
     data = _write_rig_file(tmp_path / "control.csv", mu_slope=0.0, seed=6)
     result = diagnose(data, "double", candidates=CANDIDATES[:2], starts=2)
     assert result.missing_effect is None
+
+
+@pytest.mark.parametrize("name", ["rubber_snow_load", "snow_snow_load"])
+def test_plausible_ranges_inside_the_fit_bounds_around_the_thesis_values(name):
+    e = BUILTIN_CANDIDATES[name].effect(Condition())
+    plausible, fit = e.plausible_bounds, e.fit_bounds
+    assert set(plausible) == set(fit)
+    for key, (low, high) in plausible.items():
+        assert fit[key][0] <= low < high <= fit[key][1] and (low, high) != tuple(fit[key]), key
+    reference = {"mu_load": 0.0, "stiffness_load": 0.0, "mu_kinetic": e.params.mu_kinetic,
+                 "stiffness_x_per_load": e.params.stiffness_x_per_load}
+    for key, value in reference.items():
+        assert plausible[key][0] < value < plausible[key][1], key
