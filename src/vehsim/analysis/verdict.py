@@ -314,7 +314,13 @@ def judge(rows, *, base_cv, floor, cv_key, unit, data_word, t_crit, min_improvem
         r["explained_fraction"] = float(1.0 - (r[cv_key] ** 2 - floor**2) / excess) if excess > 0 else 0.0
 
     significant = [r for r in rows if r["significance"] != "no"]
-    top = significant[0] if significant else None
+    # an explanation outside the plausible ranges is refused: the best plausible candidate leads, and an
+    # implausible one is neither named nor a look-alike of it (it is listed as refused); only when every
+    # significant candidate is implausible does the best of them lead, to say "no effect named"
+    plausible_rows = [r for r in significant if r["plausibility"] != "no"]
+    top = plausible_rows[0] if plausible_rows else (significant[0] if significant else None)
+    refused = [r for r in significant if r is not top and r["plausibility"] == "no"]
+    refused_ids = {id(r) for r in refused}
     for r in significant:         # the decisions that shape the verdict, borderline ones reported
         shown = r["_decisions"] + [r["_explains"]] if r is top else (
             r["_decisions"] if r["significance"] == "borderline" else [])
@@ -327,10 +333,10 @@ def judge(rows, *, base_cv, floor, cv_key, unit, data_word, t_crit, min_improvem
     tied = []
     if top is not None:
         group = next(g for g in groups if top in g)
-        tied = [r["effect"] for r in group if r is not top and r["significance"] != "no"]
+        tied = [r["effect"] for r in group if r is not top and r["significance"] != "no" and id(r) not in refused_ids]
     ambiguous, separation = [], []
     if top is not None:
-        for r in significant[1:]:
+        for r in [r for r in significant if r is not top and id(r) not in refused_ids]:
             t, sigs, suggestion = separate(top, r)
             rel = r[cv_key] / top[cv_key] - 1.0
             parts = [decide("separable_t", max(t, 0.0), t_crit, f"block t = {t:.2f} (limit {t_crit:.2f})"),
@@ -392,6 +398,10 @@ def judge(rows, *, base_cv, floor, cv_key, unit, data_word, t_crit, min_improvem
             lead += "; borderline look-alike " + ", ".join(
                 f"{e['effects'][1]} (block t = {e['block_t']:.2f})" for e in loose) + ": " + "; ".join(
                 dict.fromkeys(e["suggestion"] for e in loose))
+        if refused:
+            lead += "; refused as unphysical: " + ", ".join(
+                f"{r['effect']} (" + ", ".join(d["text"] for d in r["plausible_ranges"] if d["outcome"] == "no")
+                + f", CV {fmt(r[cv_key])}{unit})" for r in refused)
         after = structure_after(top)
         if missing and after and after.get("structured"):
             lead += f"; a structured residual remains: {after['summary']}"
