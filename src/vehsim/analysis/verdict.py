@@ -14,7 +14,7 @@ share and ``-log10 p``; for "explains" and "within noise" the excess of the CV e
 floor, ``CV / floor - 1``, against ``EXPLAIN_FACTOR - 1`` (borderline for CV / floor in 1.42-1.6).
 Two exceptions: the BIC difference (threshold 0) is borderline within 2
 (Kass & Raftery 1995: "not worth more than a bare mention"), and a parameter is borderline
-plausible within 2 standard errors (at least 5 % of the range) of its plausible range's edge.
+plausible within 2 standard errors (at least 5 % of the edge's value) of its plausible range's edge.
 A borderline decision is reported with its figure and the measurement that would settle it, never
 decided silently. Candidates whose CV errors differ by less than ``TIE_RTOL`` are *tied*: they are
 ordered by the stated tie rule (fewer fitted parameters, then the order of the candidate list)
@@ -148,7 +148,7 @@ def _quantity(field: str) -> tuple[str, str]:
 def plausibility(effect_name: str, params: dict, stderr: dict, bounds: dict) -> list[Decision]:
     """One decision per declared plausible range: is the fitted value inside it?
 
-    Borderline within ``max(2 SE, 5 % of the range)`` of an edge (inside or out).
+    Borderline within ``max(2 SE, 5 % of the edge's value)`` of the nearer edge (inside or out).
     """
     out = []
     for field, (lo, hi) in bounds.items():
@@ -157,7 +157,8 @@ def plausibility(effect_name: str, params: dict, stderr: dict, bounds: dict) -> 
             continue
         v = float(params[key])
         se = stderr.get(key)
-        band = max(2.0 * float(se) if se is not None else 0.0, 0.05 * (hi - lo))
+        edge = lo if v - lo < hi - v else hi
+        band = max(2.0 * float(se) if se is not None else 0.0, 0.05 * abs(edge))
         distance = min(v - lo, hi - v)           # > 0 inside, < 0 outside
         outcome = "borderline" if abs(distance) < band else ("yes" if distance > 0 else "no")
         label, unit = _quantity(field)
