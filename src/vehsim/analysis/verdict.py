@@ -315,12 +315,12 @@ def judge(rows, *, base_cv, floor, cv_key, unit, data_word, t_crit, min_improvem
         r["explained_fraction"] = float(1.0 - (r[cv_key] ** 2 - floor**2) / excess) if excess > 0 else 0.0
 
     significant = [r for r in rows if r["significance"] != "no"]
-    # an explanation outside the plausible ranges is refused: the best plausible candidate leads, and an
-    # implausible one is neither named nor a look-alike of it (it is listed as refused); only when every
-    # significant candidate is implausible does the best of them lead, to say "no effect named"
-    plausible_rows = [r for r in significant if r["plausibility"] != "no"]
+    # an explanation outside the plausible ranges is refused: the best plausible candidate that explains
+    # leads, and an implausible one is neither named nor a look-alike of it (it is listed as refused); when
+    # no plausible candidate explains, the best significant one leads as before ("no effect named: ...")
+    plausible_rows = [r for r in significant if r["plausibility"] != "no" and r["explanation"] != "no"]
     top = plausible_rows[0] if plausible_rows else (significant[0] if significant else None)
-    refused = [r for r in significant if r is not top and r["plausibility"] == "no"]
+    refused = [r for r in significant if plausible_rows and r is not top and r["plausibility"] == "no"]
     refused_ids = {id(r) for r in refused}
     for r in significant:         # the decisions that shape the verdict, borderline ones reported
         shown = r["_decisions"] + [r["_explains"]] if r is top else (
