@@ -71,10 +71,10 @@ def cases(seeds: int, controls: int, ensembles=("A", "B"), effects=rig.EFFECTS, 
 def _classify(d: dict) -> str:
     """Verdict class: the named effect, ``borderline``, ``partly`` (significant, explains too little)
     or ``none``."""
-    if d.get("borderline"):
-        return "borderline"
     if d["missing_effect"]:
         return d["missing_effect"]
+    if str(d.get("verdict", "")).lower().startswith("borderline"):   # the answer itself is borderline, not
+        return "borderline"                                           # only a side decision (a look-alike)
     if any(c.get("significant") for c in d["candidates"]):
         return "partly"
     return "none"
@@ -246,7 +246,7 @@ def summarize(results) -> dict:
                     "oracle_power": float(np.mean([r["oracle"]["named"] for r in sel])),
                     "oracle_analytic_power": float(np.mean([r["oracle"]["analytic_power"] for r in sel])),
                 })
-        borderline = sum(bool(r["vehsim"]["borderline"]) or "borderline" in r["vehsim"]["verdict"].lower() for r in rs)
+        borderline = sum(r["vehsim"]["verdict"].lower().startswith("borderline") for r in rs)
         misses = [p for p in power if p["oracle_analytic_power"] >= 0.99 and p["vehsim_power"] < 0.9]
         out[ens] = {
             "truth_pressure": rig.ENSEMBLES[ens], "cases": len(rs), "confusion": confusion,
