@@ -171,3 +171,108 @@ def test_control_set_without_a_hidden_effect_gets_null(tmp_path):
     assert report["missing_effect"] is None
     assert report["nothing_missing"]
     assert all(not c["significant"] for c in report["candidates"])
+
+
+# -- issue 14: locked wheels, folds within runs, verdicts that do not depend on the engine --------------
+def test_a_locked_wheel_stop_passes_the_unit_check_on_its_free_rolling_samples(tmp_path):
+    """Wheel speeds 0 from 1.2 s on (the wheels lock under the brake torque): not a unit error."""
+    def lock(c):
+        for w in ("FL", "FR", "RL", "RR"):
+            c[f"wheel_speed_{w}_radps"] = np.where(c["time_s"] > 1.2, 0.0, c[f"wheel_speed_{w}_radps"])
+    test = read_vehicle_test(_rewrite(tmp_path, "locked.csv", lock))
+    assert test.kind == "braking"
+    # a wheel speed in rpm is still caught on the free-rolling part of the same run
+    def rpm(c):
+        lock(c)
+        for w in ("FL", "FR", "RL", "RR"):
+            c[f"wheel_speed_{w}_radps"] *= 60 / (2 * np.pi)
+    with pytest.raises(MeasurementError, match="free-rolling.*rpm"):
+        read_vehicle_test(_rewrite(tmp_path, "locked_rpm.csv", rpm))
+
+
+def test_wheel_spin_law_holds_a_braked_wheel_at_standstill_and_releases_it():
+    """Coulomb brake: at omega = 0 the wheel is held while the brake torque exceeds the friction
+    torque R Fx, and spins up by the difference once it does not; rolling, the full brake acts."""
+    from vehsim.vehicle.laws import wheel_spin_law
+    R, inertia, reg = 0.3215, 1.0, 0.2
+    friction_torque = 400.0                    # R Fx with Fx = -1244 N (braking force on the road)
+    Fx = -friction_torque / R
+    held, applied = wheel_spin_law(0.0, 1500.0, 0.0, reg, R, Fx, inertia)
+    assert held == 0.0 and applied == pytest.approx(friction_torque)
+    spin_up, _ = wheel_spin_law(0.0, 300.0, 0.0, reg, R, Fx, inertia)
+    assert spin_up == pytest.approx((friction_torque - 300.0) / inertia)
+    # omega = 0 attracts a held wheel from either side
+    assert wheel_spin_law(0.0, 1500.0, 0.01, reg, R, Fx, inertia)[0] < 0
+    assert wheel_spin_law(0.0, 1500.0, -0.01, reg, R, Fx, inertia)[0] > 0
+    rolling, applied = wheel_spin_law(0.0, 1500.0, 40.0, reg, R, Fx, inertia)
+    assert applied == pytest.approx(1500.0) and rolling == pytest.approx((friction_torque - 1500.0) / inertia)
+
+
+@pytest.mark.parametrize("engine", ["numpy", "numba"])
+def test_a_locked_wheel_is_replayed_at_standstill_on_both_engines(engine):
+    """1500 / 1000 N m of brake from 0.3 s on snow (friction torque ~ 0.3 x 4 kN x 0.32 m = 400 N m):
+    every wheel locks and stays at 0 rad/s while the car slides on."""
+    if engine == "numba":
+        pytest.importorskip("numba")
+    from vehsim.vehicle import simulate
+    t = np.arange(0.0, 1.5001, 0.01)
+    ramp = np.clip((t - 0.3) / 0.15, 0.0, 1.0)
+    torque = np.array([-1500 * ramp, -1500 * ramp, -1000 * ramp, -1000 * ramp])
+    m = ReplayInputs.from_series(t, np.zeros_like(t), torque, initial_speed_mps=12.0)
+    r = simulate(m, tire=make_tire("double"), contributions=False, engine=engine)
+    late = r.t > 1.0
+    assert r.attrs["engine"] == engine
+    assert np.max(np.abs(np.column_stack([r.states[f"omega_{w}"][late] for w in ("FL", "FR", "RL", "RR")]))) < 1e-6
+    assert np.min(r.signals["speed"][late]) > 5.0      # still sliding, not stopped
+
+
+def test_time_block_folds_put_every_run_in_every_fold(shipped):
+    from vehsim.analysis.candidates import model_builder
+    from vehsim.analysis.vehicle_diagnosis import time_block_folds
+    from vehsim.analysis.vehicle_fit import VehicleFitProblem
+    problem = VehicleFitProblem(shipped, model_builder("double"))
+    fold = time_block_folds(problem, 5)
+    assert fold.shape == (problem.n,)
+    for i in range(len(shipped)):
+        assert set(fold[problem.run_of == i]) == set(range(5))
+
+
+def _short(test, seconds, seed=None):
+    """The first ``seconds`` of a run; with ``seed`` every value times (1 + 1e-9 e), e standard normal."""
+    import dataclasses
+    from vehsim.measurements.vehicle import VehicleMeasurements
+    n = int(np.sum(test.time <= seconds))
+    rng = np.random.default_rng(seed)
+    scale = (lambda v: v * (1 + 1e-9 * rng.standard_normal(v.shape))) if seed is not None else (lambda v: v)
+    cols = {k: (np.asarray(v)[:n] if k == "time_s" else scale(np.asarray(v, float)[:n]))
+            for k, v in test.data.columns.items()}
+    torque = None if test.torque is None else scale(test.torque[:, :n])
+    return dataclasses.replace(test, data=VehicleMeasurements(cols, test.data.source), torque=torque)
+
+
+@pytest.fixture(scope="module")
+def small_set_verdicts(shipped):
+    """One small set (the two braking runs, 1.6 s) diagnosed on both engines, as read and perturbed."""
+    brakes = [t for t in shipped if t.kind == "braking"]
+    out = {}
+    for engine in ("numba", "numpy"):
+        for seed in (None, 3):
+            runs = [_short(t, 1.6, None if seed is None else seed + i) for i, t in enumerate(brakes)]
+            out[engine, seed] = diagnose_vehicle(runs, "double", CANDIDATES, starts=1, engine=engine).to_dict()
+    return out
+
+
+def test_small_set_verdict_is_the_same_on_both_engines_and_perturbed_inputs(small_set_verdicts):
+    pytest.importorskip("numba")
+    reports = list(small_set_verdicts.values())
+    for r in reports:
+        assert r["missing_effect"] == "snow_braking" and r["ambiguous_with"] == []
+        assert r["convergence"]["fits_converged"]
+    first = reports[0]
+    for r in reports[1:]:
+        assert [(c["effect"], c["significant"], c["explains"]) for c in r["candidates"]] == \
+            [(c["effect"], c["significant"], c["explains"]) for c in first["candidates"]]
+        # the numbers behind the verdict agree far inside any margin (they differ by rounding only)
+        assert r["base_cv_rmse"] == pytest.approx(first["base_cv_rmse"], rel=1e-6)
+        for a, b in zip(r["candidates"], first["candidates"]):
+            assert a["cv_rmse"] == pytest.approx(b["cv_rmse"], rel=1e-6)

@@ -45,9 +45,10 @@ from .candidates import Condition, add_candidates, applicable_candidates, get_ca
 from .diagnosis import _without_effect, f_test_p, separation_advice, signature_separator
 from .verdict import candidate_loop, judge, plausible_bounds
 from .fit import noise_floor
-from .vehicle_fit import VehicleFitProblem, refit_chord, result_from, screen_parameters, solve_vehicle
+from .vehicle_fit import (FIT_TOL, REFIT_TOL, VehicleFitProblem, refit_chord, result_from, screen_parameters,
+                          solve_vehicle)
 
-__all__ = ["diagnose_vehicle", "VehicleDiagnosis", "run_folds", "run_blocks", "vehicle_variety",
+__all__ = ["diagnose_vehicle", "VehicleDiagnosis", "time_block_folds", "run_folds", "run_blocks", "vehicle_variety",
            "separating_run"]
 
 #: CV / noise floor within which a candidate explains the runs. Larger than the rig's
@@ -68,8 +69,29 @@ _RUN_TEXT = {
 }
 
 
+def time_block_folds(problem: VehicleFitProblem, folds: int = 5) -> np.ndarray:
+    """Fold of every residual sample: each run's samples cut into ``2 folds`` blocks of consecutive
+    time, block ``j`` of run ``i`` in fold ``(j + i) % folds`` (all compared signals of a sample
+    together), as the rig diagnosis cuts sweeps (``sweep_folds``, "blocks within sweeps").
+
+    Every fold holds two stretches of every run, so every run's manoeuvre is in every training
+    set: a held-out block asks whether the model replays a part of the run it was not fitted to,
+    not whether it transfers to a manoeuvre nothing else showed (that is :func:`run_folds`).
+    """
+    if folds < 2:
+        raise ValueError(f"cross-validation needs at least 2 folds, got {folds}")
+    out = []
+    for i, test in enumerate(problem.tests):
+        fold = np.empty(len(test), dtype=int)
+        for j, block in enumerate(np.array_split(np.arange(len(test)), 2 * folds)):
+            fold[block] = (j + i) % folds
+        out.append(np.tile(fold, len(test.compared)))
+    return np.concatenate(out)
+
+
 def run_folds(n_runs: int, folds: int | None = None) -> np.ndarray:
-    """Fold of each run: one run per fold when ``n_runs <= folds`` (default 6), else dealt round-robin."""
+    """Fold of each run for the leave-one-run-out *transfer* check: one run per fold when ``n_runs <=
+    folds`` (default 6), else dealt round-robin."""
     k = min(n_runs, folds or 6)
     if k < 2:
         raise ValueError(f"cross-validation by whole runs needs at least 2 runs, got {n_runs}")
@@ -149,6 +171,9 @@ class VehicleDiagnosis:
     verdict: str
     runs: list
     skipped: list = field(default_factory=list)
+    base_transfer_cv_rmse: float | None = None
+    base_transfer_rmse_by_run: dict | None = None
+    convergence: dict = field(default_factory=dict)
     nothing_missing: bool = False
     seconds: float = 0.0
     replays: int = 0
@@ -163,7 +188,11 @@ class VehicleDiagnosis:
             "base_cv_fold_rmse": self.base_fold_rmse, "base_params": self.base_fit.params,
             "base_stderr": self.base_fit.stderr, "base_held": self.base_fit.held,
             "base_rmse_by_signal": self.base_fit.rmse_by_signal, "base_rmse_by_run": self.base_fit.rmse_by_run,
-            "n_samples": self.base_fit.n, "n_runs": self.n_runs, "folds": self.n_folds, "cv_grouping": "runs",
+            "n_samples": self.base_fit.n, "n_runs": self.n_runs, "folds": self.n_folds,
+            "cv_grouping": "time blocks within runs", "base_transfer_cv_rmse": self.base_transfer_cv_rmse,
+            "base_transfer_rmse_by_run": self.base_transfer_rmse_by_run,
+            "transfer_grouping": "leave one run out (transfer to an unseen manoeuvre; reported, does not decide)",
+            "convergence": self.convergence,
             "runs": self.runs, "noise_floor": self.noise_floor, "error_unit": "sensor noise (normalised RMS)",
             "candidates": self.candidates, "skipped": self.skipped, "missing_effect": self.missing_effect,
             "nothing_missing": self.nothing_missing, "ambiguous_with": self.ambiguous_with,
@@ -173,39 +202,54 @@ class VehicleDiagnosis:
         }
 
 
-def _cross_validate(problem, folds, names, start, res, progress, iterations=3):
-    """Held-out normalised residual of every sample, the model refitted without its run's fold
-    (:func:`~vehsim.analysis.vehicle_fit.refit_chord` with the full fit's Jacobian ``res.jac``)."""
+def _cross_validate(problem, row_fold, names, start, res, progress):
+    """Held-out normalised residual of every sample, the model refitted without its fold.
+
+    ``row_fold`` is the fold of every residual sample (:func:`time_block_folds`, or a run's fold
+    spread over its samples for the transfer check). Each fold is refitted to convergence on the
+    other samples (:func:`~vehsim.analysis.vehicle_fit.refit_chord` with the full fit's Jacobian
+    ``res.jac``, from the full-data optimum ``start``) and every run with held-out samples is
+    replayed with the refitted parameters.
+    """
     held = np.empty(problem.n)
     sensitivity = -res.jac if res is not None else None
-    for k in range(int(folds.max()) + 1):
-        train = [i for i in range(len(problem.tests)) if folds[i] != k]
-        test = [i for i in range(len(problem.tests)) if folds[i] == k]
-        values = (refit_chord(problem, names, start, sensitivity, train, iterations=iterations)
-                  if res is not None else start)
-        for i in test:
+    for k in range(int(row_fold.max()) + 1):
+        test_rows = row_fold == k
+        values = (refit_chord(problem, names, start, sensitivity, rows=~test_rows) if res is not None else start)
+        for i in sorted({int(i) for i in np.unique(problem.run_of[test_rows])}):
             rows = problem.run_of == i
-            held[rows] = problem.y[rows] - problem.predict_run(i, values)
+            pred = problem.predict_run(i, values)
+            take = test_rows[rows]
+            held[np.flatnonzero(rows)[take]] = problem.y[rows][take] - pred[take]
         progress()
     return float(np.sqrt(np.mean(held**2))), held
 
 
-def _fold_rmse(held, problem, folds):
-    fold_of = folds[problem.run_of]
-    return [float(np.sqrt(np.mean(held[fold_of == k] ** 2))) for k in range(int(folds.max()) + 1)]
+def _fold_rmse(held, row_fold):
+    return [float(np.sqrt(np.mean(held[row_fold == k] ** 2))) for k in range(int(row_fold.max()) + 1)]
+
+
+def _transfer(problem, run_fold, names, start, res):
+    """Leave-one-run-out CV RMSE ("transfer to an unseen manoeuvre") and its per-run RMSE, or None."""
+    if run_fold is None:
+        return None, None
+    row_fold = run_fold[problem.run_of]
+    cv, held = _cross_validate(problem, row_fold, names, start, res, lambda: None)
+    return cv, {problem.tests[i].name: float(np.sqrt(np.mean(held[problem.run_of == i] ** 2)))
+                for i in range(len(problem.tests))}
 
 
 def diagnose_vehicle(tests, base="double", candidates=None, effects=(), *, base_params=None, fit_base: bool = True,
                      folds: int | None = None, starts: int = 2, alpha: float = 0.01, min_improvement: float = 0.02,
                      noise_factor: float = VEHICLE_NOISE_FACTOR, block_s: float = 0.5,
-                     max_nfev: int = 30, cv_iterations: int = 3, engine: str = "auto",
+                     max_nfev: int = 60, transfer: bool = True, engine: str = "auto",
                      progress: bool = False) -> VehicleDiagnosis:
     """Find the tire effect missing from ``base`` in vehicle tests, or report that none is.
 
     Parameters
     ----------
     tests : sequence of VehicleTest
-        At least 2 runs (cross-validation holds out whole runs).
+        One or more runs (the folds are time blocks within every run; the transfer check needs 2).
     base : str or TireModel
         Base tire model, e.g. ``"double"``.
     candidates : sequence of str, optional
@@ -217,7 +261,8 @@ def diagnose_vehicle(tests, base="double", candidates=None, effects=(), *, base_
     base_params : mapping, optional
         Base values: held with ``fit_base=False``, else the first start.
     folds : int, optional
-        Most folds (default 6; one run per fold when there are fewer runs).
+        Cross-validation folds of time blocks within every run (default 5; :func:`time_block_folds`).
+        The transfer check holds out one run per fold (up to 6, :func:`run_folds`).
     starts : int
         Starts of each candidate's full fit (base optimum, then its own parameters at 15 %, 50 %).
     alpha, min_improvement, noise_factor
@@ -226,9 +271,12 @@ def diagnose_vehicle(tests, base="double", candidates=None, effects=(), *, base_
     block_s : float
         Length of the blocks of the paired held-out test [s].
     max_nfev : int
-        Most least-squares evaluations of a full fit.
-    cv_iterations : int
-        Chord iterations of a fold's refit (:func:`~vehsim.analysis.vehicle_fit.refit_chord`).
+        Safeguard on the evaluations of a full fit (fits stop on their cost tolerance,
+        :data:`~vehsim.analysis.vehicle_fit.FIT_TOL`; fold refits on
+        :data:`~vehsim.analysis.vehicle_fit.REFIT_TOL`).
+    transfer : bool
+        Also report leave-one-run-out CV ("transfer to an unseen manoeuvre"; needs 2 runs). It
+        does not decide.
     engine : str
         Replay engine (``"auto"``: compiled where the tire allows).
     progress : bool
@@ -247,8 +295,8 @@ def diagnose_vehicle(tests, base="double", candidates=None, effects=(), *, base_
     if candidates is None:
         candidates = [c for c in ("snow_snow", "snow_braking", "bulldozing", "digging", "rolling_resistance")]
     cands = get_candidates(candidates, effects)          # unknown names fail before any replay
-    fold = run_folds(len(tests), folds)
-    K = int(fold.max()) + 1
+    run_fold = run_folds(len(tests)) if transfer and len(tests) >= 2 else None
+    K = int(folds or 5)
     bar = tqdm(total=1 + K, desc="diagnose-vehicle", unit="fit", file=sys.stderr, disable=not progress, leave=False)
     base_problem = VehicleFitProblem(tests, base_builder, fixed, engine)
     if base_params and fit_base:    # as the rig commands: unknown or out-of-bounds values are refused
@@ -260,7 +308,9 @@ def diagnose_vehicle(tests, base="double", candidates=None, effects=(), *, base_
     base_fit = result_from(base_problem, base_names, values, res, held, t0, identifiability=False)
     bar.update()
     base_start = values
-    base_cv, base_held = _cross_validate(base_problem, fold, base_names, base_start, res, bar.update, cv_iterations)
+    fold = time_block_folds(base_problem, K)
+    base_cv, base_held = _cross_validate(base_problem, fold, base_names, base_start, res, bar.update)
+    base_transfer, base_transfer_runs = _transfer(base_problem, run_fold, base_names, base_start, res)
     blocks = run_blocks(base_problem, block_s)
     n_blocks = int(blocks.max()) + 1
     series = _signal_ids(base_problem)
@@ -272,10 +322,13 @@ def diagnose_vehicle(tests, base="double", candidates=None, effects=(), *, base_
     t_crit = float(stats.t.ppf(0.95, max(n_blocks - 1, 1)))
     replays = [base_problem.replays]
     condition = Condition(*tests[0].condition)
+    problems = [base_problem]
+    transfers = {}
 
     def fit_candidate(cand):
         problem = VehicleFitProblem(tests, add_candidates(base_builder, [cand]), _without_effect(fixed, cand.replaces),
                                     engine)
+        problems.append(problem)
         own_all = [k for k in problem.table if k.startswith(cand.name + ".")]
         own, _ = problem.identifiable(own_all, base_start)
         if own_all and not own:
@@ -294,8 +347,10 @@ def diagnose_vehicle(tests, base="double", candidates=None, effects=(), *, base_
 
     def cross_validate_candidate(cand, fit, context):
         problem, names, cvalues, cres = context
-        cv, held_c = _cross_validate(problem, fold, names, cvalues, cres, bar.update, cv_iterations)
-        replays.append(problem.replays)
+        cv, held_c = _cross_validate(problem, fold, names, cvalues, cres, bar.update)
+        transfer_cv, transfer_runs = _transfer(problem, run_fold, names, cvalues, cres)
+        transfers[cand.name] = {"transfer_cv_rmse": transfer_cv, "transfer_rmse_by_run": transfer_runs,
+                                "fit_converged": bool(cres is None or cres.success)}
         return cv, held_c
 
     def f_test(smaller, larger):
@@ -304,9 +359,11 @@ def diagnose_vehicle(tests, base="double", candidates=None, effects=(), *, base_
     rows, fits, more_skipped = candidate_loop(
         cands, fit_candidate, cross_validate_candidate, base_fit=base_fit, base_cv=base_cv, base_held=base_held,
         blocks=blocks, f_test=f_test, alpha=alpha, min_improvement=min_improvement, t_crit=t_crit,
-        cv_key="cv_rmse", rmse_key="rmse", fold_rmse=lambda held: _fold_rmse(held, base_problem, fold),
+        cv_key="cv_rmse", rmse_key="rmse", fold_rmse=lambda held: _fold_rmse(held, fold),
         plausible_of=lambda cand: plausible_bounds(cand.effect(condition)))
     skipped += more_skipped
+    for r in rows:
+        r.update(transfers.get(r["effect"], {}))
     bar.close()
     # one noise floor, from the base fit's residual (docs/diagnosis.md)
     floor = noise_floor(base_fit.residual, series)
@@ -323,12 +380,19 @@ def diagnose_vehicle(tests, base="double", candidates=None, effects=(), *, base_
                       separate=signature_separator(cands, condition, blocks, advise), within_factor=noise_factor,
                       fits_text="replays the runs")
     runs = [{"name": t.name, "kind": t.kind, "samples": len(t), "condition": list(t.condition),
-             "fold": int(fold[i]), "compared": t.compared, "sensor_noise": t.noise} for i, t in enumerate(tests)]
+             "transfer_fold": None if run_fold is None else int(run_fold[i]), "compared": t.compared,
+             "sensor_noise": t.noise} for i, t in enumerate(tests)]
+    logs = [entry for p in problems for entry in getattr(p, "refit_log", [])]
+    convergence = {"fit_tol": FIT_TOL, "refit_tol": REFIT_TOL, "refits": len(logs),
+                   "refits_converged": sum(1 for _, ok in logs if ok),
+                   "refit_iterations_max": max((it for it, _ in logs), default=0),
+                   "fits_converged": bool(res is None or res.success) and all(r.get("fit_converged", True) for r in rows)}
     return VehicleDiagnosis(
         base=base_name, base_fit=base_fit, base_cv_rmse=base_cv,
-        base_fold_rmse=_fold_rmse(base_held, base_problem, fold), candidates=rows,
+        base_fold_rmse=_fold_rmse(base_held, fold), candidates=rows, base_transfer_cv_rmse=base_transfer,
+        base_transfer_rmse_by_run=base_transfer_runs, convergence=convergence,
         missing_effect=judgement.missing_effect, ambiguous_with=judgement.ambiguous_with,
         separation=judgement.separation, noise_floor=floor, n_runs=len(tests), n_folds=K, verdict=judgement.verdict,
         runs=runs, skipped=skipped, nothing_missing=judgement.nothing_missing, seconds=time.perf_counter() - t0,
-        replays=sum(replays), fits=fits, tied_with=judgement.tied_with, borderline=judgement.borderline,
-        decisions=judgement.decisions)
+        replays=sum(p.replays for p in problems), fits=fits, tied_with=judgement.tied_with,
+        borderline=judgement.borderline, decisions=judgement.decisions)

@@ -6,9 +6,13 @@ residual of a run is ``(measured - simulated) / sensor noise`` of speed, ax, ay,
 wheel speeds on the measured time base, so the cost is a chi-square: a model that is right to
 the noise has a normalised RMS residual of about 1.
 
-The optimiser is :func:`scipy.optimize.least_squares` (``trf``) on the parameters mapped to
-[0, 1] within their bounds, as for rig fits (:mod:`vehsim.analysis.fit`). Sensitivities are
-forward differences, one replay of every run per parameter, on the compiled engine: one replay
+The optimiser is Levenberg-Marquardt with an active set (:func:`levenberg_marquardt`) on the
+parameters mapped to [0, 1] within their bounds, run until the Gauss-Newton step promises less
+than :data:`FIT_TOL` of the cost (``least_squares``' ``trf`` crawled along bounds: 151
+evaluations for the base fit of the shipped 25 mm runs at ftol 1e-10). The replays are on a fixed
+grid (:mod:`vehsim.analysis.replay_grid`), so the residual is smooth in the parameters and the
+sensitivities, forward differences of one replay of every run per parameter, carry no solver
+noise (docs/vehicle-diagnosis.md section 3 gives the measured noise). On the compiled engine one replay
 of a 3-6 s run costs 20-40 ms there against 2-3 s on numpy, and
 :func:`~vehsim.vehicle.simulate_batch` (one ODE system of perturbed cars) carries one tire for
 all cars, so it cannot hold the perturbed tire parameters, and it integrates on numpy
@@ -32,19 +36,26 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from .candidates import Condition, add_candidates, get_candidates, model_builder
 from .fit import _stderr, check_parameter_values, held_without_bounds
 
 __all__ = ["VehicleFitProblem", "VehicleFitResult", "fit_vehicle", "screen_parameters", "solve_vehicle",
-           "refit_chord"]
+           "refit_chord", "levenberg_marquardt", "FIT_TOL", "REFIT_TOL", "DIFF_STEP"]
 
-#: Relative step of the forward-difference sensitivities in unit-cube coordinates.
-DIFF_STEP = 1e-3
-#: Relative fall of the cost at which a fit stops: 1e-4 of a chi-square of n samples is about
-#: n / 10^4 chi-square units, well below what the significance tests resolve.
-FTOL = 1e-4
+#: Step of the forward-difference sensitivities in unit-cube coordinates. The fixed-grid replay
+#: (:mod:`vehsim.analysis.replay_grid`) is smooth in the parameters, so the step only trades
+#: truncation (~step) against rounding (~1e-13 / step); docs/vehicle-diagnosis.md section 3 gives
+#: the measured noise.
+DIFF_STEP = 1e-6
+#: Relative cost tolerance of a full fit (:func:`levenberg_marquardt`): converged when a step lowers
+#: the cost by less than 1e-6 of it. On a chi-square of n ~ 10^4 samples near the noise that is
+#: 0.01 chi-square units, far below what the F-test or the CV comparison resolve; a base that
+#: misfits by 40x the noise (cost ~10^7) crawls along a curved valley and would take hundreds of
+#: replays per 1e-10 (measured on the shipped 25 mm runs).
+FIT_TOL = 1e-6
+#: The same for a fold refit (:func:`refit_chord`).
+REFIT_TOL = 1e-6
 
 
 class VehicleFitProblem:
@@ -59,9 +70,21 @@ class VehicleFitProblem:
         Parameter values applied and held.
     engine : str
         ``"auto"``, ``"numba"`` or ``"numpy"`` (:func:`vehsim.vehicle.simulate`).
+    integrator : str
+        ``"grid"`` (default): the fixed-grid ROS2 replay of :mod:`vehsim.analysis.replay_grid`, a
+        smooth function of the parameters; ``"lsoda"``: the adaptive replay of
+        :func:`vehsim.measurements.replay.replay` at ``rtol`` (kept to measure the difference,
+        docs/vehicle-diagnosis.md section 3).
+    rtol : float, optional
+        Tolerance of the ``"lsoda"`` replay (default the replay's 1e-5).
     """
 
-    def __init__(self, tests, builder, fixed=None, engine: str = "auto"):
+    def __init__(self, tests, builder, fixed=None, engine: str = "auto", integrator: str = "grid",
+                 rtol: float | None = None):
+        if integrator not in ("grid", "lsoda"):
+            raise ValueError(f"integrator must be 'grid' or 'lsoda', got {integrator!r}")
+        self.integrator = integrator
+        self.rtol = rtol
         self.tests = list(tests)
         if not self.tests:
             raise ValueError("a vehicle fit needs at least one run")
@@ -121,7 +144,11 @@ class VehicleFitProblem:
         if key in self._cache:
             return self._cache[key]
         start = time.perf_counter()
-        result = replay(test, self.model(test.condition, values), engine=self.engine)
+        if self.integrator == "grid":
+            from .replay_grid import replay_on_grid
+            result = replay_on_grid(test, self.model(test.condition, values), engine=self.engine)
+        else:
+            result = replay(test, self.model(test.condition, values), engine=self.engine, rtol=self.rtol)
         self.replay_seconds += time.perf_counter() - start
         self.replays += 1
         self.engines.add(result.attrs.get("engine"))
@@ -139,7 +166,8 @@ class VehicleFitProblem:
 
     def subset(self, runs) -> "VehicleFitProblem":
         """The same problem on the runs ``runs`` (indices)."""
-        sub = VehicleFitProblem([self.tests[i] for i in runs], self.builder, self.fixed, self.engine)
+        sub = VehicleFitProblem([self.tests[i] for i in runs], self.builder, self.fixed, self.engine,
+                                self.integrator, self.rtol)
         return sub
 
     def identifiable(self, names, values=None, min_chi2: float = 1.0):
@@ -195,8 +223,87 @@ def screen_parameters(problem: VehicleFitProblem, names, values, *, keep=(), min
     return [names[j] for j in sorted(kept)], held
 
 
-def solve_vehicle(problem: VehicleFitProblem, names, start: dict, *, extra_starts=(), max_nfev: int = 30):
-    """Least squares over ``names`` from ``start`` and ``extra_starts``; ``(values, result)`` of the best."""
+def forward_jacobian(fun, u, r, columns=None):
+    """``d fun / d u`` by forward differences of :data:`DIFF_STEP` (backwards at the upper bound)."""
+    columns = range(u.size) if columns is None else columns
+    J = np.zeros((r.size, u.size))
+    for j in columns:
+        h = DIFF_STEP if u[j] + DIFF_STEP <= 1.0 else -DIFF_STEP
+        up = u.copy()
+        up[j] = u[j] + h
+        J[:, j] = (fun(up) - r) / (up[j] - u[j])
+    return J
+
+
+def levenberg_marquardt(fun, jac, u0, *, tol: float = FIT_TOL, max_iterations: int = 60, free=None):
+    """Minimise ``|fun(u)|^2`` on the unit cube by Levenberg-Marquardt with an active set, to convergence.
+
+    ``jac(u, r)`` is ``d fun / d u``; only the parameters ``free`` (indices, default all) move.
+    Each iteration takes the Jacobian at the current point and stops when the Gauss-Newton step
+    (parameters on a bound that the step would push out held there) promises to lower the cost by
+    less than ``tol`` of it, or when the last accepted step lowered it by less than that: the
+    stated tolerance on the cost (as ``least_squares``' ``ftol``); the Jacobian of the result is
+    then the one at the optimum (what the standard errors and the fold refits use). Else
+    Marquardt-damped steps (``lambda diag(J^T J)``) are tried until one lowers the cost; when not
+    even a step damped by ``lambda = 1e4`` (a short gradient step) does, the point is a minimum to
+    the precision of the cost, reported as converged. Returns an ``OptimizeResult`` (``x, cost =
+    |r|^2 / 2, fun, jac, nfev, njev, nit, success, status, message``) like ``least_squares``'.
+    """
+    from scipy.optimize import OptimizeResult
+    u = np.clip(np.asarray(u0, float), 0.0, 1.0)
+    r = fun(u)
+    cost = float(r @ r)
+    lam, nfev, njev, fall = 1e-3, 1, 0, np.inf
+    movable = list(range(u.size)) if free is None else list(free)
+    success, message = False, f"not converged in {max_iterations} iterations"
+    for it in range(max_iterations + 1):
+        J = jac(u, r)
+        njev += 1
+        delta = _bounded_step(-J, r, u, movable)
+        predicted = float(np.sum((J @ delta) ** 2))
+        if predicted <= tol * max(cost, 1e-300) or fall <= tol * max(cost, 1e-300):
+            success, message = True, f"converged: a step lowers the cost by < {tol:g} of it"
+            break
+        if it == max_iterations:
+            break
+        g = -J.T @ r
+        free = [j for j in movable if not ((u[j] <= 0.0 and g[j] < 0) or (u[j] >= 1.0 and g[j] > 0))]
+        accepted = False
+        for _ in range(10):
+            step = np.zeros_like(u)
+            if free:
+                Jf = J[:, free]
+                H = Jf.T @ Jf
+                H = H + lam * np.diag(np.maximum(np.diag(H), 1e-12 * max(float(np.max(np.diag(H))), 1e-300)))
+                step[free] = np.linalg.solve(H, g[free])
+            trial = np.clip(u + step, 0.0, 1.0)
+            r_trial = fun(trial)
+            nfev += 1
+            c_trial = float(r_trial @ r_trial)
+            if c_trial < cost:
+                accepted = True
+                lam = max(lam / 3.0, 1e-9)
+                break
+            lam *= 4.0
+        if not accepted:
+            success, message = True, ("converged to the precision of the cost: no damped step lowers it (the "
+                                      f"Gauss-Newton model promised {predicted:.3g} of {cost:.6g})")
+            break
+        fall = cost - c_trial
+        u, r, cost = trial, r_trial, c_trial
+    return OptimizeResult(x=u, cost=0.5 * cost, fun=r, jac=J, nfev=nfev, njev=njev, nit=it, success=success,
+                          status=1 if success else 0, message=message)
+
+
+def solve_vehicle(problem: VehicleFitProblem, names, start: dict, *, extra_starts=(), max_nfev: int = 60):
+    """Least squares over ``names`` from ``start`` and ``extra_starts``; ``(values, result)`` of the best.
+
+    Run to convergence (:func:`levenberg_marquardt`: the Gauss-Newton step at the optimum lowers
+    the cost by less than :data:`FIT_TOL` of it); ``max_nfev`` bounds its iterations (60) as a
+    safeguard only, and a fit it stops has ``result.success`` False and says so in its message.
+    Sensitivities are forward differences of :data:`DIFF_STEP` in the unit cube (inwards at a
+    bound), one replay of every run per parameter (:func:`forward_jacobian`).
+    """
     values0 = problem.defaults() | dict(start)
     if not names:
         return values0, None
@@ -209,31 +316,60 @@ def solve_vehicle(problem: VehicleFitProblem, names, start: dict, *, extra_start
     def fun(u):
         return problem.y - problem.predict(values_of(u))
 
+    def jac(u, r):
+        return forward_jacobian(fun, u, r)
+
     best = None
     for s in [values0, *extra_starts]:
-        # strictly inside the bounds: from a start on a bound (an effect's default 0) trf may not leave it
+        # strictly inside the bounds: a start on a bound (an effect's default 0) has a one-sided gradient
         u0 = np.clip((np.array([s.get(k, values0[k]) for k in names]) - lo) / span, 1e-3, 1.0 - 1e-3)
-        res = least_squares(fun, u0, bounds=(0.0, 1.0), method="trf", diff_step=DIFF_STEP, x_scale=1.0,
-                            max_nfev=max_nfev, ftol=FTOL, xtol=1e-4, gtol=1e-8)
+        res = levenberg_marquardt(fun, jac, u0, max_iterations=max_nfev)
         if best is None or res.cost < best.cost:
             best = res
     return values_of(best.x), best
 
 
-def refit_chord(problem: VehicleFitProblem, names, values: dict, sensitivity, runs, *, iterations: int = 3,
-                min_chi2: float = 1.0) -> dict:
-    """Refit ``names`` on the runs ``runs`` from ``values`` with a fixed Jacobian (chord method).
+def _bounded_step(A, r, u, free):
+    """Least-squares step ``A delta ~ r`` over the columns ``free``, keeping parameters on a bound of
+    the unit cube whose step would leave it (an active set: they are dropped and the step recomputed)."""
+    free = list(free)
+    delta = np.zeros_like(u)
+    for _ in range(len(free) + 1):
+        delta[:] = 0.0
+        if not free:
+            break
+        delta[free] = np.linalg.lstsq(A[:, free], r, rcond=1e-10)[0]
+        out = [j for j in free if (u[j] <= 0.0 and delta[j] < 0) or (u[j] >= 1.0 and delta[j] > 0)]
+        if not out:
+            break
+        free = [j for j in free if j not in out]
+    return delta
+
+
+
+
+def refit_chord(problem: VehicleFitProblem, names, values: dict, sensitivity, runs=None, *, rows=None,
+                tol: float = REFIT_TOL, max_iterations: int = 30, min_chi2: float = 1.0) -> dict:
+    """Refit ``names`` on some samples from ``values``, to convergence (the cross-validation folds).
 
     ``sensitivity`` is ``d prediction / d u`` (unit-cube coordinates, all samples of ``problem``)
-    at ``values``, e.g. ``-res.jac`` of the full fit. Each iteration replays the runs once and
-    solves the linearised least squares on their rows (halving the step while the cost rises);
-    parameters those runs do not see (``|column|^2 < min_chi2``) stay at ``values``. Used to
-    refit the cross-validation folds: the full fit's Jacobian stands in for the fold's, which
-    saves ``len(names)`` replays of every run per iteration.
+    at ``values``, e.g. ``-res.jac`` of the full fit. The samples are those of the runs ``runs``
+    (indices) or the boolean mask ``rows``; only the runs with samples there are replayed. The
+    cost of those samples is minimised by :func:`levenberg_marquardt` from ``values`` until a
+    step lowers it by less than ``tol`` of it (:data:`REFIT_TOL`): a stated tolerance on the cost,
+    not an iteration count, so that the refit's result does not depend on where a count stopped
+    it. Its first Jacobian is ``sensitivity``'s rows (the chord: for folds of time blocks within
+    every run, the training rows' Jacobian at the full optimum *is* those rows of it, which saves
+    ``len(names)`` replays of every run); later ones are recomputed. Parameters those samples do
+    not see (``|column|^2 < min_chi2``) stay at ``values``. ``problem.refit_log`` records
+    ``(iterations, converged)`` of each call.
     """
     if not names:
         return dict(values)
-    rows = np.isin(problem.run_of, list(runs))
+    if rows is None:
+        rows = np.isin(problem.run_of, list(runs))
+    rows = np.asarray(rows, bool)
+    used = sorted({int(i) for i in np.unique(problem.run_of[rows])})
     lo, hi = problem.bounds(names)
     span = hi - lo
     A = np.asarray(sensitivity)[rows]
@@ -241,28 +377,33 @@ def refit_chord(problem: VehicleFitProblem, names, values: dict, sensitivity, ru
     if seen.size == 0:
         return dict(values)
     u = (np.array([values[k] for k in names]) - lo) / span
+    y = problem.y[rows]
 
     def at(u):
         return dict(values) | dict(zip(names, lo + u * span))
 
     def residual(v):
-        return np.concatenate([problem.y[problem.run_of == i] - problem.predict_run(i, v) for i in runs])
+        pred = np.empty(problem.n)
+        for i in used:
+            pred[problem.run_of == i] = problem.predict_run(i, v)
+        return y - pred[rows]
 
-    r = residual(at(u))
-    cost = float(r @ r)
-    for _ in range(iterations):
-        delta = np.zeros_like(u)
-        delta[seen] = np.linalg.lstsq(A[:, seen], r, rcond=1e-8)[0]
-        for _ in range(4):
-            trial = np.clip(u + delta, 0.0, 1.0)
-            r_trial = residual(at(trial))
-            c_trial = float(r_trial @ r_trial)
-            if c_trial < cost:
-                break
-            delta = 0.5 * delta
-        else:
-            break
-        u, r, cost = trial, r_trial, c_trial
+    first = [True]
+
+    def fun(u):
+        return residual(at(u))
+
+    def jac(u, r):
+        if first[0]:              # the chord: the full fit's Jacobian, exact for these rows at its optimum
+            first[0] = False
+            return -A
+        return forward_jacobian(fun, u, r, seen)
+
+    res = levenberg_marquardt(fun, jac, u, tol=tol, max_iterations=max_iterations, free=seen)
+    u, iterations, converged = res.x, res.nit, bool(res.success)
+    if not hasattr(problem, "refit_log"):
+        problem.refit_log = []
+    problem.refit_log.append((iterations, converged))
     return at(u)
 
 
@@ -347,7 +488,7 @@ def result_from(problem: VehicleFitProblem, names, values, res, held, t0, *, ide
 
 def fit_vehicle(tests, base="double", effects=(), *, candidates=(), parameters=None, fixed=None, x0=None,
                 starts: int = 1, identifiability: bool = True, engine: str = "auto",
-                max_nfev: int = 30) -> VehicleFitResult:
+                max_nfev: int = 60) -> VehicleFitResult:
     """Fit tire parameters to vehicle tests by replaying them (module docstring).
 
     Parameters

@@ -1,6 +1,7 @@
 """Synthetic vehicle tests with a hidden tire effect and a known truth (for tests, docs, examples).
 
-:func:`make_vehicle_tests` replays braking, coast-down and sine-steer inputs
+:func:`make_vehicle_tests` replays braking (mild, hard, locked wheels), drive-off, coast-down, sine-
+and step-steer inputs
 (:class:`~vehsim.measurements.replay.ReplayInputs`) on the default car with a truth tire (the base
 model plus a hidden effect, or the base alone for a control set), samples speed, ax, ay, yaw
 rate and the four wheel speeds at 100 Hz, adds white sensor noise of the documented levels
@@ -15,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["make_vehicle_tests", "SENSOR_NOISE", "DEFAULT_RUNS"]
+__all__ = ["make_vehicle_tests", "SENSOR_NOISE", "DEFAULT_RUNS", "HETEROGENEOUS_RUNS", "RUN_KINDS"]
 
 #: Standard deviation of the white noise added to each signal (column units).
 SENSOR_NOISE = {"speed_mps": 0.02, "steer_deg": 0.02, "ax_mps2": 0.05, "ay_mps2": 0.05, "yaw_rate_radps": 0.003,
@@ -30,17 +31,46 @@ DEFAULT_RUNS = {
 }
 
 
+#: name -> (kind, snow depth [m], duration [s], initial speed [m/s]) of a set in which every run is
+#: a different manoeuvre (issue 14): hard and mild braking with wheel torques, a stop with locked
+#: wheels, a drive-off, two sine steers and a step steer, all on 25 mm of D7.
+HETEROGENEOUS_RUNS = {
+    "brake_mild": ("braking", 0.025, 3.0, 50 / 3.6),
+    "brake_hard": ("hard-braking", 0.025, 2.5, 50 / 3.6),
+    "brake_locked": ("locked-braking", 0.025, 2.5, 50 / 3.6),
+    "drive_off": ("drive-off", 0.025, 3.0, 4.0),
+    "sine_1hz": ("sine-steer", 0.025, 3.0, 50 / 3.6),
+    "sine_2hz": ("sine-steer-2hz", 0.025, 2.5, 40 / 3.6),
+    "step_steer": ("step-steer", 0.025, 2.5, 50 / 3.6),
+}
+
+#: Run kinds of :func:`make_vehicle_tests`.
+RUN_KINDS = ("braking", "hard-braking", "locked-braking", "drive-off", "coast-down", "sine-steer", "sine-steer-2hz",
+             "step-steer")
+
+
 def _inputs(kind, duration_s, step_s):
     t = np.round(np.arange(0.0, duration_s + 0.5 * step_s, step_s), 10)
     steer = np.zeros_like(t)
     torque = None
+    ramp = np.clip((t - 0.5) / 0.3, 0.0, 1.0)
     if kind == "braking":     # 260 / 170 N m per front / rear wheel (about 0.2 g), ramped in over 0.3 s at 0.5 s
-        ramp = np.clip((t - 0.5) / 0.3, 0.0, 1.0)
         torque = np.array([-260.0 * ramp, -260.0 * ramp, -170.0 * ramp, -170.0 * ramp])
+    elif kind == "hard-braking":   # 420 / 280 N m: near the friction limit of the snow, wheels slipping hard
+        torque = np.array([-420.0 * ramp, -420.0 * ramp, -280.0 * ramp, -280.0 * ramp])
+    elif kind == "locked-braking":  # 1500 / 1000 N m in 0.15 s: the wheels lock (brake >> friction torque)
+        fast = np.clip((t - 0.5) / 0.15, 0.0, 1.0)
+        torque = np.array([-1500.0 * fast, -1500.0 * fast, -1000.0 * fast, -1000.0 * fast])
+    elif kind == "drive-off":     # front-wheel drive, 300 N m per front wheel
+        torque = np.array([300.0 * ramp, 300.0 * ramp, 0.0 * ramp, 0.0 * ramp])
     elif kind == "sine-steer":   # 3 deg road-wheel angle, 1 Hz, from 0.5 s, coasting
         steer = np.where(t >= 0.5, 3.0 * np.sin(2 * np.pi * (t - 0.5)), 0.0)
+    elif kind == "sine-steer-2hz":   # 2 deg, 2 Hz
+        steer = np.where(t >= 0.5, 2.0 * np.sin(4 * np.pi * (t - 0.5)), 0.0)
+    elif kind == "step-steer":   # 2 deg, ramped in over 0.1 s at 0.5 s
+        steer = 2.0 * np.clip((t - 0.5) / 0.1, 0.0, 1.0)
     elif kind != "coast-down":
-        raise ValueError(f"unknown run kind {kind!r}; one of braking, coast-down, sine-steer")
+        raise ValueError(f"unknown run kind {kind!r}; one of {', '.join(RUN_KINDS)}")
     return t, steer, torque
 
 
@@ -59,7 +89,9 @@ def make_vehicle_tests(out_dir, hidden="snow_braking", hidden_params=None, *, ba
     base : str
         Base model of the truth.
     runs : mapping, optional
-        ``name -> (kind, snow depth [m], duration [s])``, default :data:`DEFAULT_RUNS`.
+        ``name -> (kind, snow depth [m], duration [s])`` or ``(..., initial speed [m/s])``, default
+        :data:`DEFAULT_RUNS` (:data:`HETEROGENEOUS_RUNS`: every run a different manoeuvre); kinds
+        :data:`RUN_KINDS`.
     seed : int
         Noise seed.
     """
@@ -71,7 +103,9 @@ def make_vehicle_tests(out_dir, hidden="snow_braking", hidden_params=None, *, ba
     out_dir.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(seed)
     paths = []
-    for name, (kind, depth, duration) in (runs or DEFAULT_RUNS).items():
+    for name, spec in (runs or DEFAULT_RUNS).items():
+        kind, depth, duration = spec[:3]
+        speed = float(spec[3]) if len(spec) > 3 else speed_mps
         cond = Condition(tire_set, snow, depth)
         truth = model_builder(base)(cond)
         if hidden is not None:
@@ -79,7 +113,7 @@ def make_vehicle_tests(out_dir, hidden="snow_braking", hidden_params=None, *, ba
             truth = truth.with_effect(effect).with_parameters(
                 {f"{hidden}.{k}": v for k, v in (hidden_params or {}).items()})
         t, steer, torque = _inputs(kind, duration, step_s)
-        maneuver = ReplayInputs.from_series(t, steer, torque, initial_speed_mps=speed_mps, step_s=step_s)
+        maneuver = ReplayInputs.from_series(t, steer, torque, initial_speed_mps=speed, step_s=step_s)
         result = simulate(maneuver, tire=truth, contributions=False)
         if not result.success:
             raise RuntimeError(f"synthetic run {name} failed: {result.message}")
@@ -94,7 +128,7 @@ def make_vehicle_tests(out_dir, hidden="snow_braking", hidden_params=None, *, ba
             for w, series in zip(("FL", "FR", "RL", "RR"), torque):
                 columns[f"torque_{w}_Nm"] = np.interp(result.t, t, series)
         truth_text = {"base": base, "hidden_effect": hidden, "hidden_params": dict(hidden_params or {}),
-                      "run": kind, "snow_depth_m": depth, "speed_mps": speed_mps, "sensor_noise": SENSOR_NOISE,
+                      "run": kind, "snow_depth_m": depth, "speed_mps": speed, "sensor_noise": SENSOR_NOISE,
                       "seed": seed}
         comment = ("SYNTHETIC vehicle test generated by vehsim.analysis.vehicle_synthetic, not a measurement.\n"
                    f"truth: {json.dumps(truth_text)}")

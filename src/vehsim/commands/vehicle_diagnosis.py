@@ -103,8 +103,6 @@ def _candidates(args):
 def _run_diagnose_vehicle(args):
     from ..analysis.vehicle_diagnosis import diagnose_vehicle
     tests = _load_tests(args)
-    if len(tests) < 2:
-        raise _user_error("diagnose-vehicle cross-validates by holding out whole runs: give at least 2 runs")
     result = diagnose_vehicle(tests, args.base, _candidates(args), args.effect, base_params=_params(args),
                               folds=args.folds, starts=args.starts, progress=show_progress(args))
     payload = _clean(result.to_dict())
@@ -112,13 +110,17 @@ def _run_diagnose_vehicle(args):
     if args.json:
         print(text)
         return 0
+    transfer = result.base_transfer_cv_rmse
     print(f"base {result.base}: RMS {result.base_fit.rmse:.3g}, CV {result.base_cv_rmse:.3g} x sensor noise "
-          f"({result.n_runs} runs, {result.n_folds} folds by run, {result.replays} replays, {result.seconds:.0f} s)")
+          f"({result.n_runs} runs, {result.n_folds} folds of time blocks within the runs, {result.replays} replays, "
+          f"{result.seconds:.0f} s)" + (f"; transfer to an unseen run (leave one run out) {transfer:.3g}"
+                                         if transfer is not None else ""))
     for r in result.candidates:
         mark = ("*" if r["explains"] else " " if r["significance"] == "no" else
                 "?" if "borderline" in (r["significance"], r["explanation"], r["plausibility"]) else "~")
         params = ", ".join(f"{k} = {v:.3g}" for k, v in r["params"].items())
-        print(f" {mark} {r['effect']:<22} RMS {r['rmse']:.3g}  CV {r['cv_rmse']:.3g}  {params}")
+        other = f"  transfer {r['transfer_cv_rmse']:.3g}" if r.get("transfer_cv_rmse") is not None else ""
+        print(f" {mark} {r['effect']:<22} RMS {r['rmse']:.3g}  CV {r['cv_rmse']:.3g}{other}  {params}")
     for s in result.skipped:
         print(f"   skipped {s['effect']}: {s['reason']}")
     print(result.verdict)
@@ -159,9 +161,10 @@ def register(subparsers):
     p.set_defaults(func=_run_fit_vehicle, outputs={"out": "json"})
 
     p = subparsers.add_parser("diagnose-vehicle", help="find the tire effect missing from a model, from vehicle tests",
-                              description="Try candidate effects on the base model, cross-validate by holding out "
-                                          "whole runs, name one only when significant.")
+                              description="Try candidate effects on the base model, cross-validate on time blocks "
+                                          "held out within every run, name one only when significant.")
     _common(p)
-    p.add_argument("--folds", type=Count(2), default=None, help="most folds (default 6; one run per fold below that)")
+    p.add_argument("--folds", type=Count(2), default=None,
+                   help="cross-validation folds of time blocks within every run (default 5)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_run_diagnose_vehicle, outputs={"out": "json"})

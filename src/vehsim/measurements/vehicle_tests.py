@@ -204,7 +204,27 @@ def _check_time_base(data, source):
                                f"step is {step:.3g} s); a replay needs continuous inputs: split the run there")
 
 
-def _check_wheel_speeds(data, radius_m, source):
+#: A wheel is free rolling where its net torque is below this [N m] (or 5 % of its peak): there
+#: ``R_e omega ~ speed`` whatever the tire, so the unit check of the wheel speeds looks only there.
+FREE_ROLLING_TORQUE_NM = 30.0
+
+
+def free_rolling(data, torque, wheel: int) -> np.ndarray:
+    """Samples where wheel ``wheel`` rolls freely: the car moves (> 2 m/s) and the wheel's net torque
+    is below :data:`FREE_ROLLING_TORQUE_NM` or 5 % of its peak (every moving sample of a coasting run)."""
+    moving = np.asarray(data["speed_mps"], float) > 2.0
+    if torque is None:
+        return moving
+    tq = np.abs(torque[wheel])
+    return moving & (tq <= max(FREE_ROLLING_TORQUE_NM, 0.05 * float(tq.max())))
+
+
+def _check_wheel_speeds(data, radius_m, source, torque=None):
+    """Wheel speeds in rad/s: the median of ``R_e omega / speed`` over the wheel's free-rolling
+    samples (:func:`free_rolling`) must be near 1. A locked or spinning wheel (braking, drive-off)
+    is far from 1 and is not a unit error, so those samples are not looked at; a run without free
+    rolling samples is checked on the 90th percentile of the ratio over the moving ones (the
+    fastest turning, nearest to free rolling under braking)."""
     present = [c for c in WHEEL_SPEED_COLUMNS if c in data.columns]
     if not present:
         return
@@ -215,11 +235,15 @@ def _check_wheel_speeds(data, radius_m, source):
     moving = v > 2.0
     if not moving.any():
         return
-    for c in present:
+    for i, c in enumerate(present):
         w = np.asarray(data[c], float)
         if not np.all(np.isfinite(w)):
             raise MeasurementError(f"{source}: {c} has non-finite values")
-        ratio = float(np.median(radius_m * w[moving] / v[moving]))
+        free = free_rolling(data, torque, i)
+        if free.sum() >= 5:
+            ratio, where = float(np.median(radius_m * w[free] / v[free])), "free-rolling"
+        else:
+            ratio, where = float(np.percentile(radius_m * w[moving] / v[moving], 90)), "moving (90th percentile)"
         if 0.7 <= ratio <= 1.3:
             continue
         hints = {60 / (2 * np.pi): "rpm (rad/s = rpm * 2 pi / 60)", 180 / np.pi: "deg/s (convert to rad/s)",
@@ -227,7 +251,8 @@ def _check_wheel_speeds(data, radius_m, source):
         hint = next((h for k, h in hints.items() if 0.8 * k <= ratio <= 1.25 * k), None)
         if ratio < 0:
             hint = "a mirrored sign (forward rolling is > 0)"
-        raise MeasurementError(f"{source}: {c} times the rolling radius is {ratio:.3g} x the speed (should be ~1)"
+        raise MeasurementError(f"{source}: {c} times the rolling radius is {ratio:.3g} x the speed on its {where} "
+                               "samples (should be ~1)"
                                + (f": that looks like {hint}" if hint else "; give rad/s of the wheel spin"))
 
 
@@ -362,7 +387,7 @@ def read_vehicle_test(path, overrides=None, *, noise=None, exclude_invalid: bool
     _check_time_base(data, source)
     torque = vehicle_test_columns(data, conditions, source)
     data, torque = _until_standstill(data, torque)
-    _check_wheel_speeds(data, vehicle.wheel_radius_m, source)
+    _check_wheel_speeds(data, vehicle.wheel_radius_m, source, torque)
     estimated = {}
     for c in data.compared:
         given = (noise or {}).get(c, conditions.get(f"noise_{c}"))

@@ -112,9 +112,25 @@ def wheel_load_law(Fz_static, dFz_dax, dFz_day, ax_filtered, ay_filtered):
 
 @law
 def wheel_spin_law(drive, brake, omega, omega_reg, radius_m, Fx_shear, inertia_kgm2):
-    """``(domega/dt, applied brake torque)``: ``I_w dw/dt = T_drive - T_brake tanh(w / w_reg) - R Fx``."""
-    brake_applied = brake * np.tanh(omega / omega_reg)
-    return (drive - brake_applied - radius_m * Fx_shear) / inertia_kgm2, brake_applied
+    r"""``(domega/dt, applied brake torque)``: ``I_w dw/dt = T_drive - T_applied - R Fx``.
+
+    The brake is a Coulomb friction that can hold the wheel::
+
+        T_free    = T_drive - R Fx                          (torque turning the wheel without the brake)
+        T_applied = s T_b + (1 - |s|) clip(T_free, -T_b, T_b),    s = tanh(omega / omega_reg)
+
+    A rolling wheel (``|omega| >> omega_reg``) gets the full brake against its rotation. A wheel at
+    standstill is *held* (``domega/dt = 0`` at ``omega = 0``, and ``omega = 0`` attracts) while the
+    brake torque exceeds the friction torque ``|T_free|``, and is released (spins up by
+    ``|T_free| - T_b``) once it falls below: a locked-wheel stop keeps the wheel at 0 rad/s, as a
+    real one does, where ``T_b tanh(omega / omega_reg)`` alone let it creep at ``omega_reg
+    atanh(|T_free| / T_b)`` (0.05 rad/s for 1500 N m against 390 N m of friction torque). Continuous
+    in all inputs; away from ``omega = 0`` it is the smooth ``tanh`` law.
+    """
+    s = np.tanh(omega / omega_reg)
+    free = drive - radius_m * Fx_shear
+    brake_applied = s * brake + (1.0 - np.abs(s)) * clip(free, -brake, brake)
+    return (free - brake_applied) / inertia_kgm2, brake_applied
 
 
 @law

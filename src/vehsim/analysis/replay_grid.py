@@ -1,0 +1,200 @@
+r"""Replays on a fixed time grid: the replay error as a smooth function of the tire parameters.
+
+An adaptive solver (LSODA) chooses its steps, orders and corrector iterations from error tests,
+so its solution jumps by about ``rtol`` whenever a parameter or a last bit of the input tips one
+of those decisions; a forward difference divides that jump by its step and a fold refit walks on
+it. On the shipped vehicle set that made the numpy and numba replays of a diagnosis drift apart
+(issue 14). :func:`replay_on_grid` integrates the same right-hand side (either engine) with a
+linearly implicit Rosenbrock method on a fixed grid aligned with the input samples: no step
+control, no iteration, so the replay is a smooth, deterministic function of the parameters and
+the inputs, and differences at any step above the rounding level are clean.
+
+The method is ROS2 (Verwer, Spee, Blom & Hundsdorfer, SIAM J. Sci. Comput. 20, 1999),
+second order, L-stable (the stiff wheel-spin modes, up to ~10^4 1/s for a locked wheel, are
+damped at any step), written for the non-autonomous system by carrying time as a state::
+
+    W = I - gamma h J,   gamma = 1 + 1/sqrt(2)
+    W k1 = f(t, y) + gamma h f_t
+    W k2 = f(t + h, y + h k1) - 2 k1 - gamma h f_t
+    y(t + h) = y + h (3 k1 + k2) / 2
+
+with ``J`` the right-hand side's Jacobian (central differences, :data:`JAC_STEP`) and ``f_t`` the
+time derivative of the inputs over the step (a difference over half a step: the inputs are linear
+between their samples). The step is the input sample step divided by :data:`SUBSTEPS`; the
+integration error at the default (5 ms on 10 ms samples) is measured against LSODA at rtol
+1e-9 in ``benchmarks/vehicle_verdicts.py`` and documented in docs/vehicle-diagnosis.md.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["replay_on_grid", "SUBSTEPS", "GAMMA"]
+
+#: Integration steps per input sample (5 ms on 10 ms samples).
+SUBSTEPS = 2
+#: Steps per input sample of a run whose wheels lock or spin (:func:`grid_substeps`): the held
+#: wheel's stick law is stiff (~5000 1/s) and switches; at 5 ms ROS2 chatters (the shipped-style
+#: locked-wheel stop replayed at 18x the noise), from 1.25 ms on it holds the wheel at 0 as LSODA
+#: does (0.785 against LSODA's 0.781 x the noise).
+LOCKED_SUBSTEPS = 8
+#: ROS2's gamma, 1 + 1/sqrt(2) (L-stable).
+GAMMA = 1.0 + 1.0 / np.sqrt(2.0)
+
+
+#: Relative step of the Jacobian's central differences, ``JAC_STEP * max(|y_j|, 1)``: its rounding
+#: error (~eps / JAC_STEP = 2e-11 relative) is far below the engines' forward-difference rule's
+#: (~sqrt(eps) = 1.5e-8), which reached the replay and its sensitivities; the truncation error
+#: (~JAC_STEP^2) is smooth in the parameters and only changes ROS2's error constant (a W-method).
+JAC_STEP = 1e-5
+
+
+def central_jacobian(fun, t, y):
+    """``d fun / d y`` by central differences in one vectorised call (the numpy engine's)."""
+    h = JAC_STEP * np.maximum(np.abs(y), 1.0)
+    Y = np.concatenate([y[:, None] + np.diag(h), y[:, None] - np.diag(h)], axis=1)
+    F = fun(t, Y)
+    n = y.size
+    return (F[:, :n] - F[:, n:]) / (2.0 * h)
+
+
+def _system(test, tire, engine):
+    from ..vehicle.compiled import select_engine
+    from ..vehicle.road import resolve_road
+    from ..vehicle.two_track import TwoTrackSystem
+    resolved = resolve_road(None, tire)
+    prepared = test.maneuver.prepare(test.vehicle, resolved)
+    system = TwoTrackSystem(test.vehicle, resolved, prepared)
+    compiled = select_engine(engine, system)
+    if compiled is None:
+        def f(t, y):
+            return system.evaluate(t, y)
+
+        def jac(t, y):
+            return central_jacobian(system.evaluate, t, y)
+        name = "numpy"
+    else:
+        f, jac, name = compiled, compiled, "numba"
+    return system, prepared, f, jac, name
+
+
+def _ros2_numpy(f, jac, y, step, n_out, substeps, gamma):
+    """The ROS2 loop in Python (numpy engine): states (n, n_out) and the number of good samples."""
+    n = y.size
+    h = step / substeps
+    eye = np.eye(n)
+    Y = np.empty((n, n_out))
+    Y[:, 0] = y
+    for k in range(1, n_out):
+        for j in range(substeps):
+            t = (k - 1) * step + j * h
+            f0 = f(t, y)
+            ft = (f(t + 0.5 * h, y) - f0) / (0.5 * h)
+            W = eye - gamma * h * jac(t, y)
+            k1 = np.linalg.solve(W, f0 + gamma * h * ft)
+            k2 = np.linalg.solve(W, f(t + h, y + h * k1) - 2.0 * k1 - gamma * h * ft)
+            y = y + h * (1.5 * k1 + 0.5 * k2)
+        if not np.all(np.isfinite(y)):
+            return Y, k
+        Y[:, k] = y
+    return Y, n_out
+
+
+_COMPILED_LOOP = []
+
+
+def _ros2_compiled():
+    """The same loop compiled with numba, calling the compiled right-hand side and Jacobian."""
+    if _COMPILED_LOOP:
+        return _COMPILED_LOOP[0]
+    import numba
+
+    @numba.njit(error_model="numpy")
+    def loop(rhs, P, y0, step, n_out, substeps, gamma, jac_step):
+        n = y0.shape[0]
+        h = step / substeps
+        Y = np.empty((n, n_out))
+        y = y0.copy()
+        Y[:, 0] = y
+        f0 = np.empty(n)
+        fh = np.empty(n)
+        f1 = np.empty(n)
+        J = np.empty((n, n))
+        yp = np.empty(n)
+        fp = np.empty(n)
+        fm = np.empty(n)
+        for k in range(1, n_out):
+            for j in range(substeps):
+                t = (k - 1) * step + j * h
+                rhs(t, y, P, f0)
+                rhs(t + 0.5 * h, y, P, fh)
+                for c in range(n):            # central differences, as central_jacobian
+                    hc = jac_step * max(abs(y[c]), 1.0)
+                    yp[:] = y
+                    yp[c] = y[c] + hc
+                    rhs(t, yp, P, fp)
+                    yp[c] = y[c] - hc
+                    rhs(t, yp, P, fm)
+                    for r in range(n):
+                        J[r, c] = (fp[r] - fm[r]) / (2.0 * hc)
+                W = np.eye(n) - gamma * h * J
+                ft = (fh - f0) / (0.5 * h)
+                k1 = np.linalg.solve(W, f0 + gamma * h * ft)
+                rhs(t + h, y + h * k1, P, f1)
+                k2 = np.linalg.solve(W, f1 - 2.0 * k1 - gamma * h * ft)
+                y = y + h * (1.5 * k1 + 0.5 * k2)
+            for i in range(n):
+                if not np.isfinite(y[i]):
+                    return Y, k
+            Y[:, k] = y
+        return Y, n_out
+    _COMPILED_LOOP.append(loop)
+    return loop
+
+
+def grid_substeps(test) -> int:
+    """Steps per input sample for ``test``: :data:`LOCKED_SUBSTEPS` when a wheel is measured far from
+    free rolling (``R_e omega / speed`` outside 0.7-1.3 while the car moves above 2 m/s: locked or
+    spinning), or, without wheel speeds, when a wheel torque exceeds the static friction torque
+    ``R_e F_z`` of mu = 1; else :data:`SUBSTEPS`. Decided from the measurements alone, so the grid,
+    and with it the smoothness of the replay in the parameters, does not depend on the parameters."""
+    from ..measurements.vehicle_tests import WHEEL_SPEED_COLUMNS
+    v = test.vehicle
+    speed = np.asarray(test.data["speed_mps"], float)
+    moving = speed > 2.0
+    columns = [c for c in WHEEL_SPEED_COLUMNS if c in test.data.columns]
+    if columns and moving.any():
+        ratio = np.array([v.wheel_radius_m * np.asarray(test.data[c], float)[moving] / speed[moving] for c in columns])
+        return LOCKED_SUBSTEPS if bool(np.any((ratio < 0.7) | (ratio > 1.3))) else SUBSTEPS
+    if test.torque is not None:
+        limit = v.wheel_radius_m * np.asarray(v.static_wheel_loads_N, float)[:, None]
+        return LOCKED_SUBSTEPS if bool(np.any(np.abs(test.torque) > limit)) else SUBSTEPS
+    return SUBSTEPS
+
+
+def replay_on_grid(test, tire, *, engine: str = "auto", substeps: int | None = None):
+    """Replay ``test`` with ``tire`` on the fixed ROS2 grid (module docstring), ``substeps`` steps
+    per input sample (default :func:`grid_substeps`).
+
+    Returns a :class:`~vehsim.vehicle.SimulationResult` on the output samples of the input grid
+    (``attrs["engine"]`` and ``attrs["method"] = "ros2-grid"``); ``success`` is False with the
+    time of the first non-finite state.
+    """
+    from ..vehicle.simulate import finish_result, run_attrs
+    system, prepared, f, jac, name = _system(test, tire, engine)
+    substeps = grid_substeps(test) if substeps is None else int(substeps)
+    step = float(prepared.step_s)
+    n_out = len(prepared.steer_rad)
+    y0 = system.initial_state(prepared.initial_speed_mps)
+    if name == "numba":
+        Y, good = _ros2_compiled()(f._rhs, f.arrays[0], y0, step, n_out, substeps, GAMMA, JAC_STEP)
+    else:
+        Y, good = _ros2_numpy(f, jac, y0, step, n_out, substeps, GAMMA)
+    ok, message = good == n_out, "fixed grid: integrated to the end"
+    if not ok:
+        message = f"fixed grid: non-finite state at t = {good * step:.4g} s"
+    Y = Y[:, :good]
+    t_out = np.arange(good) * step
+    attrs = run_attrs(prepared, test.vehicle, tire, None, "ros2-grid", step / substeps, 0.0)
+    attrs["engine"] = name
+    return finish_result(system, prepared, t_out, Y, {}, ok, message, attrs, contributions=False)
