@@ -252,13 +252,17 @@ def _short(test, seconds, seed=None):
 
 @pytest.fixture(scope="module")
 def small_set_verdicts(shipped):
-    """One small set (the two braking runs, 1.6 s) diagnosed on both engines, as read and perturbed."""
+    """One small set (the two braking runs, 1.6 s; the base's parameters held at Table 5.1/5.2, so
+    only each candidate's own is fitted) diagnosed on both engines and with perturbed inputs
+    (benchmarks/vehicle_verdicts.py does the shipped and heterogeneous sets)."""
+    from vehsim.analysis.candidates import Condition, model_builder
     brakes = [t for t in shipped if t.kind == "braking"]
+    held = {k: v for k, (v, _) in model_builder("double")(Condition(*brakes[0].condition)).fit_parameters().items()}
     out = {}
-    for engine in ("numba", "numpy"):
-        for seed in (None, 3):
-            runs = [_short(t, 1.6, None if seed is None else seed + i) for i, t in enumerate(brakes)]
-            out[engine, seed] = diagnose_vehicle(runs, "double", CANDIDATES, starts=1, engine=engine).to_dict()
+    for engine, seed in (("numba", None), ("numba", 3), ("numpy", None)):   # numpy: ~30x slower, once
+        runs = [_short(t, 1.6, None if seed is None else seed + i) for i, t in enumerate(brakes)]
+        out[engine, seed] = diagnose_vehicle(runs, "double", CANDIDATES, base_params=held, fit_base=False, starts=1,
+                                             engine=engine).to_dict()
     return out
 
 
