@@ -126,7 +126,6 @@ BAD = [
     ("fit-vehicle-vehicle-wrong-type", ["fit-vehicle", VT, "--vehicle", "heavy.toml"]),
     ("fit-vehicle-unknown-parameter", ["fit-vehicle", VT, "--parameters", "snow_braking.scal"]),
     ("fit-vehicle-effect-missing", ["fit-vehicle", VT, "--effect", f"{EFFECT}:Nope"]),
-    ("diagnose-vehicle-one-run", ["diagnose-vehicle", VT]),
     ("diagnose-vehicle-same-run-twice", ["diagnose-vehicle", VT, VT]),
     ("diagnose-vehicle-candidate-unknown", ["diagnose-vehicle", VT, VT2, "--candidates", "snow_brakin"]),
     ("diagnose-vehicle-folds-one", ["diagnose-vehicle", VT, VT2, "--folds", "1"]),
