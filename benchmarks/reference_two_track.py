@@ -7,8 +7,9 @@ steer, the low-speed regularised slips
     slip_ratio = (R omega - v_xw) / sqrt(max(v_xw, R omega)^2 + v_reg^2)       Eq. (4.3)
     slip_angle = arctan(v_yw / sqrt(v_xw^2 + v_reg^2))                         Eq. (4.4)
 
-the smooth brake law ``T_b tanh(omega / omega_reg)``, and the wheel spin driven by the contact
-shear only (``I_w domega/dt = -T_b tanh(omega / omega_reg) - R (Fx - Fx_resist)``, where
+the brake law that holds a wheel at standstill (``T_applied = s T_b + (1 - |s|) clip(T_free, -T_b,
+T_b)``, ``s = tanh(omega / omega_reg)``, ``T_free = -R (Fx - Fx_resist)``), and the wheel spin driven
+by the contact shear only (``I_w domega/dt = T_free - T_applied``, where
 ``Fx_resist`` is the part of Fx from the motion-resistance effects such as snow braking, which
 act through the axle). It is written the way one would
 first write it: a Python loop over the four wheels, scalar ``math`` for the kinematics, and the
@@ -106,8 +107,13 @@ class PlainTwoTrack:
                 Fy += float(fy)
                 if is_motion_resistance(self.tire.effect(name)):  # snow compaction: on the axle, not the spin
                     Fx_resist += float(fx)
-            brake = self.brake_torque_Nm[i] * math.tanh(omega / v.brake_smoothing_radps) if braking else 0.0
-            domega[i] = (-brake - R * (Fx - Fx_resist)) / v.wheel_inertia_kgm2
+            # Coulomb brake that can hold the wheel: full brake while rolling, the friction torque
+            # (clipped to the brake torque) at standstill, blended by tanh(omega / omega_reg)
+            free = -R * (Fx - Fx_resist)
+            brake_max = self.brake_torque_Nm[i] if braking else 0.0
+            spin = math.tanh(omega / v.brake_smoothing_radps)
+            brake = spin * brake_max + (1.0 - abs(spin)) * min(max(free, -brake_max), brake_max)
+            domega[i] = (free - brake) / v.wheel_inertia_kgm2
             # back to body axes
             Fxb = c * Fx - s * Fy
             Fyb = s * Fx + c * Fy
