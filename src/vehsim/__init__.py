@@ -15,8 +15,7 @@ is imported on first use, so ``import vehsim`` itself loads no numerical library
 """
 
 from ._lazy import attach
-
-__version__ = "0.1.0"
+from ._version import __version__
 
 #: (section of docs/api.md, module, names): where each top-level name comes from.
 _API_SECTIONS = (

@@ -18,6 +18,8 @@ import os
 import signal
 import sys
 
+from ._version import __version__
+
 #: Modules of :mod:`vehsim.commands` that contribute sub-commands, in help order.
 COMMAND_MODULES = ("tires", "vehicle", "diagnosis", "vehicle_diagnosis", "importing", "vehicle_import", "sweep")
 
@@ -69,7 +71,6 @@ def build_parser() -> argparse.ArgumentParser:
     parser = Parser(
         prog="vehsim",
         description="Vehicle dynamics on winter roads: snow tire models, manoeuvres, diagnosis.")
-    from . import __version__
     parser.add_argument("--version", action="version", version=f"vehsim {__version__}")
     parser.add_argument("--debug", action="store_true",
                         help="show the Python traceback of an error (also VEHSIM_DEBUG=1), for bug reports")

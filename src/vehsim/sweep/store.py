@@ -71,6 +71,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from .._version import __version__
 from .cases import CaseResult
 from .spec import Case, SweepSpec
 
@@ -130,7 +131,6 @@ def _fsync_dir(path: Path) -> None:
 
 
 def _vehsim_version() -> str:
-    from .. import __version__
     return __version__
 
 
