@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import UserError
 from ..options import Count, name_list
 from .outputs import EFFECT_LIST, EFFECT_SPEC, INPUT_FILE, PARAMS_SOURCE
 
@@ -33,7 +34,6 @@ def _print_json(payload):
 
 
 def _user_error(message):
-    from ..cli import UserError
     return UserError(message)
 
 

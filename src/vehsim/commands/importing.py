@@ -7,13 +7,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..errors import UserError
 from .outputs import INPUT_FILE, PROFILE_SOURCE
 
 __all__ = ["register"]
 
 
 def _settings(pairs) -> dict:
-    from ..cli import UserError
     out = {}
     for pair in pairs or []:
         key, sep, value = pair.partition("=")
@@ -24,7 +24,6 @@ def _settings(pairs) -> dict:
 
 
 def _run_import(args):
-    from ..cli import UserError
     from ..measurements import MeasurementError, write_measurements
     from ..measurements.importers import import_rig_file
     from ..measurements.profiles import load_profile

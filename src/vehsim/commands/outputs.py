@@ -29,6 +29,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from ..errors import UserError
+
 __all__ = ["OUTPUT_KINDS", "InputFiles", "INPUT_FILE", "EFFECT_SPEC", "EFFECT_LIST", "PARAMS_SOURCE",
            "PROFILE_SOURCE", "check_outputs", "check_output_path", "figure_suffixes", "written_paths",
            "same_file"]
@@ -106,7 +108,6 @@ def figure_suffixes() -> tuple[str, ...]:
 
 
 def _user_error(message):
-    from ..cli import UserError
     return UserError(message)
 
 

@@ -9,6 +9,7 @@ import os
 import sys
 from pathlib import Path
 
+from ..errors import UserError
 from ..options import Count
 from ..sweep.spec import DEFAULT_MAX_CASES
 from .outputs import INPUT_FILE
@@ -66,7 +67,6 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from ..cli import UserError
     from ..sweep import load_spec, run_sweep
     from ..sweep.store import StoreLockedError
 

@@ -9,7 +9,7 @@ import sys
 
 import numpy as np
 
-from ..cli import UserError
+from ..errors import UserError
 from ..snow import SNOW_TYPES
 from ..tires import MODELS, TIRE_TYPES, make_tire
 from ..options import name_list

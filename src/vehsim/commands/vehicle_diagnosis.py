@@ -9,6 +9,7 @@ import json
 import math
 from pathlib import Path
 
+from ..errors import UserError
 from ..options import Count, name_list
 from .outputs import EFFECT_SPEC, INPUT_FILE, PARAMS_SOURCE
 from .progress import show_progress
@@ -17,7 +18,6 @@ __all__ = ["register"]
 
 
 def _user_error(message):
-    from ..cli import UserError
     return UserError(message)
 
 

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 from .outputs import INPUT_FILE, PROFILE_SOURCE
 
+from ..errors import UserError
+
 __all__ = ["register"]
 
 
 def _run(args):
-    from ..cli import UserError
     from ..measurements import MeasurementError
     from ..measurements.vehicle_import import import_vehicle_log, load_vehicle_map
     from .importing import _settings
