@@ -9,7 +9,8 @@ Names are imported on first use (see :mod:`vehsim._lazy`). The function ``ladder
 from .._lazy import attach
 
 _EXPORTS = {
-    **dict.fromkeys(("fit_model", "FitProblem", "FitResult", "noise_floor"), ".fit"),
+    **dict.fromkeys(("fit_model", "FitProblem", "FitResult"), ".fit"),
+    **dict.fromkeys(("noise_floor",), ".noise"),
     **dict.fromkeys(("residual_regions", "residual_structure", "plot_fit", "plot_residuals"), ".residuals"),
     **dict.fromkeys(("diagnose", "Diagnosis"), ".diagnosis"),
     **dict.fromkeys(("Ladder", "plot_ladder"), ".ladder"),

@@ -29,6 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .noise import noise_floor
+
 __all__ = ["DEFAULT_MAX_FIT_SAMPLES", "Reduction", "plan_reduction", "reduced_problem", "block_length",
            "robust_scale", "check_max_samples"]
 
@@ -110,5 +112,4 @@ def block_length(n_rows: int, reduction: Reduction | None, length: int = 10) -> 
 
 def robust_scale(data) -> float:
     """``f_scale`` of the robust losses from all rows: twice the noise floor of the measured force."""
-    from .fit import noise_floor
     return max(2.0 * noise_floor(data.measured_force, data.sweep_ids()), 1e-3)

@@ -43,8 +43,8 @@ from scipy import stats
 
 from .candidates import Condition, add_candidates, applicable_candidates, get_candidates, model_builder
 from .diagnosis import _without_effect, f_test_p, separation_advice, signature_separator
+from .noise import noise_floor
 from .verdict import candidate_loop, judge, plausible_bounds
-from .fit import noise_floor
 from .vehicle_fit import VehicleFitProblem, refit_chord, result_from, screen_parameters, solve_vehicle
 
 __all__ = ["diagnose_vehicle", "VehicleDiagnosis", "run_folds", "run_blocks", "vehicle_variety",
