@@ -31,7 +31,7 @@ from typing import Mapping
 
 import numpy as np
 
-from .schema import MeasurementError, _parse_numeric, _suggest
+from .helpers import MeasurementError, level_ids, parse_numeric, suggest
 
 __all__ = ["Convention", "CONVENTIONS", "CONVENTION_NAMES", "get_convention", "kappa_to_practical_slip",
            "tire_to_vehsim", "check_tire_convention", "vehicle_to_vehsim", "check_vehicle_convention",
@@ -93,7 +93,7 @@ def get_convention(name) -> Convention:
     try:
         return CONVENTIONS[str(name)]
     except KeyError:
-        raise MeasurementError(f"unknown convention {name!r}{_suggest(str(name), CONVENTION_NAMES)}; "
+        raise MeasurementError(f"unknown convention {name!r}{suggest(str(name), CONVENTION_NAMES)}; "
                                f"choose one of {', '.join(CONVENTION_NAMES)} (docs/conventions.md)") from None
 
 
@@ -139,7 +139,7 @@ def tire_to_vehsim(raw: Mapping, convention="vehsim") -> tuple[dict, tuple[str, 
 
     def flip(column, sign, why):
         if sign < 0 and column in out:
-            out[column] = -_parse_numeric(out[column])[0]
+            out[column] = -parse_numeric(out[column])[0]
             done.append(f"{column} = -{column} ({why})")
 
     flip("Fz_N", conv.fz_sign, "z down: a load is negative")
@@ -149,7 +149,7 @@ def tire_to_vehsim(raw: Mapping, convention="vehsim") -> tuple[dict, tuple[str, 
          else "alpha of the opposite sign: Fy = +C_alpha alpha")
     flip("Fx_N", conv.fx_sign, conv.title)
     if conv.kappa_slip and "slip_ratio" in out:
-        out["slip_ratio"] = kappa_to_practical_slip(_parse_numeric(out["slip_ratio"])[0])
+        out["slip_ratio"] = kappa_to_practical_slip(parse_numeric(out["slip_ratio"])[0])
         done.append("slip_ratio: SAE/ISO slip ratio kappa -> Eq. (4.3) practical slip "
                     "(braking: s = kappa, traction: s = kappa/(1+kappa))")
     return out, tuple(f"{conv.name} -> vehsim: {d}" for d in done)
@@ -201,9 +201,8 @@ def longitudinal_slope(slip, Fx, sweeps) -> tuple[float, float]:
 
 
 def _load_groups(Fz):
-    from .schema import _level_ids
     Fz = np.abs(np.asarray(Fz, float))
-    return _level_ids(np.where(np.isfinite(Fz), Fz, 0.0))
+    return level_ids(np.where(np.isfinite(Fz), Fz, 0.0))
 
 
 def check_tire_loads(Fz_converted, raw_lateral, convention, source: str) -> None:
@@ -304,7 +303,7 @@ def vehicle_to_vehsim(raw: Mapping, convention="vehsim") -> tuple[dict, tuple[st
     if conv.vehicle_sign < 0:
         for column in _VEHICLE_MIRRORED:
             if column in out:
-                out[column] = -_parse_numeric(out[column])[0]
+                out[column] = -parse_numeric(out[column])[0]
                 done.append(f"{conv.name} -> vehsim: {column} = -{column} ({conv.title}: y right, z down)")
     return out, tuple(done)
 

@@ -26,7 +26,6 @@ the convention to pass (``check_convention=False`` switches that off).
 
 from __future__ import annotations
 
-import difflib
 from dataclasses import dataclass, field
 from typing import Mapping, Sequence
 
@@ -34,6 +33,10 @@ import numpy as np
 
 from ..snow import SNOW_TYPES, get_snow
 from ..tires.params import TIRE_TYPES
+from .conventions import check_tire_convention, check_tire_loads, tire_to_vehsim
+from .helpers import MeasurementError  # noqa: F401 - re-exported, vehsim.measurements.MeasurementError
+from .helpers import level_ids as _level_ids, parse_numeric as _parse_numeric
+from .helpers import rows_text as _rows_text, suggest as _suggest
 
 __all__ = [
     "COLUMNS", "REQUIRED_COLUMNS", "NUMERIC_COLUMNS", "TEST_TYPES", "COMPARED_COLUMN", "MeasurementError",
@@ -69,26 +72,6 @@ COMPARED_COLUMN = "compared"
 #: A lateral test whose largest |slip_angle_deg| is below this is taken for radians [deg]: a
 #: lateral sweep spans several degrees, and 0.6 rad = 34 deg is a large sweep in radians.
 RADIAN_SUSPICION_DEG = 0.6
-#: Rows listed in an error message before "... and N more".
-_MAX_ROWS_LISTED = 12
-
-
-class MeasurementError(ValueError):
-    """Measurement data that cannot be used as given; the message says what and how to fix it."""
-
-
-def _suggest(word: str, choices: Sequence[str]) -> str:
-    close = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.5)
-    if not close:
-        close = [c for c in choices if c.lower() == str(word).lower()]
-    return f" (did you mean {close[0]!r}?)" if close else ""
-
-
-def _rows_text(rows) -> str:
-    rows = list(rows)
-    shown = ", ".join(str(r) for r in rows[:_MAX_ROWS_LISTED])
-    more = f" and {len(rows) - _MAX_ROWS_LISTED} more" if len(rows) > _MAX_ROWS_LISTED else ""
-    return shown + more
 
 
 @dataclass(frozen=True)
@@ -136,18 +119,6 @@ class ValidationReport:
         lines += [f"  converted: {c}" for c in self.conversions]
         lines += [f"  note: {n}" for n in self.notes]
         return "\n".join(lines)
-
-
-def _level_ids(values: np.ndarray, rel_gap: float = 0.05, abs_gap: float = 1e-9) -> np.ndarray:
-    """Cluster a 1-D variable into levels: sorted values split where the gap exceeds ``rel_gap``
-    of the value (a rig holds a nominal load or speed within a few per cent)."""
-    order = np.argsort(values, kind="stable")
-    v = values[order]
-    gaps = np.diff(v) > np.maximum(rel_gap * np.abs(v[1:]), abs_gap)
-    ids_sorted = np.concatenate([[0], np.cumsum(gaps)])
-    ids = np.empty(len(values), dtype=int)
-    ids[order] = ids_sorted
-    return ids
 
 
 def _factorize(values) -> tuple[np.ndarray, np.ndarray]:
@@ -327,29 +298,6 @@ class TireMeasurements:
         return self.subset(mask)
 
 
-def _parse_numeric(values) -> tuple[np.ndarray, np.ndarray]:
-    """Column as float plus a mask of entries that are not numbers (text, empty)."""
-    arr = np.asarray(values)
-    if arr.dtype.kind in "fiub":
-        return arr.astype(float), np.zeros(arr.shape, dtype=bool)
-    if arr.dtype.kind == "U":                # vectorised: empty fields are not numbers, the rest parse
-        text = np.char.strip(arr)
-        empty = np.char.str_len(text) == 0
-        try:
-            out = np.where(empty, "nan", text).astype(float)
-            return np.where(empty, np.nan, out), empty
-        except ValueError:
-            pass                             # some text: find it value by value below
-    out = np.full(arr.shape, np.nan)
-    bad = np.zeros(arr.shape, dtype=bool)
-    for i, v in enumerate(arr.tolist()):     # parsing only, once per file
-        try:
-            out[i] = float(v.decode() if isinstance(v, bytes) else v)
-        except (TypeError, ValueError):
-            bad[i] = True
-    return out, bad
-
-
 def _text(values) -> np.ndarray:
     arr = np.asarray(values)
     if arr.dtype.kind == "S" or arr.dtype == object:
@@ -457,7 +405,6 @@ def validate_columns(raw: Mapping[str, Sequence], source: str = "<memory>", *,
     n = lengths["Fz_N"]
     if n == 0:
         raise MeasurementError(f"{source}: no data rows")
-    from .conventions import check_tire_convention, check_tire_loads, tire_to_vehsim
     duplicate = duplicate_rows(raw)
     file_raw = raw
     raw, conversions = tire_to_vehsim(raw, convention)

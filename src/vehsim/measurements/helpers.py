@@ -1,0 +1,74 @@
+"""What every measurement reader shares, in a leaf module: the error type and small column helpers.
+
+:class:`MeasurementError` is the one error of bad measurement data (tire rig, vehicle tests,
+imported rig files); :func:`suggest` names the nearest valid word, :func:`rows_text` lists row
+numbers, :func:`level_ids` clusters a nominal load or speed into levels and
+:func:`parse_numeric` reads a column of text as numbers.
+"""
+
+from __future__ import annotations
+
+import difflib
+from typing import Sequence
+
+import numpy as np
+
+__all__ = ["MeasurementError", "suggest", "rows_text", "level_ids", "parse_numeric", "MAX_ROWS_LISTED"]
+
+#: Rows listed in an error message before "... and N more".
+MAX_ROWS_LISTED = 12
+
+
+class MeasurementError(ValueError):
+    """Measurement data that cannot be used as given; the message says what and how to fix it."""
+
+
+def suggest(word: str, choices: Sequence[str]) -> str:
+    """`` (did you mean 'x'?)`` for the choice nearest to ``word`` (or equal but for case), else ``""``."""
+    close = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.5)
+    if not close:
+        close = [c for c in choices if c.lower() == str(word).lower()]
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def rows_text(rows) -> str:
+    """Row numbers for a message: the first ``MAX_ROWS_LISTED``, then ``and N more``."""
+    rows = list(rows)
+    shown = ", ".join(str(r) for r in rows[:MAX_ROWS_LISTED])
+    more = f" and {len(rows) - MAX_ROWS_LISTED} more" if len(rows) > MAX_ROWS_LISTED else ""
+    return shown + more
+
+
+def level_ids(values: np.ndarray, rel_gap: float = 0.05, abs_gap: float = 1e-9) -> np.ndarray:
+    """Cluster a 1-D variable into levels: sorted values split where the gap exceeds ``rel_gap``
+    of the value (a rig holds a nominal load or speed within a few per cent)."""
+    order = np.argsort(values, kind="stable")
+    v = values[order]
+    gaps = np.diff(v) > np.maximum(rel_gap * np.abs(v[1:]), abs_gap)
+    ids_sorted = np.concatenate([[0], np.cumsum(gaps)])
+    ids = np.empty(len(values), dtype=int)
+    ids[order] = ids_sorted
+    return ids
+
+
+def parse_numeric(values) -> tuple[np.ndarray, np.ndarray]:
+    """Column as float plus a mask of entries that are not numbers (text, empty)."""
+    arr = np.asarray(values)
+    if arr.dtype.kind in "fiub":
+        return arr.astype(float), np.zeros(arr.shape, dtype=bool)
+    if arr.dtype.kind == "U":                # vectorised: empty fields are not numbers, the rest parse
+        text = np.char.strip(arr)
+        empty = np.char.str_len(text) == 0
+        try:
+            out = np.where(empty, "nan", text).astype(float)
+            return np.where(empty, np.nan, out), empty
+        except ValueError:
+            pass                             # some text: find it value by value below
+    out = np.full(arr.shape, np.nan)
+    bad = np.zeros(arr.shape, dtype=bool)
+    for i, v in enumerate(arr.tolist()):     # parsing only, once per file
+        try:
+            out[i] = float(v.decode() if isinstance(v, bytes) else v)
+        except (TypeError, ValueError):
+            bad[i] = True
+    return out, bad
