@@ -1,6 +1,6 @@
-"""Fast CSV reading of tire measurements: numpy's C reader, one pass per column kind.
+"""CSV reading of tire measurements: the exact reader (the ``csv`` module) and a fast one (numpy's C reader).
 
-:func:`read_csv_arrays` gives the same columns as :func:`vehsim.measurements.io.read_csv_columns`
+:func:`read_csv_arrays` gives the same columns as :func:`read_csv_columns`
 (header first, ``#`` comment lines skipped, empty lines ignored) but as numpy arrays: ``float``
 for a column whose every value is a number, ``str`` otherwise. Reading 10^6 rows takes about 2 s
 instead of about 10 s for the ``csv`` module plus a Python float per value, and a fraction of its
@@ -8,7 +8,7 @@ memory (no Python string per field).
 
 The fast path covers plain files: no quote characters and no ``#`` after the header. Anything
 else (quoted fields, a trailing comment, rows with a different number of fields, a repeated
-column) goes to :func:`~vehsim.measurements.io.read_csv_columns`, which reads it exactly as
+column) goes to :func:`read_csv_columns`, which reads it exactly as
 before and gives its error messages.
 """
 
@@ -20,7 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["read_csv_arrays"]
+from .schema import COLUMNS, MeasurementError
+
+__all__ = ["read_csv_arrays", "read_csv_columns"]
 
 
 def _split_header(text: str):
@@ -102,12 +104,36 @@ def _fast(path: Path):
 def read_csv_arrays(path) -> dict[str, np.ndarray]:
     """Columns of a tire-measurement CSV as arrays (``float`` where every value is a number).
 
-    Same content as :func:`vehsim.measurements.io.read_csv_columns`, which this falls back to
+    Same content as :func:`read_csv_columns`, which this falls back to
     for files the fast path does not cover (and for every error message).
     """
     path = Path(path)
     fast = _fast(path)
     if fast is not None:
         return fast
-    from .io import read_csv_columns
     return read_csv_columns(path)
+
+
+def read_csv_columns(path, expected=None) -> dict[str, list[str]]:
+    """Columns of a CSV file as lists of strings (header row first; ``#`` lines are comments).
+
+    ``expected`` (column names) is what an empty file's message asks for; default the tire-rig header.
+    """
+    path = Path(path)
+    try:
+        with open(path, newline="", encoding="utf-8-sig") as f:
+            rows = [r for r in csv.reader(line for line in f if not line.lstrip().startswith("#")) if r]
+    except UnicodeDecodeError as exc:
+        raise MeasurementError(f"{path}: not a text (UTF-8) CSV file (byte {exc.start} cannot be decoded); "
+                               "give a .csv or .h5 measurement file") from None
+    if not rows:
+        raise MeasurementError(f"{path}: empty file, expected a header line {','.join(expected or COLUMNS)}")
+    header = [h.strip() for h in rows[0]]
+    duplicates = sorted({h for h in header if header.count(h) > 1})
+    if duplicates:
+        raise MeasurementError(f"{path}: repeated column(s) {duplicates}")
+    bad = [i + 2 for i, r in enumerate(rows[1:]) if len(r) != len(header)]
+    if bad:
+        raise MeasurementError(f"{path}: rows {bad[:12]} have a different number of fields than the "
+                               f"{len(header)}-column header (line numbers counting the header as 1)")
+    return {h: [r[j] for r in rows[1:]] for j, h in enumerate(header)}

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io.atomic import atomic_path
+from .csvfast import read_csv_arrays, read_csv_columns
 from .schema import COLUMNS, MeasurementError, TireMeasurements, one_row_per_combined_sample, validate_columns
 
 __all__ = ["read_measurements", "write_measurements", "read_csv_columns", "atomic_path", "HDF5_GROUP"]
@@ -23,31 +24,6 @@ __all__ = ["read_measurements", "write_measurements", "read_csv_columns", "atomi
 HDF5_GROUP = "tire_measurements"
 FORMAT = "vehsim-tire-measurements/1"
 _HDF5_SUFFIXES = (".h5", ".hdf5", ".hdf")
-
-
-def read_csv_columns(path, expected=None) -> dict[str, list[str]]:
-    """Columns of a CSV file as lists of strings (header row first; ``#`` lines are comments).
-
-    ``expected`` (column names) is what an empty file's message asks for; default the tire-rig header.
-    """
-    path = Path(path)
-    try:
-        with open(path, newline="", encoding="utf-8-sig") as f:
-            rows = [r for r in csv.reader(line for line in f if not line.lstrip().startswith("#")) if r]
-    except UnicodeDecodeError as exc:
-        raise MeasurementError(f"{path}: not a text (UTF-8) CSV file (byte {exc.start} cannot be decoded); "
-                               "give a .csv or .h5 measurement file") from None
-    if not rows:
-        raise MeasurementError(f"{path}: empty file, expected a header line {','.join(expected or COLUMNS)}")
-    header = [h.strip() for h in rows[0]]
-    duplicates = sorted({h for h in header if header.count(h) > 1})
-    if duplicates:
-        raise MeasurementError(f"{path}: repeated column(s) {duplicates}")
-    bad = [i + 2 for i, r in enumerate(rows[1:]) if len(r) != len(header)]
-    if bad:
-        raise MeasurementError(f"{path}: rows {bad[:12]} have a different number of fields than the "
-                               f"{len(header)}-column header (line numbers counting the header as 1)")
-    return {h: [r[j] for r in rows[1:]] for j, h in enumerate(header)}
 
 
 def _read_hdf5_columns(path) -> tuple[dict, dict]:
@@ -95,7 +71,6 @@ def read_measurements(path, *, exclude_invalid: bool = False, check_angle_unit: 
     if path.suffix.lower() in _HDF5_SUFFIXES:
         raw, meta = _read_hdf5_columns(path)
     else:
-        from .csvfast import read_csv_arrays
         raw, meta = read_csv_arrays(path), {}
     return validate_columns(raw, str(path), exclude_invalid=exclude_invalid,
                             check_angle_unit=check_angle_unit, meta=meta, convention=convention,
