@@ -31,7 +31,7 @@ import numpy as np
 
 from ..tires import TireGeometry, make_tire, wheel_kinematics
 from ..tires.characteristics import cornering_stiffness, longitudinal_slip_stiffness, peak_force
-from .spec import Case, SpecError
+from .case import Case, SpecError
 
 __all__ = ["CaseResult", "run_case", "run_cases", "run_maneuver_batch", "batch_key", "prepare_case",
            "tire_characteristics", "metric_unit", "tire_metric_names", "maneuver_metric_names", "TIRE_METRIC_NAMES"]

@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
-import hashlib
 import inspect
 import itertools
 import json
@@ -44,6 +43,8 @@ import numpy as np
 
 from ..snow import SNOW_TYPES
 from ..tires import MODELS, TIRE_TYPES, TireGeometry
+from .case import Case, SpecError
+from .cases import build_maneuver, prepare_case
 
 __all__ = [
     "KINDS",
@@ -70,10 +71,6 @@ _SWEEP_KEYS = {"name", "kind", "description"}
 _OUTPUT_KEYS = {"series"}
 _SUMMARY_KEYS = {"x", "group", "metrics"}
 _RANGE_KEYS = {"start", "stop", "num", "spacing"}
-
-
-class SpecError(ValueError):
-    """A sweep specification is invalid; the message names the place and the fix."""
 
 
 @dataclass(frozen=True)
@@ -215,46 +212,6 @@ def parameter_names(kind: str) -> list[str]:
 def _suggest(word: str, candidates) -> str:
     close = difflib.get_close_matches(word, list(candidates), n=1, cutoff=0.5)
     return f"; did you mean {close[0]!r}?" if close else ""
-
-
-# -- cases -------------------------------------------------------------------------------------
-def _canonical(value):
-    if isinstance(value, float) and value.is_integer() and abs(value) < 2**53:
-        return float(value)
-    return value
-
-
-@dataclass(frozen=True)
-class Case:
-    """One case of a sweep.
-
-    Parameters
-    ----------
-    index : int
-        Position in the spec's case order (0-based).
-    kind : str
-        ``"tire"`` or ``"maneuver"``.
-    params : mapping
-        Dotted parameter name -> value, only those the spec sets (defaults apply at run time).
-    series : tuple of str
-        Time series to record (``maneuver`` kind).
-    """
-
-    index: int
-    kind: str
-    params: Mapping[str, Any]
-    series: tuple[str, ...] = ()
-
-    @property
-    def key(self) -> str:
-        """Stable identity: SHA-1 of the kind and the sorted parameters (not of the index), so a
-        resumed or reordered sweep recognises the cases it has already run."""
-        text = json.dumps({"kind": self.kind, "params": {k: _canonical(v) for k, v in sorted(self.params.items())}},
-                          sort_keys=True, separators=(",", ":"))
-        return hashlib.sha1(text.encode()).hexdigest()[:20]
-
-    def params_json(self) -> str:
-        return json.dumps(dict(sorted(self.params.items())), sort_keys=True)
 
 
 @dataclass(frozen=True)
@@ -648,7 +605,6 @@ def parse_spec(text: str, source_name: str = "<spec>", check: bool = True,
         raise SpecError(f"{source_name}: [output] series applies to kind 'maneuver' sweeps only")
     known_series = _series_names()
     if series and known_series:     # a manoeuvre's own controller states (e.g. slip_integral_FL)
-        from .cases import build_maneuver
         draft = SweepSpec(name=name, kind=kind, base=base, grid=grid, explicit=tuple(explicit))
         for case in draft.distinct_cases(("maneuver.name",)):
             try:
@@ -756,7 +712,6 @@ def check_cases(spec: SweepSpec, source_name: str = "<spec>") -> None:
     SpecError
         Naming the first case whose parameters the models reject, and why.
     """
-    from .cases import prepare_case
 
     seen: dict[str, str | None] = {}
     groups = [("tire.", "snow.", "geometry.", "effect.")]
