@@ -41,10 +41,11 @@ import inspect
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, ClassVar, NamedTuple
+from typing import Callable, ClassVar
 
 import numpy as np
 
+from ..measurements.condition import Condition
 from ..snow import get_snow
 from ..tires.base import TireModel, _check_effect, replaced_effect
 from ..tires.plugin import PluginError
@@ -58,14 +59,6 @@ __all__ = [
     "DEFAULT_CANDIDATES", "get_candidates", "load_user_effect", "model_builder", "add_candidates",
     "composed_name", "check_candidate_fits_base", "applicable_candidates", "unknown_replacement",
 ]
-
-
-class Condition(NamedTuple):
-    """What a group of samples shares: tire type, snow type and snow depth [m]."""
-
-    tire: str = "nordic"
-    snow: str = "D7"
-    depth_m: float = 0.025
 
 
 @dataclass(frozen=True)

@@ -44,6 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from ..vehicle.params import WHEELS
+from .condition import Condition
 from .replay import ReplayInputs
 from .schema import MeasurementError
 from .vehicle import (TORQUE_COLUMNS, VehicleMeasurements, initial_speed, replayed_steer_deg, sensor_noise,
@@ -259,7 +260,7 @@ class VehicleTest:
     data : VehicleMeasurements
     torque : ndarray (4, n) or None
         Net wheel torques [N m] (None: coasting).
-    condition : vehsim.analysis.candidates.Condition
+    condition : vehsim.measurements.condition.Condition
         Tire set, snow type, snow depth [m].
     vehicle : VehicleParams
     noise : dict
@@ -323,7 +324,6 @@ def read_vehicle_test(path, overrides=None, *, noise=None, exclude_invalid: bool
     MeasurementError
         Naming the problem and its fix.
     """
-    from ..analysis.candidates import Condition
     from ..snow import get_snow
     from ..tires.params import TIRE_TYPES
     from ..vehicle import VehicleParams, load_vehicle
