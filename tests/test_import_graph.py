@@ -154,3 +154,24 @@ def test_no_import_cycle():
     graph = import_graph()
     found = cycles(graph)
     assert not found, "import cycles:\n" + "\n".join(" -> ".join(a_cycle(graph, c)) for c in found)
+
+
+#: Modules that import no other vehsim module: anything may import them without a cycle.
+LEAVES = ("vehsim._version", "vehsim.errors", "vehsim.commands.parser", "vehsim.analysis.noise",
+          "vehsim.measurements.helpers", "vehsim.measurements.condition", "vehsim.sweep.case")
+#: Layers below the analysis and the user interface: they never import those.
+LOWER = ("vehsim.tires", "vehsim.vehicle", "vehsim.maneuvers", "vehsim.measurements", "vehsim.io", "vehsim.snow",
+         "vehsim.kernels")
+UPPER = ("vehsim.analysis", "vehsim.sweep", "vehsim.commands", "vehsim.cli", "vehsim.compare")
+
+
+def test_leaf_modules_import_no_vehsim_module():
+    graph = import_graph()
+    assert {leaf: graph[leaf] for leaf in LEAVES if graph[leaf]} == {}
+
+
+def test_lower_layers_do_not_import_the_analysis_or_the_user_interface():
+    graph = import_graph()
+    upward = [f"{m} -> {t}" for m, targets in sorted(graph.items()) for t in sorted(targets)
+              if m.startswith(LOWER) and t.startswith(UPPER)]
+    assert not upward, upward
