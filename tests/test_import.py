@@ -135,7 +135,7 @@ def test_user_profile_is_validated(tmp_path):
     bad.write_text('[profile]\nlayout = "csv"\nconvention = "SAE"\n')
     with pytest.raises(MeasurementError, match=r"did you mean 'sae'"):
         load_profile(bad)
-    bad.write_text('[profile]\nlayout = "csv"\n[channels]\nFz_N = {channel = "Fz", unit = "kilonewton"}\n')
+    bad.write_text('[profile]\nlayout = "csv"\n[channels]\nFz_N = {channel = "Fz", unit = "meganewton"}\n')
     with pytest.raises(MeasurementError, match="known force units: N, kN, lbf"):
         load_profile(bad)
 

@@ -51,6 +51,8 @@ from typing import Mapping
 
 import numpy as np
 
+from ..units import UNITS, spellings
+
 __all__ = ["TirFormatError", "TirFile", "read_tir", "parse_tir", "UNIT_FACTORS", "KEY_DIMENSIONS"]
 
 
@@ -58,46 +60,15 @@ class TirFormatError(ValueError):
     """Malformed or incomplete ``.tir`` content; the message names file, line and key."""
 
 
-#: SI value of one file unit, per [UNITS] entry (names as MSC Adams and MF-Tool write them,
-#: case-insensitive).
-UNIT_FACTORS: Mapping[str, Mapping[str, float]] = MappingProxyType({
-    "LENGTH": MappingProxyType({
-        "meter": 1.0, "meters": 1.0, "metre": 1.0, "m": 1.0,
-        "millimeter": 1e-3, "millimeters": 1e-3, "millimetre": 1e-3, "mm": 1e-3,
-        "centimeter": 1e-2, "centimeters": 1e-2, "centimetre": 1e-2, "cm": 1e-2,
-        "kilometer": 1e3, "kilometre": 1e3, "km": 1e3,
-        "inch": 0.0254, "inches": 0.0254, "in": 0.0254,
-        "foot": 0.3048, "feet": 0.3048, "ft": 0.3048,
-        "mile": 1609.344, "miles": 1609.344,
-    }),
-    "FORCE": MappingProxyType({
-        "newton": 1.0, "newtons": 1.0, "n": 1.0,
-        "kilonewton": 1e3, "kilonewtons": 1e3, "kn": 1e3,
-        "pound_force": 4.4482216152605, "lbf": 4.4482216152605,
-        "kpound_force": 4448.2216152605,
-        "kilogram_force": 9.80665, "kgf": 9.80665,
-        "dyne": 1e-5, "ounce_force": 0.27801385095378,
-    }),
-    "ANGLE": MappingProxyType({
-        "radian": 1.0, "radians": 1.0, "rad": 1.0,
-        "degree": math.pi / 180, "degrees": math.pi / 180, "deg": math.pi / 180,
-    }),
-    "MASS": MappingProxyType({
-        "kg": 1.0, "kilogram": 1.0, "kilograms": 1.0,
-        "gram": 1e-3, "grams": 1e-3, "g": 1e-3,
-        "megagram": 1e3, "tonne": 1e3,
-        "pound_mass": 0.45359237, "lbm": 0.45359237, "kpound_mass": 453.59237,
-        "slug": 14.59390294, "ounce_mass": 0.028349523125,
-    }),
-    "TIME": MappingProxyType({
-        "second": 1.0, "seconds": 1.0, "sec": 1.0, "s": 1.0,
-        "millisecond": 1e-3, "milliseconds": 1e-3, "ms": 1e-3,
-        "minute": 60.0, "minutes": 60.0, "min": 60.0,
-        "hour": 3600.0, "hours": 3600.0, "h": 3600.0,
-    }),
-})
-
 _BASE = ("LENGTH", "FORCE", "ANGLE", "MASS", "TIME")
+
+#: SI value of one file unit, per [UNITS] entry (names as MSC Adams and MF-Tool write them,
+#: case-insensitive): the lower-case spellings of :mod:`vehsim.units`.
+UNIT_FACTORS: Mapping[str, Mapping[str, float]] = MappingProxyType({
+    dim: MappingProxyType({spelling.lower(): UNITS[dim.lower()][unit]
+                           for spelling, unit in spellings(dim.lower()).items()})
+    for dim in _BASE
+})
 
 
 def _dim(L=0, F=0, A=0, M=0, T=0):

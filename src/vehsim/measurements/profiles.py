@@ -34,6 +34,8 @@ from dataclasses import dataclass, field
 from importlib.resources import files
 from pathlib import Path
 
+from .. import units
+from ..units import conversion_factor
 from .conventions import CONVENTION_NAMES
 from .schema import MeasurementError, _suggest
 
@@ -41,16 +43,13 @@ __all__ = ["UNITS", "IMPORT_UNITS", "DIMENSIONLESS_SPELLINGS", "COLUMN_QUANTITY"
            "Profile", "load_profile", "shipped_profiles", "unit_factor", "unit_conversion", "condition_quantity",
            "DEFAULT_HOLD"]
 
-#: Unit factors per quantity: value in the vehsim column's unit = factor * value in the unit.
-#: The vehsim units are N, m/s, deg (the ``slip_angle_deg`` column), 1 (slip), s and m.
-UNITS: dict[str, dict[str, float]] = {
-    "force": {"N": 1.0, "kN": 1e3, "lbf": 4.4482216152605},
-    "speed": {"m/s": 1.0, "mps": 1.0, "km/h": 1 / 3.6, "kph": 1 / 3.6, "kmh": 1 / 3.6, "mph": 0.44704},
-    "angle": {"deg": 1.0, "rad": 180.0 / math.pi},
-    "slip": {"1": 1.0, "-": 1.0, "fraction": 1.0, "%": 0.01, "percent": 0.01},
-    "time": {"s": 1.0, "ms": 1e-3},
-    "length": {"m": 1.0, "cm": 1e-2, "mm": 1e-3},
-}
+#: Unit factors per quantity: value in the vehsim column's unit = factor * value in the unit, for
+#: every spelling of the one unit table (:mod:`vehsim.units`). The vehsim units are N, m/s, deg (the
+#: ``slip_angle_deg`` column), 1 (slip), s and m.
+_BASE_TARGET = {"force": "N", "speed": "m/s", "angle": "deg", "slip": "1", "time": "s", "length": "m"}
+UNITS: dict[str, dict[str, float]] = {quantity: {spelling: conversion_factor(spelling, target, quantity)
+                                                 for spelling in units.spellings(quantity)}
+                                      for quantity, target in _BASE_TARGET.items()}
 
 # ---- import-only unit spellings (issue 17), kept apart from UNITS above so that a shared unit table
 # ---- (vehsim.units) can absorb them in one merge: rig and logger spellings, and the quantities of the
@@ -60,12 +59,11 @@ DIMENSIONLESS_SPELLINGS = ("1", "-", "", "none", "unitless", "dimensionless", "S
                            "no unit", "--")
 #: Rig and logger unit spellings and the condition quantities, merged into :data:`UNITS` below.
 IMPORT_UNITS: dict[str, dict[str, float]] = {
-    "force": {"lb": 4.4482216152605, "lbs": 4.4482216152605, "daN": 10.0},
-    "speed": {"km/hr": 1 / 3.6, "ft/s": 0.3048, "kn": 1852 / 3600},
+    "force": {"lb": units.POUND_FORCE_N, "lbs": units.POUND_FORCE_N, "daN": 10.0},
+    "speed": {"km/hr": 1 / 3.6, "ft/s": units.FOOT_M, "kn": 1852 / 3600},
     "angle": {"degree": 1.0, "degrees": 1.0, "mrad": 0.18 / math.pi},
     "slip": {s: 1.0 for s in DIMENSIONLESS_SPELLINGS},
     "time": {"sec": 1.0, "us": 1e-6, "min": 60.0},
-    "length": {"in": 0.0254, "ft": 0.3048},
     "pressure": {"Pa": 1.0, "kPa": 1e3, "MPa": 1e6, "bar": 1e5, "mbar": 100.0, "psi": 6894.757293168,
                  "psig": 6894.757293168},
     "temperature": {"degC": 1.0, "C": 1.0, "deg C": 1.0, "\u00b0C": 1.0, "K": 1.0, "degF": 5 / 9, "F": 5 / 9,
@@ -88,8 +86,7 @@ for _quantity, _table in IMPORT_UNITS.items():
 # ---- end of the import-only unit spellings
 
 #: The unit each quantity is converted to (vehsim's column units).
-TARGET_UNIT = {"force": "N", "speed": "m/s", "angle": "deg", "slip": "1", "time": "s", "length": "m",
-               **IMPORT_TARGET_UNIT}
+TARGET_UNIT = {**_BASE_TARGET, **IMPORT_TARGET_UNIT}
 #: Quantity of every column a profile can map.
 COLUMN_QUANTITY = {"Fx_N": "force", "Fy_N": "force", "Fz_N": "force", "vx_mps": "speed",
                    "slip_angle_deg": "angle", "slip_ratio": "slip", "time_s": "time", "snow_depth_m": "length"}
