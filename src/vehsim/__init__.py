@@ -7,7 +7,7 @@ The entry points of every job are flat at the top, as in scipy, python-control a
     tire = vehsim.make_tire("double", tire_set="nordic")
     run = vehsim.simulate(vehsim.make_maneuver("sine-steer"), tire=tire)
     data = vehsim.read_measurements("rig.csv")
-    print(vehsim.diagnose(data, base="double").text)
+    print(vehsim.diagnose(data, base="double").verdict)
 
 ``docs/api.md`` lists them (it is generated from ``__all__`` by ``scripts/api_doc.py``). Each name
 is imported on first use, so ``import vehsim`` itself loads no numerical library; the subpackages
