@@ -1,9 +1,9 @@
 """Parameter sweeps: a declarative TOML spec, run locally or on Dask, resumable HDF5 results.
 
 >>> from vehsim.sweep import load_spec, run_sweep, read_results      # doctest: +SKIP
->>> spec = load_spec("examples/sweeps/tire_void_ratio.toml")
->>> report = run_sweep(spec, "results.h5")                          # all cores, progress bar
->>> cases = read_results("results.h5")
+>>> spec = load_spec("examples/sweeps/tire_void_ratio.toml")       # doctest: +SKIP
+>>> report = run_sweep(spec, "results.h5")  # all cores, progress bar  # doctest: +SKIP
+>>> cases = read_results("results.h5")                              # doctest: +SKIP
 
 See ``docs/sweeps.md`` for the spec format and the crash-safe results file.
 """
