@@ -175,3 +175,26 @@ def test_lower_layers_do_not_import_the_analysis_or_the_user_interface():
     upward = [f"{m} -> {t}" for m, targets in sorted(graph.items()) for t in sorted(targets)
               if m.startswith(LOWER) and t.startswith(UPPER)]
     assert not upward, upward
+
+
+def _says_why(lines: list[str], node: ast.stmt) -> bool:
+    """A ``# lazy: ...`` comment on the import's last line or on the line above its block of imports."""
+    if "# lazy:" in lines[node.end_lineno - 1]:
+        return True
+    i = node.lineno - 2
+    while i >= 0 and lines[i].strip().startswith(("import ", "from ")):
+        i -= 1
+    return i >= 0 and lines[i].strip().startswith("# lazy:")
+
+
+def test_every_function_level_import_says_why_it_is_lazy():
+    """An import inside a function hides a dependency; it is there only to keep an import light,
+    and says so (``# lazy: matplotlib only when plotting``)."""
+    silent = []
+    for name, path in MODULES.items():
+        lines = path.read_text().split("\n")
+        for function in ast.walk(ast.parse("\n".join(lines))):
+            if isinstance(function, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                silent += [f"{path.relative_to(SRC)}:{node.lineno}" for node in ast.walk(function)
+                           if isinstance(node, (ast.Import, ast.ImportFrom)) and not _says_why(lines, node)]
+    assert not silent, f"{len(set(silent))} function-level imports without a '# lazy:' reason: {sorted(set(silent))}"
