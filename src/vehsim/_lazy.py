@@ -5,8 +5,6 @@ the package lists where each name lives, and a module ``__getattr__`` imports it
 first read. ``from vehsim import simulate`` and ``vehsim.simulate`` work as with eager imports.
 """
 
-from __future__ import annotations
-
 import importlib
 import sys
 
