@@ -10,6 +10,7 @@ parent first, which is no cycle); ``import a.b`` is an edge to ``a.b``.
 from __future__ import annotations
 
 import ast
+import functools
 from pathlib import Path
 
 SRC = Path(__file__).resolve().parents[1] / "src"
@@ -89,6 +90,7 @@ def imports_of(here: str) -> set[str]:
     return targets
 
 
+@functools.cache
 def import_graph() -> dict[str, set[str]]:
     return {name: imports_of(name) for name in MODULES}
 
