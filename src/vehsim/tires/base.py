@@ -333,6 +333,8 @@ class KernelEffect(KernelLaw):
 
     #: False for a subclass whose ``forces`` is its own (not its kernel's): numpy only.
     kernel_compiles = True
+    #: The method holding the user's force law, named in plug-in errors (:mod:`vehsim.tires.plugin`).
+    law_method = "kernel"
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -341,6 +343,7 @@ class KernelEffect(KernelLaw):
             cls.kernel_compiles = True
         elif "forces" in own:
             cls.kernel_compiles = False
+        cls.law_method = "kernel" if cls.kernel_compiles else "forces"
 
     #: The force law ``kernel(kin, p) -> (Fx, Fy)``; every subclass defines its own.
     kernel = None
@@ -398,6 +401,9 @@ class FunctionEffect:
     >>> drag.name, drag.params, drag.replace(coefficient=0.02).coefficient
     ('rolling_drag', {'coefficient': 0.01}, 0.02)
     """
+
+    #: The user's force law is the function itself: plug-in errors name it, not a method.
+    law_method = ""
 
     def __init__(self, function, name=None, params=None, bounds=None, replaces=None, *,
                  plausible_bounds=None, motion_resistance=False):

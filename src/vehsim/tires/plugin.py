@@ -71,12 +71,7 @@ def call_plugin(effect, method: str | None, function, *args, **kwargs):
 
 def _forces_method(effect) -> str:
     """The method that holds the user's force law: ``kernel`` for a KernelEffect/FunctionEffect, else ``forces``."""
-    from .base import FunctionEffect, KernelEffect
-    if isinstance(effect, FunctionEffect):
-        return ""                      # the label is the function itself
-    if isinstance(effect, KernelEffect) and getattr(type(effect), "kernel_compiles", False):
-        return "kernel"
-    return "forces"
+    return getattr(type(effect), "law_method", "forces")   # "" for a FunctionEffect: the label is the function
 
 
 def checked_forces(effect, kin):
