@@ -372,7 +372,6 @@ def check_candidate_fits_base(candidate: Candidate, base_effects, base_name: str
 def unknown_replacement(candidate: Candidate, base_effects, base_name: str) -> str:
     """The one message for a user effect whose ``replaces`` names an effect the base does not have
     (refused by fit, diagnose and compare-measured alike)."""
-    import difflib
     base_effects = tuple(base_effects)
     close = difflib.get_close_matches(candidate.replaces, base_effects, n=1)
     hint = f" (did you mean {close[0]!r}?)" if close else ""

@@ -29,13 +29,17 @@ Examples
 
 from __future__ import annotations
 
+import hashlib
+import inspect
 import os
 import warnings
+from pathlib import Path
 
 import numpy as np
 
-from ..kernels import as_record
+from ..kernels import as_record, law, register_with_numba
 from .base import TireModel, is_motion_resistance
+from .kinematics import point_kinematics
 
 __all__ = ["effect_kernel", "unsupported_effects", "numba_available", "as_record", "RecordPacker", "tire_source"]
 
@@ -85,10 +89,7 @@ def _probe(kernel, record):
         if stamp is not None and stamp.exists():
             _PROBED[key] = stamp.read_text() or None
             return _PROBED[key]
-        import numba
-
-        from ..kernels import law, register_with_numba
-        from .kinematics import point_kinematics
+        import numba  # lazy: numba only when compiling
         law(kernel)
         register_with_numba()
 
@@ -116,7 +117,6 @@ def _probe_stamp(kernel, record):
     """Where the verdict of :func:`_probe` is kept between processes (next to the compiled right-hand
     sides, ``$VEHSIM_CACHE_DIR/kernels``), keyed on the kernel's code and file text, the record's
     fields and numba's version; None if the kernel has no file."""
-    import inspect
 
     function = getattr(kernel, "__globals__", {}).get("F", kernel)     # a FunctionEffect's own function
     try:
@@ -125,9 +125,7 @@ def _probe_stamp(kernel, record):
         path = None
     if not path or not os.path.exists(path):
         return None
-    import hashlib
-
-    import numba
+    import numba  # lazy: numba only when compiling
     digest = hashlib.sha256()
     for part in (numba.__version__, getattr(kernel, "__qualname__", ""), repr(kernel.__code__.co_code),
                  repr(record._fields), repr([np.ndim(v) for v in record])):
@@ -140,7 +138,6 @@ def _probe_stamp(kernel, record):
         os.makedirs(folder, exist_ok=True)
     except OSError:
         return None
-    from pathlib import Path
     return Path(folder) / f"probe_{digest.hexdigest()[:20]}.txt"
 
 

@@ -14,6 +14,7 @@ vehsim's own effects (classes defined in a ``vehsim.`` module, other than
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import os
 from collections.abc import Mapping
@@ -145,7 +146,6 @@ def _parameters(effect) -> list[str]:
     params = getattr(effect, "params", None)
     if isinstance(params, Mapping):
         return list(params)
-    import dataclasses
     if dataclasses.is_dataclass(effect):
         return [f.name for f in dataclasses.fields(effect)
                 if isinstance(getattr(effect, f.name, None), (int, float, np.integer, np.floating))
