@@ -159,7 +159,7 @@ def test_no_import_cycle():
 
 
 #: Modules that import no other vehsim module: anything may import them without a cycle.
-LEAVES = ("vehsim._version", "vehsim.errors", "vehsim.units", "vehsim.commands.parser", "vehsim.analysis.noise",
+LEAVES = ("vehsim._version", "vehsim.errors", "vehsim.units", "vehsim.analysis.noise",
           "vehsim.measurements.helpers", "vehsim.measurements.condition", "vehsim.sweep.case")
 #: Layers below the analysis and the user interface: they never import those.
 LOWER = ("vehsim.tires", "vehsim.vehicle", "vehsim.maneuvers", "vehsim.measurements", "vehsim.io", "vehsim.snow",

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from typing import Iterable, Mapping
 
+from .helpers import MeasurementError
+
 __all__ = ["match_columns"]
 
 
@@ -21,7 +23,6 @@ def match_columns(raw: Mapping, known: Iterable[str], source: str = "<memory>") 
     MeasurementError
         Two columns of ``raw`` that are one column under the rule (module docstring).
     """
-    from .schema import MeasurementError
     spelling = {}
     for name in known:
         spelling.setdefault(name.lower(), name)

@@ -33,6 +33,7 @@ import numpy as np
 
 from ..snow import SNOW_TYPES, get_snow
 from ..tires.params import TIRE_TYPES
+from .column_names import match_columns
 from .conventions import check_tire_convention, check_tire_loads, tire_to_vehsim
 from .helpers import MeasurementError  # noqa: F401 - re-exported, vehsim.measurements.MeasurementError
 from .helpers import level_ids as _level_ids, parse_numeric as _parse_numeric
@@ -383,7 +384,6 @@ def validate_columns(raw: Mapping[str, Sequence], source: str = "<memory>", *,
         Listing every problem found, each with the rows concerned and how to fix it.
     """
     header = [str(h).strip() for h in raw]
-    from .column_names import match_columns
     raw = match_columns(raw, COLUMNS, source)      # fx_n is Fx_N (column_names)
     missing = [c for c in REQUIRED_COLUMNS if c not in raw]
     if missing:

@@ -48,6 +48,10 @@ VEHICLE_COLUMNS = {"time_s": "s", "speed_mps": "m/s", "steer_deg": "deg", "ay_mp
 OPTIONAL_VEHICLE_COLUMNS = {"ax_mps2": "m/s^2", "sideslip_deg": "deg"}
 #: Measured inputs replayed when present: net wheel torque per wheel (drive > 0, brake < 0) [N m].
 TORQUE_COLUMNS = {f"torque_{w}_Nm": "N m" for w in WHEELS}
+#: Brake-line pressure per wheel [bar], converted to brake torque with the file's gain.
+BRAKE_PRESSURE_COLUMNS = {f"brake_pressure_{w}_bar": "bar" for w in WHEELS}
+#: Optional measured wheel spin speeds [rad/s], compared with the replay.
+WHEEL_SPEED_COLUMNS = {f"wheel_speed_{w}_radps": "rad/s" for w in WHEELS}
 HDF5_GROUP = "vehicle_measurements"
 
 @dataclass(frozen=True, eq=False)
@@ -92,7 +96,6 @@ def validate_vehicle_columns(raw: dict, source: str = "<memory>", *, exclude_inv
     """
     from .conventions import check_vehicle_convention, vehicle_to_vehsim
     from .column_names import match_columns
-    from .vehicle_tests import BRAKE_PRESSURE_COLUMNS, WHEEL_SPEED_COLUMNS
     raw = match_columns(raw, [*VEHICLE_COLUMNS, *OPTIONAL_VEHICLE_COLUMNS, *TORQUE_COLUMNS, *BRAKE_PRESSURE_COLUMNS,
                               *WHEEL_SPEED_COLUMNS], source)      # torque_fl_nm is torque_FL_Nm
     missing = [c for c in VEHICLE_COLUMNS if c not in raw]

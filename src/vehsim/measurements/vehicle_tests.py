@@ -47,16 +47,12 @@ from ..vehicle.params import WHEELS
 from .condition import Condition
 from .replay import ReplayInputs
 from .schema import MeasurementError
-from .vehicle import (TORQUE_COLUMNS, VehicleMeasurements, initial_speed, replayed_steer_deg, sensor_noise,
-                      validate_vehicle_columns)
+from .vehicle import (BRAKE_PRESSURE_COLUMNS, TORQUE_COLUMNS, WHEEL_SPEED_COLUMNS, VehicleMeasurements, initial_speed,
+                      replayed_steer_deg, sensor_noise, validate_vehicle_columns)
 
 __all__ = ["VehicleTest", "read_vehicle_test", "parse_conditions", "vehicle_test_columns", "write_vehicle_test",
            "BRAKE_PRESSURE_COLUMNS", "WHEEL_SPEED_COLUMNS", "CONDITION_KEYS", "HEADER_PREFIX", "MIN_NOISE"]
 
-#: Brake-line pressure per wheel [bar], converted to brake torque with the file's gain.
-BRAKE_PRESSURE_COLUMNS = {f"brake_pressure_{w}_bar": "bar" for w in WHEELS}
-#: Optional measured wheel spin speeds [rad/s], compared with the replay.
-WHEEL_SPEED_COLUMNS = {f"wheel_speed_{w}_radps": "rad/s" for w in WHEELS}
 #: Start of the header comment line carrying the run's conditions (``# vehsim: tire=nordic ...``).
 HEADER_PREFIX = "vehsim:"
 #: Condition keys of the header line / --set, and their types.
