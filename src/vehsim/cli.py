@@ -19,6 +19,7 @@ import signal
 import sys
 
 from ._version import __version__
+from .commands.input_errors import explain_input_error
 from .commands.outputs import check_outputs
 from .commands.parser import EXIT_BUG, EXIT_USER_ERROR, Parser, finite_float  # noqa: F401 - re-exported
 from .errors import UserError  # noqa: F401 - re-exported: commands raise it, main() reports it
@@ -95,7 +96,6 @@ def main(argv=None) -> int:
     except (*USER_EXCEPTIONS, OSError) as exc:
         if debug:
             raise
-        from .commands.input_errors import explain_input_error
         print(f"vehsim: error: {explain_input_error(exc, args) or _message(exc)}", file=sys.stderr)
         return EXIT_USER_ERROR
     except Exception as exc:  # a bug: say so in one line, the traceback with --debug

@@ -148,7 +148,7 @@ def run_comparison(maneuvers=DEFAULT_MANEUVERS, models=DEFAULT_MODELS, snow=("D7
     out = Comparison(snow_types=snow, models=models, maneuvers=maneuvers, depth_m=depth_m)
     bar = None
     if progress:
-        from tqdm import tqdm
+        from tqdm import tqdm  # lazy: tqdm only for a progress bar
         bar = tqdm(total=len(jobs), desc="vehsim compare", unit="run")
     try:
         for name, man, s, model in jobs:
@@ -222,9 +222,9 @@ def _save_figure(fig, path):
 
 
 def _overlay_figure(comparison, name):
-    import matplotlib
+    import matplotlib  # lazy: matplotlib only when plotting
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: matplotlib only when plotting
 
     kind = MANEUVERS[name].kind
     runs = {k: r for k, r in comparison.results.items() if k[0] == name}
@@ -253,9 +253,9 @@ def _overlay_figure(comparison, name):
 
 
 def _stopping_bar_figure(comparison, name):
-    import matplotlib
+    import matplotlib  # lazy: matplotlib only when plotting
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: matplotlib only when plotting
 
     snows = list(comparison.snow_types)
     models = [m for m in comparison.models if m != "asphalt"]
@@ -282,7 +282,7 @@ def _stopping_bar_figure(comparison, name):
 
 def write_outputs(comparison: Comparison, out_dir, plots: bool = True) -> dict:
     """Write ``results.h5``, ``metrics.csv`` and the figures into ``out_dir``; returns the paths."""
-    import matplotlib
+    import matplotlib  # lazy: matplotlib only when plotting
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {}
@@ -294,7 +294,7 @@ def write_outputs(comparison: Comparison, out_dir, plots: bool = True) -> dict:
     _write_csv(paths["csv"], comparison.rows())
     if plots:
         matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        import matplotlib.pyplot as plt  # lazy: matplotlib only when plotting
         for name in comparison.maneuvers:
             fig = _overlay_figure(comparison, name)
             paths[f"{name}.png"] = out / f"{name}.png"

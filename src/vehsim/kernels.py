@@ -82,7 +82,7 @@ SHIMS = (where, minimum, maximum, clip, to_index)
 
 def register_with_numba() -> None:
     """Give the shims their scalar numba overloads and make every :func:`law` jitable (idempotent)."""
-    from numba.extending import overload, register_jitable
+    from numba.extending import overload, register_jitable  # lazy: numba only when compiling
 
     if "shims" not in _REGISTERED:
         @overload(where)

@@ -9,15 +9,17 @@ from pathlib import Path
 
 import numpy as np
 
+from .io.atomic import atomic_path
+
 __all__ = ["save_figure", "slip_curves_figure", "contributions_figure"]
 
 
 def _pyplot():
-    import matplotlib
+    import matplotlib  # lazy: matplotlib only when plotting
 
     if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "ps", "cairo"):
         matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: matplotlib only when plotting
 
     return plt
 
@@ -28,13 +30,12 @@ def save_figure(fig, path, dpi: int = 130, close: bool = False) -> Path:
     The figure goes to a temporary file in the same folder and is ``os.replace``-d onto ``path``,
     so a reader never sees half a figure; ``close=True`` also releases it from pyplot.
     """
-    from .io.atomic import atomic_path
 
     path = Path(path)
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=dpi, bbox_inches="tight", format=path.suffix.lstrip(".") or "png")
     if close:
-        import matplotlib.pyplot as plt
+        import matplotlib.pyplot as plt  # lazy: matplotlib only when plotting
         plt.close(fig)
     return path
 

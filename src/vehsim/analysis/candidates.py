@@ -34,6 +34,7 @@ A user effect named like a base effect without ``replaces`` is an error
 
 from __future__ import annotations
 
+import difflib
 import hashlib
 import importlib
 import importlib.util
@@ -46,6 +47,7 @@ from typing import Callable, ClassVar
 import numpy as np
 
 from ..measurements.condition import Condition
+from ..options import name_list
 from ..snow import get_snow
 from ..tires.base import TireModel, _check_effect, replaced_effect
 from ..tires.plugin import PluginError
@@ -53,6 +55,7 @@ from ..tires.effects import Bulldozing, Digging, SnowBraking
 from ..tires.rolling_resistance import RollingResistance
 from ..tires.load_sensitivity import load_sensitive
 from ..tires.models import make_tire, multi_effects, rubber_snow, snow_snow
+from ..tires.params import DEFAULT_GEOMETRY
 
 __all__ = [
     "Condition", "Candidate", "SensorOffset", "RollingResistance", "BUILTIN_CANDIDATES",
@@ -117,7 +120,6 @@ class Candidate:
 
 
 def _geometry():
-    from ..tires.params import DEFAULT_GEOMETRY
     return DEFAULT_GEOMETRY
 
 
@@ -266,7 +268,6 @@ def load_user_effect(spec) -> Candidate:
 def get_candidates(names=None, user_effects=()) -> list[Candidate]:
     """Built-in candidates by name (default :data:`DEFAULT_CANDIDATES`) plus user effects."""
     if isinstance(names, str):
-        from ..options import name_list
         names = name_list("candidates", names)
     names = DEFAULT_CANDIDATES if names is None else tuple(names)
     out = []
@@ -276,7 +277,6 @@ def get_candidates(names=None, user_effects=()) -> list[Candidate]:
         elif n in BUILTIN_CANDIDATES:
             out.append(BUILTIN_CANDIDATES[n])
         else:
-            import difflib
             close = difflib.get_close_matches(n, list(BUILTIN_CANDIDATES), n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
             raise ValueError(f"unknown candidate effect {n!r}{hint}; built-ins: {', '.join(BUILTIN_CANDIDATES)}; "

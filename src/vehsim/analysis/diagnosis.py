@@ -47,6 +47,7 @@ The candidate loop and the verdict writer are shared with
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 import time
 from dataclasses import dataclass, field
@@ -55,6 +56,7 @@ import numpy as np
 from scipy import stats
 
 from ..measurements.schema import TireMeasurements
+from ..options import check_count
 from ..tires.kinematics import wheel_kinematics
 from .candidates import (Candidate, Condition, add_candidates, applicable_candidates, get_candidates,
                          model_builder)
@@ -213,7 +215,6 @@ def _probe_effect(candidate: Candidate, condition: Condition, values=None):
                   if k.startswith(candidate.name + ".") and abs(v) > 1e-9})
     if probe:
         replace = getattr(effect, "replace", None)
-        import dataclasses
         effect = replace(**probe) if callable(replace) else dataclasses.replace(effect, **probe)
     return effect, probe
 
@@ -494,8 +495,7 @@ def diagnose(data: TireMeasurements, base="double", candidates=None, effects=(),
     Diagnosis
     """
     t0 = time.perf_counter()
-    from tqdm import tqdm
-    from ..options import check_count
+    from tqdm import tqdm  # lazy: tqdm only for a progress bar
     starts, folds = check_count("starts", starts), check_count("folds", folds, 2)
     reduction = plan_reduction(data, max_samples)
     f_scale = robust_scale(data) if reduction is not None and loss != "linear" else None

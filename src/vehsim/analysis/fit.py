@@ -17,6 +17,8 @@ losses and for the correlated noise of a rig).
 
 from __future__ import annotations
 
+import dataclasses
+import difflib
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -67,7 +69,6 @@ def check_parameter_values(table, values, source: str = "parameter values") -> N
     ValueError
         Naming a value outside its physical bounds and the bounds.
     """
-    import difflib
     for key, value in values.items():
         if key not in table:
             close = difflib.get_close_matches(key, list(table), n=1, cutoff=0.5)
@@ -85,7 +86,6 @@ def held_without_bounds(model) -> dict[str, float]:
     Such an effect (typically a user's own) is evaluated as given and never fitted; its
     parameters are reported as held so that nothing is held silently. Keys ``"effect.field"``.
     """
-    import dataclasses
     out = {}
     for effect in model.effects:
         if getattr(effect, "fit_bounds", None):

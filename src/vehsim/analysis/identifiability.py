@@ -54,6 +54,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..plots import save_figure
+
 __all__ = ["LabelOrder", "gauss_newton", "covariance", "identifiability_report", "plot_cost_contour", "CORRELATION_LIMIT",
            "CHI2_95"]
 
@@ -345,12 +347,11 @@ def plot_cost_contour(fit, path, pair=None, *, n: int = 41, width: float = 4.0):
     -------
     path
     """
-    import matplotlib
+    import matplotlib  # lazy: matplotlib only when plotting
     if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "ps", "cairo"):
         matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: matplotlib only when plotting
 
-    from ..plots import save_figure
 
     report = fit.identifiability or {}
     names = list(fit.params)

@@ -19,7 +19,8 @@ import numpy as np
 from scipy import stats
 
 from ..measurements.schema import TireMeasurements
-from ..options import name_list
+from ..options import check_count, name_list
+from ..plots import save_figure
 from .candidates import add_candidates, applicable_candidates, check_candidate_fits_base, get_candidates, model_builder
 from .diagnosis import cross_validate, evaluate_model, nested_f_test, paired_gain_t, sample_blocks, sweep_folds
 from .fit import FitProblem, _as_candidates, fit_model, noise_floor
@@ -104,8 +105,7 @@ def ladder(data: TireMeasurements, base="single", add=None, effects=(), *, folds
     Ladder
     """
     t0 = time.perf_counter()
-    from tqdm import tqdm
-    from ..options import check_count
+    from tqdm import tqdm  # lazy: tqdm only for a progress bar
     starts, folds = check_count("starts", starts), check_count("folds", folds, 2)
     reduction = plan_reduction(data, max_samples)
     f_scale = robust_scale(data) if reduction is not None and loss != "linear" else None
@@ -181,10 +181,9 @@ def ladder(data: TireMeasurements, base="single", add=None, effects=(), *, folds
 
 def plot_ladder(result: Ladder, path, title: str | None = None):
     """Training and cross-validated RMSE after each step, with the noise floor; written atomically."""
-    import matplotlib
+    import matplotlib  # lazy: matplotlib only when plotting
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from ..plots import save_figure
+    import matplotlib.pyplot as plt  # lazy: matplotlib only when plotting
     steps = result.steps
     x = np.arange(len(steps))
     labels = [steps[0]["model"]] + [_step_label(s) for s in steps[1:]]

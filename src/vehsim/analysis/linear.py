@@ -54,7 +54,7 @@ def single_track(vehicle: VehicleParams, Cf_axle: float, Cr_axle: float, speed_m
     States ``vy`` [m/s], ``yaw_rate`` [rad/s]; input ``steer`` [rad] (road wheel); outputs
     ``yaw_rate`` [rad/s] and ``ay`` [m/s^2].
     """
-    import control as ct
+    import control as ct  # lazy: python-control (and matplotlib) only for this analysis
 
     if not speed_mps > 0:
         raise ValueError(f"speed_mps must be > 0 for the linear model, got {speed_mps!r}")
@@ -94,7 +94,7 @@ def linearize_two_track(vehicle: VehicleParams | None = None, tire=None, speed_m
     step ``step``. With resistances (snow braking) straight running slowly decelerates; the
     linearisation is taken at the given speed regardless.
     """
-    import control as ct
+    import control as ct  # lazy: python-control (and matplotlib) only for this analysis
 
     vehicle = VehicleParams() if vehicle is None else vehicle
     tire = make_tire("multi") if tire is None else tire
@@ -194,7 +194,7 @@ def analyze(vehicle: VehicleParams | None = None, tire=None, speed_mps: float = 
         The single-track state space, yaw-rate and lateral-acceleration transfer functions,
         eigenvalues, understeer gradient, characteristic or critical speed, steady-state yaw gain.
     """
-    import control as ct
+    import control as ct  # lazy: python-control (and matplotlib) only for this analysis
 
     vehicle = VehicleParams() if vehicle is None else vehicle
     if cornering_stiffness_front_N_per_rad is None or cornering_stiffness_rear_N_per_rad is None:

@@ -20,7 +20,12 @@ from __future__ import annotations
 import numpy as np
 from scipy import stats
 
+from ..measurements.helpers import level_ids as _level_ids
 from ..measurements.schema import TireMeasurements
+from ..plots import save_figure
+from ..tires.brush import BrushEffect
+from ..tires.kinematics import theoretical_slip
+from ..tires.params import RUBBER_SNOW
 from .verdict import combine, decide
 
 __all__ = ["residual_regions", "residual_structure", "sliding_mask", "plot_fit", "plot_residuals",
@@ -36,9 +41,6 @@ def sliding_mask(data: TireMeasurements, models=None) -> np.ndarray:
     ``models`` is ``{Condition: TireModel}`` (e.g. ``FitResult.models()``); the limit slips are
     those of each model's first brush effect. Without a brush, Table 5.1's nordic limits are used.
     """
-    from ..tires.brush import BrushEffect
-    from ..tires.kinematics import theoretical_slip
-    from ..tires.params import RUBBER_SNOW
     sx, sy = theoretical_slip(data["slip_ratio"], data.slip_angle)
     limit_x = np.full(len(data), RUBBER_SNOW["nordic"].limit_slip_x)
     limit_y = np.full(len(data), RUBBER_SNOW["nordic"].limit_slip_y)
@@ -73,7 +75,6 @@ def _levels(values, max_levels=6, quantiles=4, ids=None):
     if values.dtype.kind in "US":
         labels, ids = np.unique(values, return_inverse=True)
         return ids, [str(x) for x in labels]
-    from ..measurements.schema import _level_ids
     if ids is None:
         ids = _level_ids(values.astype(float), abs_gap=1e-6 * (1 + np.max(np.abs(values))))
     if ids.max() + 1 <= max_levels:
@@ -429,10 +430,9 @@ def plot_fit(data: TireMeasurements, predicted, path, title: str = "data vs mode
 
     Written atomically to ``path`` (any matplotlib format).
     """
-    import matplotlib
+    import matplotlib  # lazy: matplotlib only when plotting
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from ..plots import save_figure
+    import matplotlib.pyplot as plt  # lazy: matplotlib only when plotting
     tests = [t for t in ("longitudinal", "lateral") if np.any(data["test"] == t)]
     if np.any(data["test"] == "combined"):
         return _plot_fit_with_combined(data, predicted, path, title, label, tests)
@@ -465,10 +465,9 @@ def plot_fit(data: TireMeasurements, predicted, path, title: str = "data vs mode
 
 def plot_residuals(data: TireMeasurements, residual, path, title: str = "residuals"):
     """Residual against slip, coloured by load (top row) and by speed (bottom row), per test."""
-    import matplotlib
+    import matplotlib  # lazy: matplotlib only when plotting
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from ..plots import save_figure
+    import matplotlib.pyplot as plt  # lazy: matplotlib only when plotting
     tests = [t for t in ("longitudinal", "lateral") if np.any(data["test"] == t)]
     if np.any(data["test"] == "combined"):
         return _plot_residuals_with_combined(data, residual, path, title, tests)
@@ -503,10 +502,9 @@ def plot_residual_change(data: TireMeasurements, before, after, noise_floor_N: f
     model that is right to the noise keeps its points inside the band; the shape of what leaves it
     is the missing physics. Written atomically to ``path`` (any matplotlib format).
     """
-    import matplotlib
+    import matplotlib  # lazy: matplotlib only when plotting
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from ..plots import save_figure
+    import matplotlib.pyplot as plt  # lazy: matplotlib only when plotting
     tests = [t for t in ("longitudinal", "lateral") if np.any(data["test"] == t)]
     loads = data.load_levels()
     labels = nominal_labels([np.mean(data["Fz_N"][loads == k]) for k in range(loads.max() + 1)])
@@ -577,9 +575,8 @@ def _combined_groups(data, fx):
 def _plot_fit_with_combined(data, predicted, path, title, label, tests):
     """As :func:`plot_fit`, plus for combined slip: Fx and Fy against slip ratio at each held slip
     angle, and Fy against Fx (the friction ellipse) measured (points) and model (lines)."""
-    import matplotlib
-    import matplotlib.pyplot as plt
-    from ..plots import save_figure
+    import matplotlib  # lazy: matplotlib only when plotting
+    import matplotlib.pyplot as plt  # lazy: matplotlib only when plotting
     predicted = np.asarray(predicted)
     ncols = len(tests) + 3
     fig, axes = plt.subplots(1, ncols, figsize=(5.2 * ncols, 4.6), squeeze=False)
@@ -625,9 +622,8 @@ def _plot_residuals_with_combined(data, residual, path, title, tests):
     """As :func:`plot_residuals`, plus for combined slip: the Fx and the Fy residual against slip
     ratio at each held slip angle, and the residual vector (dFx, dFy) on the measured friction
     ellipse (arrows), which shows where along the ellipse an effect adds or removes force."""
-    import matplotlib
-    import matplotlib.pyplot as plt
-    from ..plots import save_figure
+    import matplotlib  # lazy: matplotlib only when plotting
+    import matplotlib.pyplot as plt  # lazy: matplotlib only when plotting
     r = np.asarray(residual)
     ncols = len(tests) + 3
     fig, axes = plt.subplots(1, ncols, figsize=(5.2 * ncols, 4.6), squeeze=False)

@@ -41,8 +41,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import stats
 
+from ..measurements.replay import replay
+from ..options import check_count
 from .candidates import Condition, add_candidates, applicable_candidates, get_candidates, model_builder
 from .diagnosis import _without_effect, f_test_p, separation_advice, signature_separator
+from .fit import check_parameter_values
 from .noise import noise_floor
 from .verdict import candidate_loop, judge, plausible_bounds
 from .vehicle_fit import VehicleFitProblem, refit_chord, result_from, screen_parameters, solve_vehicle
@@ -102,7 +105,6 @@ def _signal_ids(problem):
 def vehicle_variety(problem: VehicleFitProblem, values) -> dict[str, bool]:
     """Which variables the runs vary (as the rig diagnosis's data variety), from the runs and the
     base model's replay at ``values``."""
-    from ..measurements.replay import replay
     loads, slips, angles, speeds = set(), [], [], []
     drive = brake = steer = straight = False
     for test in problem.tests:
@@ -235,9 +237,8 @@ def diagnose_vehicle(tests, base="double", candidates=None, effects=(), *, base_
         Progress bar on stderr.
     """
     t0 = time.perf_counter()
-    from tqdm import tqdm
+    from tqdm import tqdm  # lazy: tqdm only for a progress bar
 
-    from ..options import check_count
     starts = check_count("starts", starts)
     folds = None if folds is None else check_count("folds", folds, 2)
     tests = list(tests)
@@ -252,7 +253,6 @@ def diagnose_vehicle(tests, base="double", candidates=None, effects=(), *, base_
     bar = tqdm(total=1 + K, desc="diagnose-vehicle", unit="fit", file=sys.stderr, disable=not progress, leave=False)
     base_problem = VehicleFitProblem(tests, base_builder, fixed, engine)
     if base_params and fit_base:    # as the rig commands: unknown or out-of-bounds values are refused
-        from .fit import check_parameter_values
         check_parameter_values(base_problem.table, dict(base_params), "base parameter values (--params)")
     start = base_problem.defaults() | dict(base_params or {})
     base_names, held = screen_parameters(base_problem, list(base_problem.table), start)

@@ -34,8 +34,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import least_squares
 
+from ..measurements.replay import replay, simulated_signals
+from ..options import check_count
 from .candidates import Condition, add_candidates, get_candidates, model_builder
 from .fit import _stderr, check_parameter_values, held_without_bounds
+from .identifiability import identifiability_report
 
 __all__ = ["VehicleFitProblem", "VehicleFitResult", "fit_vehicle", "screen_parameters", "solve_vehicle",
            "refit_chord"]
@@ -115,7 +118,6 @@ class VehicleFitProblem:
 
     def predict_run(self, i: int, values=None) -> np.ndarray:
         """Simulated compared signals of run ``i`` divided by their noise, concatenated."""
-        from ..measurements.replay import replay, simulated_signals
         test = self.tests[i]
         key = (i, tuple(sorted((k, float(v)) for k, v in (values or {}).items())))
         if key in self._cache:
@@ -333,7 +335,6 @@ def result_from(problem: VehicleFitProblem, names, values, res, held, t0, *, ide
     by_signal = {c: float(np.sqrt(np.mean(np.concatenate(v) ** 2))) for c, v in by_signal.items()}
     report = None
     if identifiability and res is not None:
-        from .identifiability import identifiability_report
         report = identifiability_report(problem, list(names), values, res, residual, stderr)
     params = {k: float(values[k]) for k in names}
     return VehicleFitResult(
@@ -373,7 +374,6 @@ def fit_vehicle(tests, base="double", effects=(), *, candidates=(), parameters=N
         Compute the identifiability report.
     """
     t0 = time.perf_counter()
-    from ..options import check_count
     starts = check_count("starts", starts)
     cands = get_candidates(list(candidates), effects)
     builder = add_candidates(model_builder(base), cands) if cands else model_builder(base)

@@ -15,6 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..measurements.replay import ReplayInputs
+from ..measurements.vehicle_tests import write_vehicle_test
+from ..vehicle import simulate
+from .candidates import BUILTIN_CANDIDATES, Condition, model_builder
+
 __all__ = ["make_vehicle_tests", "SENSOR_NOISE", "DEFAULT_RUNS"]
 
 #: Standard deviation of the white noise added to each signal (column units).
@@ -63,10 +68,6 @@ def make_vehicle_tests(out_dir, hidden="snow_braking", hidden_params=None, *, ba
     seed : int
         Noise seed.
     """
-    from ..measurements.replay import ReplayInputs
-    from ..measurements.vehicle_tests import write_vehicle_test
-    from ..vehicle import simulate
-    from .candidates import BUILTIN_CANDIDATES, Condition, model_builder
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(seed)

@@ -8,13 +8,18 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from importlib.resources import files
 from pathlib import Path
 
 import numpy as np
 
+from ..analysis.identifiability import plot_cost_contour
+from ..analysis.reduction import DEFAULT_MAX_FIT_SAMPLES
 from ..errors import UserError
+from ..io.atomic import atomic_path
 from ..options import Count, name_list
 from .outputs import EFFECT_LIST, EFFECT_SPEC, INPUT_FILE, PARAMS_SOURCE
+from .progress import show_progress
 
 __all__ = ["register"]
 
@@ -38,7 +43,7 @@ def _user_error(message):
 
 
 def _load(args):
-    from ..measurements import MeasurementError, read_measurements
+    from ..measurements import MeasurementError, read_measurements  # lazy: `vehsim --help` imports every command module
     try:
         data = read_measurements(args.data, exclude_invalid=args.exclude_invalid,
                                  check_angle_unit=not args.no_angle_check, convention=args.convention,
@@ -104,7 +109,7 @@ def _common(p, model_flag="--model", default="double"):
 
 
 def _convention_options(p):
-    from ..measurements.conventions import CONVENTION_NAMES
+    from ..measurements.conventions import CONVENTION_NAMES  # lazy: `vehsim --help` imports every command module
     p.add_argument("--convention", default="vehsim", choices=CONVENTION_NAMES,
                    help="sign convention of the file, converted to vehsim's (docs/conventions.md; default vehsim, "
                         "the documented format)")
@@ -114,7 +119,6 @@ def _convention_options(p):
 
 def _large_file_options(p):
     """``--max-samples`` and ``--quiet`` (fit, residuals, diagnose, ladder; docs/diagnosis.md section 9)."""
-    from ..analysis.reduction import DEFAULT_MAX_FIT_SAMPLES
     p.add_argument("--max-samples", type=int, default=DEFAULT_MAX_FIT_SAMPLES, metavar="N",
                    help="above N rows, fit on a stratified subsample of about N samples (every sweep, spread "
                         "along slip) and compute errors on all rows; 0 = fit on all rows "
@@ -131,15 +135,14 @@ def _check_max_samples(args):
 
 def _show_progress(args) -> bool:
     """The progress bar rule of every command (:func:`vehsim.commands.progress.show_progress`)."""
-    from .progress import show_progress
     return show_progress(args)
 
 
 def _run_fit(args):
-    from tqdm import tqdm
+    from tqdm import tqdm  # lazy: tqdm only for a progress bar
 
-    from ..analysis.fit import fit_model
-    from ..analysis.residuals import plot_fit
+    from ..analysis.fit import fit_model  # lazy: `vehsim --help` imports every command module
+    from ..analysis.residuals import plot_fit  # lazy: `vehsim --help` imports every command module
     max_samples = _check_max_samples(args)
     data = _load(args)
     with tqdm(total=max(args.starts, 1), desc="fit", unit="start", file=sys.stderr, leave=False,
@@ -166,7 +169,6 @@ def _run_fit(args):
         print(f"  {k:<40} {v:12.5g}    held: its effect declares no fit_bounds")
     _print_identifiability(fit.identifiability)
     if args.plot_identifiability:
-        from ..analysis.identifiability import plot_cost_contour
         try:
             plot_cost_contour(fit, args.plot_identifiability)
         except ValueError as exc:
@@ -193,8 +195,11 @@ def _print_reduction(reduction):
 
 
 def _run_residuals(args):
+    # lazy: `vehsim --help` imports every command module
     from ..analysis.candidates import add_candidates, model_builder
+    # lazy: `vehsim --help` imports every command module
     from ..analysis.fit import FitProblem, _as_candidates, check_parameter_values, fit_model
+    # lazy: `vehsim --help` imports every command module
     from ..analysis.residuals import plot_fit, plot_residuals, residual_regions, residual_structure
     max_samples = _check_max_samples(args)
     data = _load(args)
@@ -241,8 +246,8 @@ def _run_residuals(args):
 
 
 def _run_diagnose(args):
-    from ..analysis.diagnosis import diagnose
-    from ..analysis.residuals import plot_residual_change
+    from ..analysis.diagnosis import diagnose  # lazy: `vehsim --help` imports every command module
+    from ..analysis.residuals import plot_residual_change  # lazy: `vehsim --help` imports every command module
     max_samples = _check_max_samples(args)
     data = _load(args)
     params = _params(args.params)
@@ -290,7 +295,7 @@ def _run_diagnose(args):
 
 
 def _run_ladder(args):
-    from ..analysis.ladder import ladder, plot_ladder
+    from ..analysis.ladder import ladder, plot_ladder  # lazy: `vehsim --help` imports every command module
     max_samples = _check_max_samples(args)
     data = _load(args)
     result = ladder(data, args.model, add=name_list("--add", args.add, "snow_snow,FILE.py:NAME"), effects=args.effect, folds=args.folds, starts=args.starts,
@@ -309,10 +314,12 @@ def _run_ladder(args):
 
 
 def _run_compare_measured(args):
+    # lazy: `vehsim --help` imports every command module
     from ..analysis.candidates import Condition, load_user_effect, unknown_replacement
-    from ..measurements import MeasurementError
+    from ..measurements import MeasurementError  # lazy: `vehsim --help` imports every command module
+    # lazy: `vehsim --help` imports every command module
     from ..measurements.vehicle import compare_vehicle, plot_vehicle_comparison, read_vehicle_measurements
-    from ..tires import make_tire
+    from ..tires import make_tire  # lazy: `vehsim --help` imports every command module
     try:
         data = read_vehicle_measurements(args.data, exclude_invalid=args.exclude_invalid, convention=args.convention,
                                          check_convention=not args.no_convention_check)
@@ -430,9 +437,7 @@ EXAMPLE_FILES = ("measurements/snow_braking_D7.csv", "measurements/viscous_shear
 
 
 def _run_example_data(args):
-    from importlib.resources import files
 
-    from ..io.atomic import atomic_path
 
     out = Path(args.out)
     data = files("vehsim") / "data"

@@ -24,9 +24,10 @@ def _settings(pairs) -> dict:
 
 
 def _run_import(args):
+    # lazy: `vehsim --help` imports every command module
     from ..measurements import MeasurementError, write_measurements
-    from ..measurements.importers import import_rig_file
-    from ..measurements.profiles import load_profile
+    from ..measurements.importers import import_rig_file  # lazy: `vehsim --help` imports every command module
+    from ..measurements.profiles import load_profile  # lazy: `vehsim --help` imports every command module
     out = Path(args.out)     # not an input: vehsim.commands.outputs.check_outputs
     try:
         profile = load_profile(args.profile)

@@ -12,6 +12,8 @@ from __future__ import annotations
 import codecs
 from pathlib import Path
 
+from .outputs import input_paths
+
 __all__ = ["explain_input_error", "HDF5_SIGNATURE"]
 
 #: The 8 bytes an HDF5 file starts with (at offset 0, 512, 1024, ... when a user block precedes it).
@@ -47,7 +49,6 @@ def _is_hdf5(path: Path) -> bool:
 
 def explain_input_error(exc: BaseException, args) -> str | None:
     """One line naming the input file behind ``exc`` (a decode or HDF5 error), or None."""
-    from .outputs import input_paths
     paths = [Path(p) for _, p in input_paths(args)]
     paths = [p for p in dict.fromkeys(paths) if p.is_file()]
     if isinstance(exc, UnicodeDecodeError):

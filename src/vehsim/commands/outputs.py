@@ -103,7 +103,7 @@ PROFILE_SOURCE = InputFiles("profile", _existing_file)
 
 def figure_suffixes() -> tuple[str, ...]:
     """The figure formats this matplotlib writes (``savefig``'s), png first; imported only when asked."""
-    from matplotlib.backend_bases import FigureCanvasBase
+    from matplotlib.backend_bases import FigureCanvasBase  # lazy: matplotlib only when plotting
     return ("png",) + tuple(sorted(set(FigureCanvasBase.get_supported_filetypes()) - {"png"}))
 
 

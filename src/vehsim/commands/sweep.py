@@ -67,8 +67,8 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from ..sweep import load_spec, run_sweep
-    from ..sweep.store import StoreLockedError
+    from ..sweep import load_spec, run_sweep  # lazy: `vehsim --help` imports every command module
+    from ..sweep.store import StoreLockedError  # lazy: `vehsim --help` imports every command module
 
     spec = load_spec(args.spec, max_cases=args.max_cases)
     if args.check:
@@ -79,8 +79,8 @@ def run(args) -> int:
         if n > 20:
             print(f"  ... {n - 20} more")
         return 0
-    from ..sweep.runner import SweepInterrupted
-    from ..sweep.store import StoreError
+    from ..sweep.runner import SweepInterrupted  # lazy: `vehsim --help` imports every command module
+    from ..sweep.store import StoreError  # lazy: `vehsim --help` imports every command module
 
     if args.summary:
         _check_summary_dir(Path(args.summary), UserError)
@@ -88,7 +88,7 @@ def run(args) -> int:
         # a lost scheduler is reported in one line below; distributed would also log the
         # tracebacks of its reconnection attempts (VEHSIM_DEBUG=1 shows them)
         try:
-            import distributed  # noqa: F401 - creates (and configures) its loggers
+            import distributed  # lazy: dask only with a scheduler; noqa: F401 - creates (and configures) its loggers
         except ImportError:
             pass
         for name in ["distributed", *logging.root.manager.loggerDict]:
@@ -110,7 +110,7 @@ def run(args) -> int:
         print(f"vehsim: warning: {warning}", file=sys.stderr)
     print(report.describe())
     if args.summary:
-        from ..sweep.summary import write_summary
+        from ..sweep.summary import write_summary  # lazy: `vehsim --help` imports every command module
         try:
             written = write_summary(args.out, args.summary, spec=spec)
         except OSError as exc:

@@ -12,6 +12,9 @@ from ..tires.curves import DIRECTIONS, peak_contributions, slip_curve
 from ..tires.models import MODELS, SNOW_MODELS, make_tire
 from ..tires.params import DEFAULT_GEOMETRY, TIRE_TYPES
 from ..options import Count
+from ..plots import contributions_figure, slip_curves_figure
+from ..tires.effects import Bulldozing
+from ..tires.penetration import snow_braking_force, solve_penetration_depth
 from .outputs import INPUT_FILE
 
 
@@ -80,7 +83,6 @@ def run_slip_curve(args):
     curve = slip_curve(tire, args.direction, args.load, args.speed, points=args.points,
                        max_slip_angle_rad=np.deg2rad(args.max_slip_angle_deg))
     if args.plot:
-        from ..plots import slip_curves_figure
         slip_curves_figure([curve], _title(args, f"{args.model} {args.direction} slip curve"), path=args.plot)
     if args.json:
         print(json.dumps(curve.to_json()))
@@ -121,7 +123,6 @@ def run_contributions(args):
     tire = tire_from_args(args)
     contrib = peak_contributions(tire, args.load, args.speed)
     if args.plot:
-        from ..plots import contributions_figure
         contributions_figure(contrib, _title(args, f"{args.model}: force at peak"), path=args.plot)
     if args.json:
         print(json.dumps({"model": args.model, "Fz_N": args.load, "cases": contrib}))
@@ -136,8 +137,6 @@ def run_contributions(args):
 
 
 def run_snow(args):
-    from ..tires.effects import Bulldozing
-    from ..tires.penetration import snow_braking_force, solve_penetration_depth
 
     if not args.load >= 0:
         raise ValueError(f"--load must be >= 0 N, got {args.load}")
@@ -166,7 +165,6 @@ def run_snow(args):
 
 def run_curves(args):
     """Slip curves of every built-in tire model (the thesis's Fig. 6.2-6.6 overlays)."""
-    from ..plots import slip_curves_figure
 
     args.load = float(args.load)
     _check_positive(args)

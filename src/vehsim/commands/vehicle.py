@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import sys
@@ -13,6 +14,7 @@ from ..errors import UserError
 from ..snow import SNOW_TYPES
 from ..tires import MODELS, TIRE_TYPES, make_tire
 from ..options import name_list
+from ..plots import save_figure
 from .outputs import EFFECT_SPEC, INPUT_FILE
 from .progress import show_progress
 from .tires import tire_from_args
@@ -125,7 +127,7 @@ def register(sub):
 
 def run_linear(args):
     """``vehsim linear``: :func:`vehsim.analysis.linear.analyze` at one speed."""
-    from ..analysis.linear import analyze
+    from ..analysis.linear import analyze  # lazy: `vehsim --help` imports every command module
 
     if not args.speed_kmh > 0:
         raise UserError(f"--speed-kmh must be > 0 km/h (linearised about straight running), got {args.speed_kmh:g}")
@@ -149,8 +151,7 @@ def run_linear(args):
 
 
 def _vehicle(args):
-    from ..vehicle import VehicleParams, load_vehicle
-    import dataclasses
+    from ..vehicle import VehicleParams, load_vehicle  # lazy: `vehsim --help` imports every command module
     v = load_vehicle(args.vehicle) if getattr(args, "vehicle", None) else VehicleParams()
     if getattr(args, "load_transfer", False):
         v = dataclasses.replace(v, load_transfer=True)
@@ -186,18 +187,16 @@ def _jsonable(metrics):
 
 
 def run_maneuver(args):
-    from ..maneuvers import make_maneuver
-    from ..tires import make_tire
-    from ..vehicle import simulate, thesis_braking_road
-
-    from ..compare import with_user_effects
+    from ..maneuvers import make_maneuver  # lazy: `vehsim --help` imports every command module
+    from ..vehicle import simulate, thesis_braking_road  # lazy: `vehsim --help` imports every command module
+    from ..compare import with_user_effects  # lazy: `vehsim --help` imports every command module
 
     maneuver = make_maneuver(args.maneuver, **_maneuver_kwargs(args))
     tire = with_user_effects(tire_from_args(args), args.effect, args.tire, args.snow, args.depth)
     road = thesis_braking_road(args.snow, args.depth) if getattr(args, "thesis_road", False) else None
     result = simulate(maneuver, tire=tire, vehicle=_vehicle(args), road=road, method=args.method)
     if args.h5:
-        from ..io.results import save_results
+        from ..io.results import save_results  # lazy: `vehsim --help` imports every command module
         save_results(args.h5, {f"{args.maneuver}/{args.model}": result})
     if args.plot:
         _plot_single(result, args)
@@ -220,10 +219,9 @@ def run_maneuver(args):
 
 
 def _plot_single(result, args):
-    import matplotlib
+    import matplotlib  # lazy: matplotlib only when plotting
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from ..plots import save_figure
+    import matplotlib.pyplot as plt  # lazy: matplotlib only when plotting
 
     if args.maneuver == "brake":
         panels = (("speed [km/h]", result.states["vx"] * 3.6), ("slip ratio [-]", result.wheels["slip_ratio"]),
@@ -246,6 +244,7 @@ def _plot_single(result, args):
 
 
 def run_compare(args):
+    # lazy: `vehsim --help` imports every command module
     from ..compare import format_table, run_comparison, write_outputs
 
     snow = name_list("--snow", args.snow, "D3,D7")

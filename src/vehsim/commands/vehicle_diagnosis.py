@@ -10,7 +10,9 @@ import math
 from pathlib import Path
 
 from ..errors import UserError
+from ..io.atomic import atomic_path
 from ..options import Count, name_list
+from .diagnosis import _convention_options, _json_default, _params as parse_params
 from .outputs import EFFECT_SPEC, INPUT_FILE, PARAMS_SOURCE
 from .progress import show_progress
 
@@ -22,13 +24,13 @@ def _user_error(message):
 
 
 def _sets(args) -> dict:
-    from ..measurements.vehicle_tests import parse_conditions
+    from ..measurements.vehicle_tests import parse_conditions  # lazy: `vehsim --help` imports every command module
     return parse_conditions(" ".join(args.set or []), "--set")
 
 
 def _load_tests(args):
     """The runs, read and validated; their errors are reported by ``vehsim.cli.main``'s one handler."""
-    from ..measurements.vehicle_tests import read_vehicle_test
+    from ..measurements.vehicle_tests import read_vehicle_test  # lazy: `vehsim --help` imports every command module
     overrides = _sets(args)
     if args.vehicle:
         if not Path(args.vehicle).is_file():
@@ -48,13 +50,10 @@ def _load_tests(args):
 
 def _params(args):
     """``--params``, read as by the rig commands (:mod:`vehsim.commands.diagnosis`)."""
-    from .diagnosis import _params as parse_params
     return parse_params(args.params)
 
 
 def _write_or_print(payload, out):
-    from ..io.atomic import atomic_path
-    from .diagnosis import _json_default
     text = json.dumps(payload, indent=2, default=_json_default, allow_nan=False)
     if out:
         with atomic_path(Path(out)) as tmp:
@@ -74,7 +73,7 @@ def _clean(obj):
 
 
 def _run_fit_vehicle(args):
-    from ..analysis.vehicle_fit import fit_vehicle
+    from ..analysis.vehicle_fit import fit_vehicle  # lazy: `vehsim --help` imports every command module
     tests = _load_tests(args)
     parameters = name_list("--parameters", args.parameters, "snow_braking.scale")
     result = fit_vehicle(tests, args.base, args.effect, candidates=_candidates(args) or (),
@@ -101,7 +100,7 @@ def _candidates(args):
 
 
 def _run_diagnose_vehicle(args):
-    from ..analysis.vehicle_diagnosis import diagnose_vehicle
+    from ..analysis.vehicle_diagnosis import diagnose_vehicle  # lazy: `vehsim --help` imports every command module
     tests = _load_tests(args)
     if len(tests) < 2:
         raise _user_error("diagnose-vehicle cross-validates by holding out whole runs: give at least 2 runs")
@@ -128,7 +127,6 @@ def _run_diagnose_vehicle(args):
 
 
 def _common(p):
-    from .diagnosis import _convention_options
     p.add_argument("runs", nargs="+", metavar="RUN", type=INPUT_FILE, help="vehicle test files, .csv or .h5 (docs/vehicle-diagnosis.md)")
     p.add_argument("--base", default="double", help="base tire model: single, double, multi (default double)")
     p.add_argument("--vehicle", metavar="CAR.toml", type=INPUT_FILE, help="vehicle parameters, TOML or JSON (wins over the runs' "

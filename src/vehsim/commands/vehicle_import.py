@@ -2,17 +2,17 @@
 
 from __future__ import annotations
 
-from .outputs import INPUT_FILE, PROFILE_SOURCE
-
 from ..errors import UserError
+from .importing import _settings
+from .outputs import INPUT_FILE, PROFILE_SOURCE
 
 __all__ = ["register"]
 
 
 def _run(args):
-    from ..measurements import MeasurementError
+    from ..measurements import MeasurementError  # lazy: `vehsim --help` imports every command module
+    # lazy: `vehsim --help` imports every command module
     from ..measurements.vehicle_import import import_vehicle_log, load_vehicle_map
-    from .importing import _settings
     try:
         out, done = import_vehicle_log(args.file, load_vehicle_map(args.map), args.out, _settings(args.set))
     except (MeasurementError, ValueError) as exc:

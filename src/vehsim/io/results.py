@@ -37,8 +37,8 @@ _JSON_ATTRS = ("maneuver", "vehicle", "tire", "road")
 
 
 def _units():
-    from ..vehicle.simulate import SIGNAL_UNITS, WHEEL_QUANTITIES
-    from ..vehicle.two_track import STATE_UNITS
+    from ..vehicle.simulate import SIGNAL_UNITS, WHEEL_QUANTITIES  # lazy: vehsim.io does not load the simulator
+    from ..vehicle.two_track import STATE_UNITS  # lazy: vehsim.io does not load the simulator
     return STATE_UNITS, SIGNAL_UNITS, WHEEL_QUANTITIES
 
 
@@ -110,7 +110,7 @@ def _read_group(g):
 
 
 def _read_run(group):
-    from ..vehicle.simulate import SimulationResult
+    from ..vehicle.simulate import SimulationResult  # lazy: vehsim.io does not load the simulator
 
     attrs = {}
     for key, value in group.attrs.items():
@@ -168,7 +168,7 @@ def load_results(path) -> dict:
 
 def rerun(path, key: str | None = None):
     """Run the simulation stored under ``key`` again from the file's attributes alone."""
-    from ..vehicle.simulate import simulate_from_attrs
+    from ..vehicle.simulate import simulate_from_attrs  # lazy: vehsim.io does not load the simulator
 
     runs = load_results(path)
     if key is None:

@@ -249,7 +249,6 @@ class SpeedHold:
     that ISO runs at constant speed. ``hold_speed=False`` lets the car coast."""
 
     def _drive_torque(self, t, state, target_speed_mps=None, feedforward_accel=0.0):
-        from .controllers import speed_hold_torque
         v = self._vehicle
         target = self.initial_speed_mps if target_speed_mps is None else target_speed_mps
         return speed_hold_torque(state, target, self.speed_gain_per_s, v.mass_kg, v.wheel_radius_m, feedforward_accel)

@@ -114,7 +114,7 @@ def design_slip_controller(natural_frequency_radps: float = 40.0, damping: float
     plant_pole_radps : float
         ``a = R^2 k_s / (I_w v)`` of the design point; 0 = at the peak of the mu-slip curve.
     """
-    import control as ct
+    import control as ct  # lazy: python-control (and matplotlib) only for this analysis
 
     wn, zeta, a = float(natural_frequency_radps), float(damping), float(plant_pole_radps)
     # x = [ds, z]; d(ds)/dt = -a ds - u ; dz/dt = ds ; u = -K x  (so kp = -K[0], ki = -K[1])

@@ -33,7 +33,7 @@ def swept_sine_law(t, p: SweptSineParams):
 
 def frequency_response(t, u, y, frequencies_hz):
     """Gain and phase [rad] of ``y/u`` at ``frequencies_hz`` from cross/auto spectra (Welch, H1)."""
-    from scipy.signal import csd, welch
+    from scipy.signal import csd, welch  # lazy: scipy.signal only here
 
     fs = 1.0 / np.median(np.diff(t))
     nperseg = min(len(t), int(round(8 * fs)))

@@ -320,7 +320,7 @@ def _yaw_ratio(t, v, r, ay, sideslip_deg=None):
     form is used because the instantaneous ratio ``ay / (v r)`` drops to ~0.5 in a sine steer
     on snow, where ``v dbeta/dt`` is as large as ``v r``.
     """
-    from scipy.integrate import cumulative_trapezoid
+    from scipy.integrate import cumulative_trapezoid  # lazy: scipy.integrate only here
     A = cumulative_trapezoid(ay, t, initial=0.0)
     if sideslip_deg is not None:
         vy = v * np.sin(np.deg2rad(np.asarray(sideslip_deg, float)))

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from .conventions import get_convention, kappa_to_practical_slip
-from .profiles import (COLUMN_QUANTITY, SETTABLE, TARGET_UNIT, UNITS, Profile, condition_quantity,
+from .profiles import (COLUMN_QUANTITY, Profile, SETTABLE, TARGET_UNIT, UNITS, condition_quantity, load_profile,
                        unit_conversion)
 from .schema import (REQUIRED_COLUMNS, TEST_TYPES, MeasurementError, TireMeasurements, _parse_numeric, _suggest,
                      validate_columns)
@@ -322,7 +322,6 @@ def import_rig_file(path, profile: Profile, settings: dict | None = None) -> Imp
         sweeps and excluded stretches found.
     """
     if isinstance(profile, (str, Path)):
-        from .profiles import load_profile
         profile = load_profile(profile)       # an unknown name: "no profile 'ttx' (did you mean 'ttc'?)"
     elif not isinstance(profile, Profile):
         raise TypeError(f"profile must be a Profile, a shipped profile name or a PROFILE.toml path, "

@@ -27,7 +27,7 @@ _HDF5_SUFFIXES = (".h5", ".hdf5", ".hdf")
 
 
 def _read_hdf5_columns(path) -> tuple[dict, dict]:
-    import h5py
+    import h5py  # lazy: h5py only for HDF5 files
     with h5py.File(path, "r") as f:
         if HDF5_GROUP not in f:
             raise MeasurementError(f"{path}: no group '/{HDF5_GROUP}'; vehsim tire measurements keep one "
@@ -118,7 +118,7 @@ def write_measurements(path, data: TireMeasurements, comment: str | None = None)
     names = list(columns)
     with atomic_path(path) as tmp:
         if path.suffix.lower() in _HDF5_SUFFIXES:
-            import h5py
+            import h5py  # lazy: h5py only for HDF5 files
             with h5py.File(tmp, "w") as f:
                 g = f.create_group(HDF5_GROUP)
                 g.attrs["format"] = FORMAT

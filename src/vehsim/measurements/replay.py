@@ -194,7 +194,7 @@ class ReplayInputs(Maneuver):
 def replay(test, tire, *, engine: str = "auto", rtol: float | None = None):
     """Simulate one vehicle test with ``tire`` on every wheel; a
     :class:`~vehsim.vehicle.SimulationResult` (``attrs["engine"]`` says which engine ran)."""
-    from ..vehicle import simulate
+    from ..vehicle import simulate  # lazy: reading measurements does not load the simulator
     return simulate(test.maneuver, tire=tire, vehicle=test.vehicle, rtol=rtol, contributions=False, engine=engine)
 
 

@@ -28,12 +28,19 @@ units are caught from ``ay ~ v r`` (:func:`vehsim.measurements.conventions.check
 
 from __future__ import annotations
 
+import csv
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from ..plots import save_figure
+from ..tires import make_tire
+from ..vehicle import simulate
 from ..vehicle.params import WHEELS
+from .column_names import match_columns
+from .conventions import check_vehicle_convention, vehicle_to_vehsim
+from .io import atomic_path, read_csv_columns
 from .replay import ReplayInputs, compared_columns, simulated_signal
 from .schema import MeasurementError, _parse_numeric, _rows_text, _suggest
 
@@ -94,8 +101,6 @@ def validate_vehicle_columns(raw: dict, source: str = "<memory>", *, exclude_inv
         Check signs and units with ``ay ~ v r`` and ``d(speed)/dt ~ ax``
         (:func:`vehsim.measurements.conventions.check_vehicle_convention`).
     """
-    from .conventions import check_vehicle_convention, vehicle_to_vehsim
-    from .column_names import match_columns
     raw = match_columns(raw, [*VEHICLE_COLUMNS, *OPTIONAL_VEHICLE_COLUMNS, *TORQUE_COLUMNS, *BRAKE_PRESSURE_COLUMNS,
                               *WHEEL_SPEED_COLUMNS], source)      # torque_fl_nm is torque_FL_Nm
     missing = [c for c in VEHICLE_COLUMNS if c not in raw]
@@ -168,13 +173,12 @@ def read_vehicle_measurements(path, *, exclude_invalid: bool = False, convention
     if not path.exists():
         raise FileNotFoundError(f"vehicle measurement file {path} does not exist")
     if path.suffix.lower() in (".h5", ".hdf5", ".hdf"):
-        import h5py
+        import h5py  # lazy: h5py only for HDF5 files
         with h5py.File(path, "r") as f:
             if HDF5_GROUP not in f:
                 raise MeasurementError(f"{path}: no group '/{HDF5_GROUP}' (found {list(f)})")
             raw = {k: ds[()] for k, ds in f[HDF5_GROUP].items()}
     else:
-        from .io import read_csv_columns
         raw = read_csv_columns(path, expected=list(VEHICLE_COLUMNS))
     return validate_vehicle_columns(raw, str(path), exclude_invalid=exclude_invalid, convention=convention,
                                     check_convention=check_convention)
@@ -186,13 +190,11 @@ def write_vehicle_measurements(path, data: VehicleMeasurements, comment: str | N
     ``comment`` lines are written as ``#`` lines before the CSV header (readers skip them) or as
     the HDF5 group attribute ``comment``.
     """
-    import csv
-    from .io import atomic_path
     path = Path(path)
     units = VEHICLE_COLUMNS | OPTIONAL_VEHICLE_COLUMNS | TORQUE_COLUMNS
     with atomic_path(path) as tmp:
         if path.suffix.lower() in (".h5", ".hdf5", ".hdf"):
-            import h5py
+            import h5py  # lazy: h5py only for HDF5 files
             with h5py.File(tmp, "w") as f:
                 g = f.create_group(HDF5_GROUP)
                 if comment:
@@ -277,8 +279,6 @@ def compare_vehicle(data: VehicleMeasurements, tires=("single", "double", "multi
         0 perfect, about 1.4 for a model that gets nothing right) and ``success``. Signals that are
         sensor noise only (:func:`informative_signals`) are compared but not scored.
     """
-    from ..tires import make_tire
-    from ..vehicle import simulate
     if not isinstance(tires, dict):
         tires = {name: make_tire(name) for name in tires}
     maneuver = measured_replay(data)
@@ -347,10 +347,9 @@ def informative_signals(data: VehicleMeasurements, ratio: float = 3.0) -> tuple[
 
 def plot_vehicle_comparison(data: VehicleMeasurements, comparison: VehicleComparison, path, title=None):
     """Measured and simulated signals against time, one panel per signal; written atomically."""
-    import matplotlib
+    import matplotlib  # lazy: matplotlib only when plotting
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from ..plots import save_figure
+    import matplotlib.pyplot as plt  # lazy: matplotlib only when plotting
     cols = comparison.compared
     fig, axes = plt.subplots(len(cols), 1, figsize=(8, 2.4 * len(cols)), sharex=True, squeeze=False)
     t = data["time_s"] - data["time_s"][0]

@@ -20,14 +20,17 @@ from __future__ import annotations
 import os
 import tomllib
 from dataclasses import dataclass, field
+from importlib.resources import files
 from pathlib import Path
 
 import numpy as np
 
+from .importers import read_csv_channels
 from .profiles import unit_conversion
 from .schema import MeasurementError, _suggest
 from .vehicle import OPTIONAL_VEHICLE_COLUMNS, TORQUE_COLUMNS, VEHICLE_COLUMNS
-from .vehicle_tests import BRAKE_PRESSURE_COLUMNS, CONDITION_KEYS, WHEEL_SPEED_COLUMNS
+from .vehicle_tests import (BRAKE_PRESSURE_COLUMNS, CONDITION_KEYS, WHEEL_SPEED_COLUMNS, parse_conditions,
+                            read_vehicle_test, write_vehicle_test)
 
 __all__ = ["VehicleMap", "load_vehicle_map", "read_log_channels", "resample", "import_vehicle_log",
            "VEHICLE_LOG_COLUMNS", "shipped_maps"]
@@ -56,7 +59,6 @@ class VehicleMap:
 
 def shipped_maps() -> dict[str, Path]:
     """Shipped map name -> path (``vehsim/data/maps/*.toml``)."""
-    from importlib.resources import files
     folder = files("vehsim") / "data" / "maps"
     return {Path(str(p)).stem: Path(str(p)) for p in folder.iterdir() if str(p).endswith(".toml")}
 
@@ -119,7 +121,7 @@ def read_log_channels(path, time_channel: str | None = None) -> dict[str, tuple[
         raise FileNotFoundError(f"vehicle log {path} does not exist")
     if path.suffix.lower() in _MDF_SUFFIXES:
         try:
-            from asammdf import MDF
+            from asammdf import MDF  # lazy: asammdf (optional) only for MDF4 logs
         except ImportError:
             raise MeasurementError(f"{path}: reading MDF4 needs asammdf: pip install 'vehsim[mdf]'") from None
         out = {}
@@ -135,7 +137,6 @@ def read_log_channels(path, time_channel: str | None = None) -> dict[str, tuple[
                                            f"one name")
                 out[name] = (np.asarray(sig.timestamps, float), np.asarray(sig.samples, float), str(sig.unit or ""))
         return out
-    from .importers import read_csv_channels
     rig = read_csv_channels(path)
     names = list(rig.values)
     time_channel = time_channel or next((n for n in names if n.lower() in ("time", "time_s", "t")), None)
@@ -163,7 +164,6 @@ def resample(t_in, x_in, t_out, step) -> tuple[np.ndarray, str]:
 def import_vehicle_log(path, vmap: VehicleMap, out, settings: dict | None = None) -> tuple[Path, list[str]]:
     """Map, convert and resample a vehicle log, write ``out`` (CSV/HDF5 vehicle test) and
     validate it with :func:`read_vehicle_test`; returns ``(out, conversions)``."""
-    from .vehicle_tests import parse_conditions, read_vehicle_test, write_vehicle_test
     path, out = Path(path), Path(out)
     time_spec = vmap.channels.get("time_s")
     log = read_log_channels(path, time_spec[0][0] if time_spec and path.suffix.lower() not in _MDF_SUFFIXES

@@ -43,12 +43,16 @@ from pathlib import Path
 
 import numpy as np
 
+from ..snow import get_snow
+from ..tires.params import TIRE_TYPES
+from ..vehicle import VehicleParams, load_vehicle
 from ..vehicle.params import WHEELS
 from .condition import Condition
 from .replay import ReplayInputs
 from .schema import MeasurementError
-from .vehicle import (BRAKE_PRESSURE_COLUMNS, TORQUE_COLUMNS, WHEEL_SPEED_COLUMNS, VehicleMeasurements, initial_speed,
-                      replayed_steer_deg, sensor_noise, validate_vehicle_columns)
+from .vehicle import (BRAKE_PRESSURE_COLUMNS, HDF5_GROUP, TORQUE_COLUMNS, VehicleMeasurements, WHEEL_SPEED_COLUMNS,
+                      initial_speed, read_vehicle_measurements, replayed_steer_deg, sensor_noise,
+                      validate_vehicle_columns, write_vehicle_measurements)
 
 __all__ = ["VehicleTest", "read_vehicle_test", "parse_conditions", "vehicle_test_columns", "write_vehicle_test",
            "BRAKE_PRESSURE_COLUMNS", "WHEEL_SPEED_COLUMNS", "CONDITION_KEYS", "HEADER_PREFIX", "MIN_NOISE"]
@@ -99,8 +103,7 @@ def _typed(key, value, source):
 
 def _header_conditions(path: Path) -> dict:
     if path.suffix.lower() in (".h5", ".hdf5", ".hdf"):
-        import h5py
-        from .vehicle import HDF5_GROUP
+        import h5py  # lazy: h5py only for HDF5 files
         with h5py.File(path, "r") as f:
             text = f[HDF5_GROUP].attrs.get("vehsim", "") if HDF5_GROUP in f else ""
         text = text.decode() if isinstance(text, bytes) else str(text)
@@ -320,10 +323,6 @@ def read_vehicle_test(path, overrides=None, *, noise=None, exclude_invalid: bool
     MeasurementError
         Naming the problem and its fix.
     """
-    from ..snow import get_snow
-    from ..tires.params import TIRE_TYPES
-    from ..vehicle import VehicleParams, load_vehicle
-    from .vehicle import read_vehicle_measurements
     path = Path(path)
     data = read_vehicle_measurements(path, exclude_invalid=exclude_invalid, convention=convention,
                                      check_convention=check_convention)
@@ -369,15 +368,13 @@ def read_vehicle_test(path, overrides=None, *, noise=None, exclude_invalid: bool
 
 def write_vehicle_test(path, columns: dict, conditions: dict, comment: str | None = None):
     """Write a vehicle test CSV/HDF5 with its ``# vehsim:`` condition line (and ``comment`` lines)."""
-    from .vehicle import write_vehicle_measurements
     line = HEADER_PREFIX + " " + " ".join(f"{k}={v}" for k, v in conditions.items())
     if re.search(r"\s", "".join(str(v) for v in conditions.values())):
         raise ValueError("condition values must not contain spaces")
     path = Path(path)
     if path.suffix.lower() in (".h5", ".hdf5", ".hdf"):
-        import h5py
+        import h5py  # lazy: h5py only for HDF5 files
         write_vehicle_measurements(path, VehicleMeasurements(columns, path.name), comment=comment)
-        from .vehicle import HDF5_GROUP
         with h5py.File(path, "a") as f:
             f[HDF5_GROUP].attrs["vehsim"] = line[len(HEADER_PREFIX):].strip()
         return path

@@ -122,13 +122,13 @@ def build_tire(params):
 
 def build_vehicle(params):
     """``VehicleParams`` with the case's ``vehicle.*`` fields set."""
-    from ..vehicle import VehicleParams
+    from ..vehicle import VehicleParams  # lazy: tire sweeps do not load the vehicle simulator
     return VehicleParams(**{k.partition(".")[2]: v for k, v in params.items() if k.startswith("vehicle.")})
 
 
 def build_maneuver(params):
     """The case's manoeuvre, ``make_maneuver(maneuver.name, **maneuver.*)``."""
-    from ..maneuvers import make_maneuver
+    from ..maneuvers import make_maneuver  # lazy: tire sweeps do not load the vehicle simulator
     kwargs = {k.partition(".")[2]: v for k, v in params.items() if k.startswith("maneuver.") and k != "maneuver.name"}
     return make_maneuver(params["maneuver.name"], **kwargs)
 
@@ -179,8 +179,8 @@ def prepare_case(case: Case, cache: dict | None = None):
     if case.kind != "maneuver":
         raise SpecError(f"unknown case kind {case.kind!r}")
     try:
-        import vehsim.vehicle  # noqa: F401
-        import vehsim.maneuvers  # noqa: F401
+        import vehsim.vehicle  # lazy: tire sweeps do not load the vehicle simulator; noqa: F401
+        import vehsim.maneuvers  # lazy: tire sweeps do not load the vehicle simulator; noqa: F401
     except ImportError as exc:  # pragma: no cover - ships with vehsim
         raise SpecError(f"maneuver sweeps need vehsim.vehicle and vehsim.maneuvers: {exc}") from None
     vehicle = cached("vehicle", ("vehicle.",), build_vehicle)
@@ -204,7 +204,7 @@ def tire_metric_names(tire) -> tuple[str, ...]:
 def maneuver_metric_names(name: str) -> tuple[str, ...] | None:
     """Every metric a ``maneuver`` case of manoeuvre ``name`` records, or None if the manoeuvre does
     not declare its ``metric_names`` (a user's own: its metrics are known after its first case)."""
-    from ..maneuvers import MANEUVERS
+    from ..maneuvers import MANEUVERS  # lazy: tire sweeps do not load the vehicle simulator
     names = getattr(MANEUVERS.get(name), "metric_names", None)
     return None if names is None else tuple(names) + ("rhs_evaluations_count",)
 
@@ -289,7 +289,7 @@ def build_wheel_tires(params, tire):
     """Tire per wheel for ``road.type``: ``uniform`` gives ``tire`` on all four; ``thesis_braking``
     (Sec. 6.5) keeps it on the front axle, which compresses the fresh snow, and drops the
     ``snow_braking`` effect at the rear, whose wheels run in the compacted ruts."""
-    from ..vehicle.road import thesis_braking_tires
+    from ..vehicle.road import thesis_braking_tires  # lazy: tire sweeps do not load the vehicle simulator
 
     road = params.get("road.type", "uniform")
     if road == "uniform":
@@ -299,6 +299,7 @@ def build_wheel_tires(params, tire):
 
 def _series_source(result, name):
     """(values, unit) of a recorded signal: a state, a body signal or a per-wheel quantity (n, 4)."""
+    # lazy: tire sweeps do not load the vehicle simulator
     from ..vehicle import SIGNAL_UNITS, STATE_UNITS, WHEEL_QUANTITIES
 
     if name in result.states:
@@ -313,7 +314,7 @@ def _series_source(result, name):
 
 
 def _run_maneuver_case(case: Case):
-    from ..vehicle import simulate
+    from ..vehicle import simulate  # lazy: tire sweeps do not load the vehicle simulator
 
     parts = prepare_case(case)
     result = simulate(parts["maneuver"], tire=build_wheel_tires(case.params, parts["tire"]),
@@ -390,7 +391,7 @@ def run_maneuver_batch(cases) -> list[CaseResult]:
     batched case are those of its own trajectory, as in an unbatched run; ``elapsed_s`` is its
     share of the batch's wall time and ``rhs_evaluations_count`` counts batched evaluations.
     """
-    from ..vehicle.batch import simulate_batch
+    from ..vehicle.batch import simulate_batch  # lazy: tire sweeps do not load the vehicle simulator
 
     cases = list(cases)
     start = time.perf_counter()

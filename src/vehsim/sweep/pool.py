@@ -23,6 +23,7 @@ import signal
 import sys
 import threading
 import time
+import ctypes
 
 __all__ = ["WorkerPool", "WorkerDied", "PoolBroken"]
 
@@ -44,7 +45,6 @@ def _die_with_parent(parent_pid: int) -> None:
     """Make this process end when ``parent_pid`` does (also after a SIGKILL of the parent)."""
     if sys.platform.startswith("linux"):
         try:
-            import ctypes
             ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)   # PR_SET_PDEATHSIG
         except (OSError, AttributeError):  # pragma: no cover
             pass

@@ -34,6 +34,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 
+from ..options import check_count
 from .cases import CaseResult, batch_key, run_case, run_cases
 from .pool import PoolBroken, WorkerDied, WorkerPool
 from .spec import SweepSpec
@@ -137,7 +138,7 @@ class _InProcessExecutor(cf.Executor):
 # -- Dask --------------------------------------------------------------------------------------
 def _dask_executor(scheduler):
     try:
-        from distributed import Client
+        from distributed import Client  # lazy: dask only with a scheduler
     except ImportError:  # pragma: no cover
         raise ValueError("--scheduler needs Dask distributed: pip install 'dask[distributed]'") from None
     if isinstance(scheduler, Client):
@@ -289,7 +290,6 @@ def run_sweep(spec: SweepSpec, out, *, scheduler=None, workers: int | None = Non
     if scheduler is not None and workers is not None:
         raise ValueError("--workers sets local processes; with --scheduler the Dask cluster's workers run the "
                          "cases (scale the cluster instead), so give only one of them")
-    from ..options import check_count       # the rule of --workers and --batch (vehsim.options)
     workers = None if workers is None else check_count("workers", workers)
     batch_size = check_count("batch_size", batch_size)
     start = time.perf_counter()
@@ -398,7 +398,7 @@ def _run_tasks(spec, cases, todo, batch_size, executor, n_workers, backend, stor
     bar = None
     if progress:
         try:
-            from tqdm.auto import tqdm
+            from tqdm.auto import tqdm  # lazy: tqdm only for a progress bar
         except ImportError:  # tqdm is a vehsim dependency; without it, no bar
             tqdm = None
         if tqdm is not None:

@@ -44,7 +44,7 @@ import numpy as np
 from ..snow import SNOW_TYPES
 from ..tires import MODELS, TIRE_TYPES, TireGeometry
 from .case import Case, SpecError
-from .cases import build_maneuver, prepare_case
+from .cases import build_maneuver, build_tire, maneuver_metric_names, prepare_case, tire_metric_names
 
 __all__ = [
     "KINDS",
@@ -144,7 +144,7 @@ def _annotation_kind(annotation, default) -> type | None:
 
 def _vehicle_parameters() -> dict[str, Parameter]:
     try:
-        from ..vehicle import VehicleParams
+        from ..vehicle import VehicleParams  # lazy: tire sweeps do not load the vehicle simulator
     except ImportError:  # pragma: no cover - the vehicle module ships with vehsim
         return {}
     out = {}
@@ -162,7 +162,7 @@ def _vehicle_parameters() -> dict[str, Parameter]:
 def _maneuver_parameters(name: str) -> dict[str, Parameter] | None:
     """Parameters of one manoeuvre from its dataclass fields or signature; None if unknowable."""
     try:
-        from ..maneuvers import MANEUVERS
+        from ..maneuvers import MANEUVERS  # lazy: tire sweeps do not load the vehicle simulator
     except ImportError:  # pragma: no cover
         return None
     builder = MANEUVERS.get(name)
@@ -195,7 +195,7 @@ def _maneuver_parameters(name: str) -> dict[str, Parameter] | None:
 
 def _maneuver_names() -> tuple[str, ...]:
     try:
-        from ..maneuvers import MANEUVERS
+        from ..maneuvers import MANEUVERS  # lazy: tire sweeps do not load the vehicle simulator
     except ImportError:  # pragma: no cover
         return ()
     return tuple(MANEUVERS)
@@ -660,7 +660,6 @@ def _check_summary_metrics(spec: SweepSpec, source_name: str, maneuver_names) ->
     wanted = spec.summary.get("metrics") or []
     if not wanted:
         return
-    from .cases import build_tire, maneuver_metric_names, tire_metric_names
     known: list[str] = []
     if spec.kind == "tire":
         for case in spec.distinct_cases(("tire.", "snow.", "geometry.", "effect.")):
@@ -681,6 +680,7 @@ def _check_summary_metrics(spec: SweepSpec, source_name: str, maneuver_names) ->
 def _series_names() -> list[str]:
     """Names ``[output] series`` accepts: the vehicle's states, derived signals and per-wheel quantities."""
     try:
+        # lazy: tire sweeps do not load the vehicle simulator
         from ..vehicle import SIGNAL_UNITS, STATE_UNITS, WHEEL_QUANTITIES
     except ImportError:  # pragma: no cover - ships with vehsim
         return []

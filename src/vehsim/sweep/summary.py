@@ -117,9 +117,9 @@ def plot_metric(cases: list[StoredCase], metric: str, x: str | None, group: str 
     -------
     matplotlib.figure.Figure
     """
-    import matplotlib
+    import matplotlib  # lazy: matplotlib only when plotting
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: matplotlib only when plotting
 
     done = [c for c in cases if c.status == "done" and metric in c.metrics]
     if ax is None:

@@ -6,7 +6,7 @@ snow packed in the tread voids (Eq. 5.3-5.4, shortened contact) and the high-mu 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import ClassVar
 
 import numpy as np
@@ -223,7 +223,6 @@ class BrushEffect(KernelEffect):
 
     def replace(self, **values):
         """A copy with brush parameters changed; ``mu_static`` follows ``mu_kinetic`` if it did."""
-        from dataclasses import replace
         p = self.params
         if "mu_kinetic" in values and p.mu_static == p.mu_kinetic:
             values = {"mu_static": values["mu_kinetic"], **values}
@@ -253,7 +252,6 @@ class BrushEffect(KernelEffect):
         """
         if not isinstance(other, BrushEffect):
             raise TypeError(f"a brush can only exchange its force law with another brush, got {other!r}")
-        from dataclasses import replace
 
         def law(source, target):
             k = (source.contact_length_ratio / target.contact_length_ratio) ** 2

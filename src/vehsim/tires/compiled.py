@@ -47,7 +47,7 @@ __all__ = ["effect_kernel", "unsupported_effects", "numba_available", "as_record
 def numba_available() -> bool:
     """Whether numba can be imported."""
     try:
-        import numba  # noqa: F401
+        import numba  # lazy: numba only when compiling; noqa: F401
     except ImportError:
         return False
     return True

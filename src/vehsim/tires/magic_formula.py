@@ -58,6 +58,7 @@ from typing import ClassVar, NamedTuple
 
 import numpy as np
 
+from ..io.tir import TirFile, TirFormatError, read_tir
 from ..kernels import law, minimum, where
 from .base import KernelEffect
 
@@ -606,7 +607,6 @@ class MagicFormula(KernelEffect):
             RBX1, RCX1 in [LONGITUDINAL_COEFFICIENTS]; PCY1, PDY1, PKY1, PKY2, RBY1, RCY1 in
             [LATERAL_COEFFICIENTS]) or an invalid value, naming the file, key and line.
         """
-        from ..io.tir import TirFile, TirFormatError, read_tir
 
         if tir_file is None:
             with as_file(files("vehsim").joinpath("data", EXAMPLE_TIR)) as path:
@@ -651,7 +651,6 @@ class MagicFormula(KernelEffect):
 def _fittyp(tir) -> int:
     """The equations a .tir file asks for: FITTYP of [MODEL]; without it PROPERTY_FILE_FORMAT
     (``PAC2002`` / ``MF_05`` = MF 5.2), else MF 6.1 (Pacejka 2012, vehsim's default)."""
-    from ..io.tir import TirFormatError
 
     if tir.has("FITTYP", "MODEL"):
         value = tir.get("FITTYP", section="MODEL")

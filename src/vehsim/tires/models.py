@@ -13,6 +13,7 @@ from ..snow import SnowMaterial, get_snow
 from .base import TireModel
 from .brush import BrushEffect
 from .effects import Bulldozing, Digging, SnowBraking
+from .magic_formula import MagicFormula
 from .params import ASPHALT, DEFAULT_GEOMETRY, RUBBER_SNOW, SNOW_SNOW, TIRE_TYPES, TireGeometry, snow_contact_length_ratio
 
 __all__ = ["MODELS", "SNOW_MODELS", "make_tire", "rubber_snow", "snow_snow", "multi_effects"]
@@ -97,7 +98,6 @@ def _asphalt(**_):
 
 
 def _magic_formula(tir_file=None, **_):
-    from .magic_formula import MagicFormula
     return TireModel((MagicFormula.from_tir(tir_file),), "magic_formula")
 
 

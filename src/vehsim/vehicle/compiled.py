@@ -37,8 +37,11 @@ import hashlib
 import importlib.util
 import inspect
 import os
+import re
 import sys
 import time
+import types
+import warnings
 from pathlib import Path
 from typing import NamedTuple
 
@@ -46,10 +49,12 @@ import numpy as np
 
 from .. import kernels as _kernels_module
 from ..kernels import law, register_with_numba
-from ..tires import compiled as ctire
+from ..tires import compiled as ctire, kinematics, make_tire
 from ..maneuvers.base import Maneuver
-from .road import BlendedRoad, ResolvedRoad
+from . import laws as vehicle_laws
+from .road import BlendedRoad, ResolvedRoad, resolve_road
 from .integrate import RightHandSide, fd_jacobian  # noqa: F401 - fd_jacobian: public here too
+from .params import VehicleParams
 from .two_track import BODY_STATES, TwoTrackSystem, VehicleRecord
 
 __all__ = ["ENGINES", "CompiledRhs", "compile_system", "select_engine", "cache_dir", "prune_cache",
@@ -273,7 +278,6 @@ def _importable(functions) -> None:
     name is free), holding the function's globals, so the same entry loads in every process that
     loads the file the same way.
     """
-    import types
 
     for function in functions:
         name = getattr(function, "__module__", None)
@@ -307,14 +311,12 @@ def _compile(source: str, bindings: dict):
     CompileError
         numba cannot compile it (its reason in the message).
     """
-    import numba
+    import numba  # lazy: numba only when compiling
 
     for function in bindings.values():
         if callable(function) and not isinstance(function, type):
             law(function)
     register_with_numba()
-    from . import laws as vehicle_laws
-    from ..tires import kinematics
 
     # what the generated code calls: the template's laws and the bound kernels, and all they call
     roots = [getattr(vehicle_laws, n) for n in vehicle_laws.__all__ if callable(getattr(vehicle_laws, n))]
@@ -353,7 +355,6 @@ _NUMBA_FRAMES = ("Failed in", "During:", "File ", "<source elided>", "raised fro
 def _numba_reason(exc) -> str:
     """The line of a numba error that says what is wrong, with the user's file and line (numba's
     message nests the failing call chain through the generated code around it)."""
-    import re
 
     lines = [re.sub(r"\x1b\[[0-9;]*m", "", line).strip() for line in str(exc).splitlines()]
     reason = next((line for line in lines if line and not line.startswith(_NUMBA_FRAMES)), type(exc).__name__)
@@ -364,7 +365,7 @@ def _numba_reason(exc) -> str:
 
 def _jit(numba, module, cache):
     """Compile the generated module's ``rhs`` and ``jac`` for their one signature, now."""
-    from numba import types
+    from numba import types  # lazy: numba only when compiling
 
     vector = types.float64[::1]
     jit = numba.njit(cache=cache, error_model="numpy")
@@ -584,7 +585,6 @@ def select_engine(engine: str, system: TwoTrackSystem) -> tuple:
             raise ValueError(f"engine='numba' cannot compile this case: {compiled}. Use engine='auto' (falls back "
                              "to numpy) or engine='numpy'")
         if "numba cannot compile" in compiled:
-            import warnings
             warnings.warn(f"engine='auto' runs numpy: {compiled}", EngineFallbackWarning, stacklevel=3)
         return None, compiled
     return compiled, ""
@@ -593,12 +593,9 @@ def select_engine(engine: str, system: TwoTrackSystem) -> tuple:
 def warm_up() -> float:
     """Compile (or load from numba's cache) the default case (multi tire, sine steer); returns the time [s]."""
     start = time.perf_counter()
-    from ..maneuvers import make_maneuver
-    from ..tires import make_tire
-    from .params import VehicleParams
-    from .road import resolve_road
 
     vehicle = VehicleParams()
+    from ..maneuvers import make_maneuver  # lazy: vehsim.maneuvers loads vehsim.vehicle
     prepared = make_maneuver("sine-steer").prepare(vehicle, None)
     system = TwoTrackSystem(vehicle, resolve_road(None, make_tire("multi")), prepared)
     rhs = compile_system(system)

@@ -9,12 +9,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..tires import TireModel, make_tire
+from ..tires.kinematics import kinematics_unchecked
 from .params import WHEELS, VehicleParams
 from .road import resolve_road, road_from_attrs, tire_from_spec, tire_spec
 from .compiled import select_engine
 from .integrate import METHODS, RightHandSide, integrate
 from .laws import sideslip_law, surface_blend_law
-from .two_track import TwoTrackSystem
+from .two_track import State, TwoTrackSystem
 
 __all__ = ["simulate", "SimulationResult", "WHEEL_QUANTITIES", "SIGNAL_UNITS", "METHODS"]
 
@@ -138,11 +139,11 @@ def _tire_from_attrs(attrs):
 
 def simulate_from_attrs(attrs: dict) -> "SimulationResult":
     """Re-run a simulation from the attributes of a :class:`SimulationResult` (or its HDF5 group)."""
-    from ..maneuvers import maneuver_from_attrs
 
     attrs = {k: (json.loads(v) if isinstance(v, str) and k in ("maneuver", "vehicle", "tire", "road") else v)
              for k, v in attrs.items()}
     road = None if attrs.get("road") is None else road_from_attrs(attrs["road"])
+    from ..maneuvers import maneuver_from_attrs  # lazy: vehsim.maneuvers loads vehsim.vehicle
     return simulate(maneuver_from_attrs(attrs["maneuver"]), tire=_tire_from_attrs(attrs["tire"]),
                     vehicle=VehicleParams.from_dict(attrs["vehicle"]), road=road,
                     method=attrs["method"], rtol=float(attrs["rtol"]), atol=float(attrs["atol"]))
@@ -157,7 +158,6 @@ class _EventAdapter:
         self.direction = event.direction
 
     def __call__(self, t, y):
-        from .two_track import State
         return float(self.event.function(t, State(y, self.layout)))
 
 
@@ -322,7 +322,6 @@ def _assemble(system: TwoTrackSystem, maneuver, t, Y, with_contributions) -> Sim
 def _contributions(system, t, Y, out):
     """{effect: (Fx, Fy)} per wheel (n, 4), blended over road surfaces like the forces
     (:func:`~vehsim.vehicle.laws.surface_blend_law`; an effect absent from a surface adds 0 there)."""
-    from ..tires.kinematics import kinematics_unchecked
 
     shape = out["Fx"].shape
     kin_all = (out["slip_ratio"], out["slip_angle"], out["Fz"], out["vx_tire"])
