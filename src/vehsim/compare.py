@@ -14,11 +14,13 @@ from pathlib import Path
 
 import numpy as np
 
+from .analysis.candidates import Candidate, Condition, load_user_effect, unknown_replacement
 from .io.results import atomic_path, save_results
 from .plots import save_figure
 from .maneuvers import MANEUVERS, make_maneuver
 from .tires import MODELS, make_tire
 from .tires.models import _no_other_keywords, _renamed_tire_set
+from .tires.plugin import PluginError
 from .vehicle import VehicleParams, simulate
 
 __all__ = ["Comparison", "run_comparison", "write_outputs", "format_table", "with_user_effects", "DEFAULT_MANEUVERS",
@@ -75,8 +77,6 @@ def with_user_effects(tire, effects, tire_set: str = "nordic", snow="D7", depth_
         A plug-in error (:class:`~vehsim.tires.plugin.PluginError`, naming the file and object) or
         an effect that replaces an effect the tire lacks (unless ``skip_missing``).
     """
-    from .analysis.candidates import Candidate, Condition, load_user_effect, unknown_replacement
-    from .tires.plugin import PluginError
 
     condition = Condition(tire_set, getattr(snow, "name", snow), float(depth_m))
     for spec in effects:
@@ -169,8 +169,6 @@ def run_comparison(maneuvers=DEFAULT_MANEUVERS, models=DEFAULT_MODELS, snow=("D7
 
 def _loaded(effects, models, tire_set, snow, depth_m):
     """``effects`` as candidates, loaded once; an effect replacing an effect no model has is an error."""
-    from .analysis.candidates import Candidate, load_user_effect, unknown_replacement
-    from .tires.plugin import PluginError
 
     loaded = [e if isinstance(e, Candidate) else load_user_effect(e) for e in effects]
     names = sorted({n for m in models for n in make_tire(m, tire_set=tire_set, snow=snow, depth_m=depth_m).effect_names})
