@@ -14,11 +14,13 @@ from pathlib import Path
 
 import numpy as np
 
+from .analysis.candidates import Candidate, Condition, load_user_effect, unknown_replacement
 from .io.results import atomic_path, save_results
 from .plots import save_figure
 from .maneuvers import MANEUVERS, make_maneuver
 from .tires import MODELS, make_tire
 from .tires.models import _no_other_keywords, _renamed_tire_set
+from .tires.plugin import PluginError
 from .vehicle import VehicleParams, simulate
 
 __all__ = ["Comparison", "run_comparison", "write_outputs", "format_table", "with_user_effects", "DEFAULT_MANEUVERS",
@@ -75,8 +77,6 @@ def with_user_effects(tire, effects, tire_set: str = "nordic", snow="D7", depth_
         A plug-in error (:class:`~vehsim.tires.plugin.PluginError`, naming the file and object) or
         an effect that replaces an effect the tire lacks (unless ``skip_missing``).
     """
-    from .analysis.candidates import Candidate, Condition, load_user_effect, unknown_replacement
-    from .tires.plugin import PluginError
 
     condition = Condition(tire_set, getattr(snow, "name", snow), float(depth_m))
     for spec in effects:
@@ -148,7 +148,7 @@ def run_comparison(maneuvers=DEFAULT_MANEUVERS, models=DEFAULT_MODELS, snow=("D7
     out = Comparison(snow_types=snow, models=models, maneuvers=maneuvers, depth_m=depth_m)
     bar = None
     if progress:
-        from tqdm import tqdm
+        from tqdm import tqdm  # lazy: tqdm only for a progress bar
         bar = tqdm(total=len(jobs), desc="vehsim compare", unit="run")
     try:
         for name, man, s, model in jobs:
@@ -169,8 +169,6 @@ def run_comparison(maneuvers=DEFAULT_MANEUVERS, models=DEFAULT_MODELS, snow=("D7
 
 def _loaded(effects, models, tire_set, snow, depth_m):
     """``effects`` as candidates, loaded once; an effect replacing an effect no model has is an error."""
-    from .analysis.candidates import Candidate, load_user_effect, unknown_replacement
-    from .tires.plugin import PluginError
 
     loaded = [e if isinstance(e, Candidate) else load_user_effect(e) for e in effects]
     names = sorted({n for m in models for n in make_tire(m, tire_set=tire_set, snow=snow, depth_m=depth_m).effect_names})
@@ -222,9 +220,9 @@ def _save_figure(fig, path):
 
 
 def _overlay_figure(comparison, name):
-    import matplotlib
+    import matplotlib  # lazy: matplotlib only when plotting
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: matplotlib only when plotting
 
     kind = MANEUVERS[name].kind
     runs = {k: r for k, r in comparison.results.items() if k[0] == name}
@@ -253,9 +251,9 @@ def _overlay_figure(comparison, name):
 
 
 def _stopping_bar_figure(comparison, name):
-    import matplotlib
+    import matplotlib  # lazy: matplotlib only when plotting
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: matplotlib only when plotting
 
     snows = list(comparison.snow_types)
     models = [m for m in comparison.models if m != "asphalt"]
@@ -282,7 +280,7 @@ def _stopping_bar_figure(comparison, name):
 
 def write_outputs(comparison: Comparison, out_dir, plots: bool = True) -> dict:
     """Write ``results.h5``, ``metrics.csv`` and the figures into ``out_dir``; returns the paths."""
-    import matplotlib
+    import matplotlib  # lazy: matplotlib only when plotting
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {}
@@ -294,7 +292,7 @@ def write_outputs(comparison: Comparison, out_dir, plots: bool = True) -> dict:
     _write_csv(paths["csv"], comparison.rows())
     if plots:
         matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        import matplotlib.pyplot as plt  # lazy: matplotlib only when plotting
         for name in comparison.maneuvers:
             fig = _overlay_figure(comparison, name)
             paths[f"{name}.png"] = out / f"{name}.png"

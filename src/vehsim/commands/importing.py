@@ -7,13 +7,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..errors import UserError
 from .outputs import INPUT_FILE, PROFILE_SOURCE
 
 __all__ = ["register"]
 
 
 def _settings(pairs) -> dict:
-    from ..cli import UserError
     out = {}
     for pair in pairs or []:
         key, sep, value = pair.partition("=")
@@ -24,10 +24,10 @@ def _settings(pairs) -> dict:
 
 
 def _run_import(args):
-    from ..cli import UserError
+    # lazy: `vehsim --help` imports every command module
     from ..measurements import MeasurementError, write_measurements
-    from ..measurements.importers import import_rig_file
-    from ..measurements.profiles import load_profile
+    from ..measurements.importers import import_rig_file  # lazy: `vehsim --help` imports every command module
+    from ..measurements.profiles import load_profile  # lazy: `vehsim --help` imports every command module
     out = Path(args.out)     # not an input: vehsim.commands.outputs.check_outputs
     try:
         profile = load_profile(args.profile)

@@ -29,6 +29,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from ..errors import UserError
+
 __all__ = ["OUTPUT_KINDS", "InputFiles", "INPUT_FILE", "EFFECT_SPEC", "EFFECT_LIST", "PARAMS_SOURCE",
            "PROFILE_SOURCE", "check_outputs", "check_output_path", "figure_suffixes", "written_paths",
            "same_file"]
@@ -101,12 +103,11 @@ PROFILE_SOURCE = InputFiles("profile", _existing_file)
 
 def figure_suffixes() -> tuple[str, ...]:
     """The figure formats this matplotlib writes (``savefig``'s), png first; imported only when asked."""
-    from matplotlib.backend_bases import FigureCanvasBase
+    from matplotlib.backend_bases import FigureCanvasBase  # lazy: matplotlib only when plotting
     return ("png",) + tuple(sorted(set(FigureCanvasBase.get_supported_filetypes()) - {"png"}))
 
 
 def _user_error(message):
-    from ..cli import UserError
     return UserError(message)
 
 

@@ -14,6 +14,7 @@ vehsim's own effects (classes defined in a ``vehsim.`` module, other than
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import os
 from collections.abc import Mapping
@@ -71,12 +72,7 @@ def call_plugin(effect, method: str | None, function, *args, **kwargs):
 
 def _forces_method(effect) -> str:
     """The method that holds the user's force law: ``kernel`` for a KernelEffect/FunctionEffect, else ``forces``."""
-    from .base import FunctionEffect, KernelEffect
-    if isinstance(effect, FunctionEffect):
-        return ""                      # the label is the function itself
-    if isinstance(effect, KernelEffect) and getattr(type(effect), "kernel_compiles", False):
-        return "kernel"
-    return "forces"
+    return getattr(type(effect), "law_method", "forces")   # "" for a FunctionEffect: the label is the function
 
 
 def checked_forces(effect, kin):
@@ -150,7 +146,6 @@ def _parameters(effect) -> list[str]:
     params = getattr(effect, "params", None)
     if isinstance(params, Mapping):
         return list(params)
-    import dataclasses
     if dataclasses.is_dataclass(effect):
         return [f.name for f in dataclasses.fields(effect)
                 if isinstance(getattr(effect, f.name, None), (int, float, np.integer, np.floating))
