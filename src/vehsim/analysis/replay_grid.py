@@ -59,9 +59,9 @@ def central_jacobian(fun, t, y):
 
 
 def _system(test, tire, engine):
-    from ..vehicle.compiled import select_engine
-    from ..vehicle.road import resolve_road
-    from ..vehicle.two_track import TwoTrackSystem
+    from ..vehicle.compiled import select_engine  # lazy: the vehicle engines load only when a replay runs
+    from ..vehicle.road import resolve_road  # lazy: the vehicle engines load only when a replay runs
+    from ..vehicle.two_track import TwoTrackSystem  # lazy: the vehicle engines load only when a replay runs
     resolved = resolve_road(None, tire)
     prepared = test.maneuver.prepare(test.vehicle, resolved)
     system = TwoTrackSystem(test.vehicle, resolved, prepared)
@@ -107,7 +107,7 @@ def _ros2_compiled():
     """The same loop compiled with numba, calling the compiled right-hand side and Jacobian."""
     if _COMPILED_LOOP:
         return _COMPILED_LOOP[0]
-    import numba
+    import numba  # lazy: numba only when the compiled grid is built
 
     @numba.njit(error_model="numpy")
     def loop(rhs, P, y0, step, n_out, substeps, gamma, jac_step):
@@ -158,7 +158,7 @@ def grid_substeps(test) -> int:
     spinning), or, without wheel speeds, when a wheel torque exceeds the static friction torque
     ``R_e F_z`` of mu = 1; else :data:`SUBSTEPS`. Decided from the measurements alone, so the grid,
     and with it the smoothness of the replay in the parameters, does not depend on the parameters."""
-    from ..measurements.vehicle_tests import WHEEL_SPEED_COLUMNS
+    from ..measurements.vehicle_tests import WHEEL_SPEED_COLUMNS  # lazy: the vehicle engines load only when a replay runs
     v = test.vehicle
     speed = np.asarray(test.data["speed_mps"], float)
     moving = speed > 2.0
@@ -180,7 +180,7 @@ def replay_on_grid(test, tire, *, engine: str = "auto", substeps: int | None = N
     (``attrs["engine"]`` and ``attrs["method"] = "ros2-grid"``); ``success`` is False with the
     time of the first non-finite state.
     """
-    from ..vehicle.simulate import finish_result, run_attrs
+    from ..vehicle.simulate import finish_result, run_attrs  # lazy: the vehicle engines load only when a replay runs
     system, prepared, f, jac, name = _system(test, tire, engine)
     substeps = grid_substeps(test) if substeps is None else int(substeps)
     step = float(prepared.step_s)

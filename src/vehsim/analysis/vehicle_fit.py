@@ -147,7 +147,7 @@ class VehicleFitProblem:
             return self._cache[key]
         start = time.perf_counter()
         if self.integrator == "grid":
-            from .replay_grid import replay_on_grid
+            from .replay_grid import replay_on_grid  # lazy: the grid integrator (and numba) only for a fit that replays
             result = replay_on_grid(test, self.model(test.condition, values), engine=self.engine)
         else:
             result = replay(test, self.model(test.condition, values), engine=self.engine, rtol=self.rtol)
@@ -251,7 +251,7 @@ def levenberg_marquardt(fun, jac, u0, *, tol: float = FIT_TOL, max_iterations: i
     the precision of the cost, reported as converged. Returns an ``OptimizeResult`` (``x, cost =
     |r|^2 / 2, fun, jac, nfev, njev, nit, success, status, message``) like ``least_squares``'.
     """
-    from scipy.optimize import OptimizeResult
+    from scipy.optimize import OptimizeResult  # lazy: scipy.optimize only when a fit runs
     u = np.clip(np.asarray(u0, float), 0.0, 1.0)
     r = fun(u)
     cost = float(r @ r)
