@@ -65,7 +65,7 @@ def _system(test, tire, engine):
     resolved = resolve_road(None, tire)
     prepared = test.maneuver.prepare(test.vehicle, resolved)
     system = TwoTrackSystem(test.vehicle, resolved, prepared)
-    compiled = select_engine(engine, system)
+    compiled, _ = select_engine(engine, system)
     if compiled is None:
         def f(t, y):
             return system.evaluate(t, y)
