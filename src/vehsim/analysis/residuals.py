@@ -555,6 +555,19 @@ def _pure_panel(ax, data, values, test, loads, sweeps, predicted=None, residual=
     ax.set_title(f"{test} tests")
 
 
+def _finish_combined_figure(fig, axes, ax_e, title, path):
+    """Equal-aspect ellipse panel, grids, legends where there are labels, title; saved atomically."""
+    ax_e.set_aspect("equal", adjustable="datalim")
+    for ax in axes[0]:
+        ax.grid(alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
+    fig.suptitle(title)
+    fig.tight_layout()
+    save_figure(fig, path, dpi=110, close=True)
+    return path
+
+
 def _combined_pairs(data, values):
     """Fx and Fy of each combined row side by side: ``(rows_fx, rows_fy)`` index arrays matched
     by the row's inputs (the two samples of one row share every input column)."""
@@ -607,15 +620,7 @@ def _plot_fit_with_combined(data, predicted, path, title, label, tests):
     ax_x.set(xlabel="slip ratio [-]", ylabel="Fx [N]", title="combined slip: Fx at held slip angles")
     ax_y.set(xlabel="slip ratio [-]", ylabel="Fy [N]", title="combined slip: Fy at held slip angles")
     ax_e.set(xlabel="Fx [N]", ylabel="Fy [N]", title=f"friction ellipse (points measured, lines {label})")
-    ax_e.set_aspect("equal", adjustable="datalim")
-    for ax in axes[0]:
-        ax.grid(alpha=0.3)
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=7)
-    fig.suptitle(title)
-    fig.tight_layout()
-    save_figure(fig, path, dpi=110, close=True)
-    return path
+    return _finish_combined_figure(fig, axes, ax_e, title, path)
 
 
 def _plot_residuals_with_combined(data, residual, path, title, tests):
@@ -652,12 +657,4 @@ def _plot_residuals_with_combined(data, residual, path, title, tests):
     ax_x.set(xlabel="slip ratio [-]", ylabel="Fx measured - model [N]", title="combined slip: Fx residual")
     ax_y.set(xlabel="slip ratio [-]", ylabel="Fy measured - model [N]", title="combined slip: Fy residual")
     ax_e.set(xlabel="Fx [N]", ylabel="Fy [N]", title="residual (dFx, dFy) x 10 on the measured ellipse")
-    ax_e.set_aspect("equal", adjustable="datalim")
-    for ax in axes[0]:
-        ax.grid(alpha=0.3)
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=7)
-    fig.suptitle(title)
-    fig.tight_layout()
-    save_figure(fig, path, dpi=110, close=True)
-    return path
+    return _finish_combined_figure(fig, axes, ax_e, title, path)
