@@ -379,6 +379,9 @@ class Diagnosis:
     borderline: list = field(default_factory=list)
     decisions: list = field(default_factory=list)
     converged: dict = field(default_factory=dict)
+    #: laws found by ``discover=True`` (:mod:`vehsim.analysis.discovery`), best first
+    discovered: list = field(default_factory=list)
+    discovery: object = field(default=None, repr=False)
 
     def to_dict(self) -> dict:
         return {
@@ -409,7 +412,16 @@ class Diagnosis:
             "converged": self.converged,
             "reduction": self.reduction,
             "seconds": self.seconds,
+            "discovered": [_public(r) for r in self.discovered],
+            "discovery": None if self.discovery is None else {
+                **self.discovery.to_dict(), "discovered": [r["effect"] for r in self.discovered],
+                "finalists": [_public(r) for r in self.discovery.finalists]},
         }
+
+
+def _public(row: dict) -> dict:
+    """A report row without its private (``_``) entries."""
+    return {k: v for k, v in row.items() if not k.startswith("_")}
 
 
 def nested_f_test(smaller: FitResult, larger: FitResult) -> float:
@@ -452,7 +464,7 @@ def diagnose(data: TireMeasurements, base="double", candidates=None, effects=(),
              fit_base: bool = True, folds: int = 5, starts: int = 3, loss: str = "linear", seed: int = 0,
              alpha: float = 0.01, min_improvement: float = 0.02, noise_factor: float = EXPLAIN_FACTOR,
              max_samples: int | None = DEFAULT_MAX_FIT_SAMPLES,
-             progress: bool = False) -> Diagnosis:
+             progress: bool = False, discover: bool = False, effect_dir=None, data_name: str = "FILE") -> Diagnosis:
     """Find the effect missing from ``base`` in ``data``, or report that none is.
 
     Parameters
@@ -489,6 +501,15 @@ def diagnose(data: TireMeasurements, base="double", candidates=None, effects=(),
         (:mod:`vehsim.analysis.reduction`). ``0`` or ``None``: no reduction.
     progress : bool
         Show a progress bar (tqdm, on stderr): one step per fit and per fold.
+    discover : bool
+        When no candidate explains the residual, search the library of sparse generalisations of
+        the base laws (:mod:`vehsim.analysis.discovery`) under the same rules, corrected for the
+        number of laws tried; the laws found are ``Diagnosis.discovered``, best first.
+    effect_dir : path, optional
+        With ``discover``: write each discovered law as an effect plug-in
+        ``effect_dir/discovered_<law>.py`` (``--effect FILE.py:CLASS`` accepts it as it is).
+    data_name : str
+        The file's name, for the written effect's docstring.
 
     Returns
     -------
@@ -525,7 +546,7 @@ def diagnose(data: TireMeasurements, base="double", candidates=None, effects=(),
     t_crit = float(stats.t.ppf(0.95, max(n_blocks - 1, 1)))
     condition = Condition(*data.conditions()[0][0])
 
-    def fit_candidate(cand):
+    def fit_candidate(cand, n_starts=starts):
         builder = add_candidates(base_builder, [cand])
         problem = FitProblem(data, builder, _without_effect(fixed, cand.replaces))
         own_all = [k for k in problem.table if k.startswith(cand.name + ".")]
@@ -536,7 +557,7 @@ def diagnose(data: TireMeasurements, base="double", candidates=None, effects=(),
             return ("no effect on these data (its force does not change the compared force; "
                     + ("it acts on Fy and there are no lateral tests" if lateral_only
                        else "it acts where the data have no samples") + ")")
-        fit = evaluate_model(problem, base_start, own_seen, fold, starts=starts, loss=loss, seed=seed + 1,
+        fit = evaluate_model(problem, base_start, own_seen, fold, starts=n_starts, loss=loss, seed=seed + 1,
                              reduction=reduction, progress=bar.update, cross_validation=False)
         return fit, problem
 
@@ -554,7 +575,6 @@ def diagnose(data: TireMeasurements, base="double", candidates=None, effects=(),
         cv_key="cv_rmse_N", rmse_key="rmse_N", fold_rmse=lambda held: _fold_rmse(held, fold),
         plausible_of=plausible_of)
     skipped += more_skipped
-    bar.close()
     # one noise floor: from the base fit's residual, whatever the candidates (docs/diagnosis.md)
     floor = noise_floor(base_fit.residual, sweeps)
     structure = residual_structure(data, base_fit.residual)
@@ -576,6 +596,35 @@ def diagnose(data: TireMeasurements, base="double", candidates=None, effects=(),
                       within_factor=noise_factor)
     best = judgement.best
     after = structure_after(best) if best is not None else None
+    found, search = [], None
+    if discover and judgement.missing_effect is None:
+        from .discovery import discover as search_laws, write_discovered  # lazy: only with --discover
+
+        def confirm(laws, alpha_m, t_crit_m):
+            bar.total += len(laws) * (1 + K)
+            bar.refresh()
+            law_rows, law_fits, _ = candidate_loop(
+                laws, lambda c: fit_candidate(c, 1), cross_validate_candidate, base_fit=base_fit, base_cv=base_cv,
+                base_held=base_held, blocks=blocks, f_test=nested_f_test, alpha=alpha_m,
+                min_improvement=min_improvement, t_crit=t_crit_m, cv_key="cv_rmse_N", rmse_key="rmse_N",
+                fold_rmse=lambda held: _fold_rmse(held, fold), plausible_of=plausible_of)
+            fits.update(law_fits)
+            law_judgement = judge(
+                law_rows, base_cv=base_cv, floor=floor, cv_key="cv_rmse_N", unit=" N", data_word="the data",
+                t_crit=t_crit_m, min_improvement=min_improvement, structure=structure,
+                structure_after=structure_after, settle_more="repeat the sweeps",
+                separate=signature_separator(laws, condition, blocks, lambda a, b: separating_measurement(a, b, data)),
+                within_factor=noise_factor)
+            return law_rows, law_fits, law_judgement
+
+        search = search_laws(data, base_builder, base_fit, fold=fold, blocks=blocks, base_cv=base_cv,
+                             base_held=base_held, floor=floor, structure=structure, alpha=alpha,
+                             min_improvement=min_improvement, noise_factor=noise_factor, reduction=reduction,
+                             confirm=confirm)
+        found = search.discovered
+        if effect_dir is not None:
+            write_discovered(search, effect_dir, data_name, base_cv, floor)
+    bar.close()
     converged = {"base": bool(base_fit.success), **{k: bool(f.success) for k, f in fits.items()}}
     return Diagnosis(
         base=base_name, base_fit=base_fit, base_cv_rmse_N=base_cv, base_fold_rmse_N=_fold_rmse(base_held, fold),
@@ -584,4 +633,5 @@ def diagnose(data: TireMeasurements, base="double", candidates=None, effects=(),
         n_folds=K, cv_grouping=grouping, n_sweeps=int(sweeps.max()) + 1, verdict=judgement.verdict, skipped=skipped,
         nothing_missing=judgement.nothing_missing, seconds=time.perf_counter() - t0, fits=fits,
         reduction=reduction.to_dict() if reduction is not None else None, tied_with=judgement.tied_with,
-        borderline=judgement.borderline, decisions=judgement.decisions, converged=converged)
+        borderline=judgement.borderline, decisions=judgement.decisions, converged=converged, discovered=found,
+        discovery=search)

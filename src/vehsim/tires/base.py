@@ -111,6 +111,10 @@ def _tied(effects: tuple) -> tuple:
     if not any(callable(getattr(e, "with_tire_effects", None)) for e in effects):
         return effects
     named = {getattr(e, "name", None): e for e in effects}
+    for e in effects:          # a law that replaces an effect answers for it (rubber_snow_load for rubber_snow)
+        replaces = getattr(e, "replaces", None)
+        if isinstance(replaces, str) and replaces not in named:
+            named[replaces] = e
     return tuple(e.with_tire_effects(named) if callable(getattr(e, "with_tire_effects", None)) else e
                  for e in effects)
 
