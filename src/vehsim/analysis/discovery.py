@@ -19,9 +19,10 @@ jointly with the base is 4-6x slower than needed and names the same law; the sea
    degrees of freedom. This is sparse regression of the residual on a feature library with one
    term at a time (forward selection, the base Jacobian always in); PySINDy's STLSQ on the same
    library is compared in ``benchmarks/discovery.py``;
-2. **expands** the ``FINALISTS`` best laws whose screen passes ``p < alpha / M`` into their
-   forms (linear, rational ``1 / (1 + k x)``, quadratic; ``F_z^n`` and sinkage scales) and a
-   two-term law (friction and stiffness of one brush, each with its best variable);
+2. **expands** the laws whose screen passes ``p < alpha / M``: the ``FINALISTS`` best, the other
+   forms of the best one (rational ``1 / (1 + k x)`` and quadratic factors; ``F_z^n`` and sinkage
+   scales of a force) and a two-term law (friction and stiffness of one brush, each with its
+   best condition) where the screen passes both;
 3. **confirms** each finalist with the candidates' own rules (:func:`vehsim.analysis.verdict.candidate_loop`
    and :func:`~vehsim.analysis.verdict.judge`): joint nonlinear refit with the base, the same
    sweep-blocked folds, the F-test, the block t of the held-out gain, the CV gain and BIC, and
@@ -48,15 +49,16 @@ from ..tires.brush import PLAUSIBLE_BRUSH, BrushEffect
 from ..tires.discovered import (FORMS, SCALES, SHAPES, VARIABLES, brush_law_source, camel, force_law_source,
                                 load_source, sliding_speed_law)
 from ..tires.kinematics import rolling_speed_law, wheel_kinematics
+from ..tires.load_sensitivity import PLAUSIBLE_LOAD_SENSITIVITY
 from .candidates import Candidate, Condition, add_candidates
 from .fit import FitProblem
 from .reduction import reduced_problem
 
-__all__ = ["Law", "law_library", "screen", "expand", "discover", "Discovery", "FINALISTS", "equation", "effect_text", "write_effect_file",
+__all__ = ["Law", "law_library", "features", "screen", "expand", "discover", "Discovery", "FINALISTS", "equation", "effect_text", "write_effect_file",
            "write_discovered"]
 
 #: Screened laws expanded into their forms and confirmed by refit and cross-validation.
-FINALISTS = 3
+FINALISTS = 2
 #: The coefficient's fit range: the factor may change by up to this much over the data's range of x.
 FIT_SPAN = 1.5
 #: Plausible: the factor changes by at most this fraction over the data's range of the condition.
@@ -182,15 +184,19 @@ def _coefficient_bounds(law: Law, ctx: Context) -> tuple[dict, dict]:
     if law.kind == "brush":
         for param, variable, form in law.terms:
             xmax = max(ctx.ranges[variable], 1e-9)
-            if form == "rational":
+            if variable == "load" and form == "linear":       # the Magic Formula's ranges, as the load candidates
+                key = "mu_load" if param == "mu" else "stiffness_load"
+                fit[f"{param}_k1"] = (-FIT_SPAN / xmax, FIT_SPAN / xmax)
+                plausible[f"{param}_k1"] = PLAUSIBLE_LOAD_SENSITIVITY[key]
+            elif form == "rational":
                 fit[f"{param}_k1"] = (-0.6 / xmax, 3.0 / xmax)
                 plausible[f"{param}_k1"] = (-0.4 / xmax, 2.0 / xmax)
             else:
                 fit[f"{param}_k1"] = (-FIT_SPAN / xmax, FIT_SPAN / xmax)
                 plausible[f"{param}_k1"] = (-PLAUSIBLE_SPAN / xmax, PLAUSIBLE_SPAN / xmax)
-            if form == "quadratic":
-                fit[f"{param}_k2"] = (-FIT_SPAN / xmax**2, FIT_SPAN / xmax**2)
-                plausible[f"{param}_k2"] = (-PLAUSIBLE_SPAN / xmax**2, PLAUSIBLE_SPAN / xmax**2)
+            if form == "quadratic":     # the linear term may compensate: wider ranges for the square
+                fit[f"{param}_k2"] = (-2 * FIT_SPAN / xmax**2, 2 * FIT_SPAN / xmax**2)
+                plausible[f"{param}_k2"] = (-FIT_SPAN / xmax**2, FIT_SPAN / xmax**2)
         base = BrushEffect.fit_bounds
         brush_fit = {k: base[k] for k in ("mu_kinetic", "stiffness_x_per_load", "stiffness_y_per_load")}
         return brush_fit | fit, dict(PLAUSIBLE_BRUSH.get(law.brush, {})) | plausible
@@ -273,40 +279,50 @@ def _jacobian(problem: FitProblem, values: dict, names) -> np.ndarray:
     return np.column_stack(cols) if cols else np.zeros((problem.n, 0))
 
 
-def screen(data, base_builder, base_fit, laws, ctx: Context, reduction=None):
-    """Score test of every law on the base fit: ``[{law, delta_rss, F, p}]``, best first.
-
-    The law's feature (its prediction's change per unit coefficient at 0) is projected off the
-    base's Jacobian columns and regressed on the base residual.
-    """
+def features(data, base_builder, base_fit, laws, ctx: Context, reduction=None):
+    """The linearised library on the base fit: ``(r, J, F, bounds)``, the base residual, the base's
+    Jacobian columns, one column per law (its prediction's change per unit coefficient at 0) and each
+    law's coefficient range (fit samples only when ``reduction``)."""
     base_problem = reduced_problem(FitProblem(data, base_builder, None), reduction)
     values = base_fit.params | base_fit.fixed
     y0 = base_problem.predict(values)
     r = base_problem.y - y0
     J = _jacobian(base_problem, values, list(base_fit.params))
-    n, p = J.shape
-    Q, _ = np.linalg.qr(J) if p else (np.zeros((n, 0)), None)
-    rss = float(r @ r)
-    rows = []
+    columns, bounds = [], []
     for law in laws:
         cand, _ = law_candidate(law, ctx)
         problem = reduced_problem(FitProblem(data, add_candidates(base_builder, [cand]), None), reduction)
-        coef = law.coefficients[0]
-        key = f"{law.name}.{coef}"
+        key = f"{law.name}.{law.coefficients[0]}"
         lo, hi = problem.table[key][1]
         h = 1e-3 * (hi - lo)
         start = {k: v for k, v in values.items() if k in problem.table}
-        f0 = problem.predict(start)
-        f = (problem.predict(start | {key: h}) - f0) / h
+        columns.append((problem.predict(start | {key: h}) - problem.predict(start)) / h)
+        bounds.append((lo, hi))
+    F = np.column_stack(columns) if columns else np.zeros((len(r), 0))
+    return r, J, F, bounds
+
+
+def screen(data, base_builder, base_fit, laws, ctx: Context, reduction=None):
+    """Score test of every law on the base fit: ``[{law, delta_rss, F, p, beta}]``, best first.
+
+    The law's feature (:func:`features`) is projected off the base's Jacobian columns and regressed
+    on the base residual; ``beta`` is the coefficient that regression gives (the start of the refit).
+    """
+    r, J, F, bounds = features(data, base_builder, base_fit, laws, ctx, reduction)
+    n, p = J.shape
+    Q = np.linalg.qr(J)[0] if p else np.zeros((n, 0))
+    rss = float(r @ r)
+    scale = max(float(np.abs(r).max()) ** 2, 1.0)
+    rows = []
+    for law, f, (lo, hi) in zip(laws, F.T, bounds):
         f = f - Q @ (Q.T @ f)
         ff = float(f @ f)
-        gain = float((r @ f) ** 2 / ff) if ff > 1e-12 * max(float(np.abs(y0).max()) ** 2, 1.0) else 0.0
+        gain = float((r @ f) ** 2 / ff) if ff > 1e-12 * scale else 0.0
         dof = max(n - p - 1, 1)
-        F = gain / max((rss - gain) / dof, 1e-300)
+        stat = gain / max((rss - gain) / dof, 1e-300)
         beta = float((r @ f) / ff) if gain > 0 else 0.0
-        rows.append({"law": law, "name": law.name, "delta_rss": gain, "F": F, "beta": float(np.clip(beta, lo, hi)),
-                     "p": float(stats.f.sf(F, 1, dof)) if gain > 0 else 1.0,
-                     "mismatch_N": float(np.max(np.abs(f0 - y0)))})
+        rows.append({"law": law, "name": law.name, "delta_rss": gain, "F": stat, "beta": float(np.clip(beta, lo, hi)),
+                     "p": float(stats.f.sf(stat, 1, dof)) if gain > 0 else 1.0})
     rows.sort(key=lambda row: -row["delta_rss"])
     return rows
 
@@ -381,6 +397,30 @@ class Discovery:
                 "separation": j.separation if j is not None else [], "seconds": self.seconds}
 
 
+_MEASURE = {"load": "the load", "sliding_speed": "the sliding speed (slip at two or more speeds)",
+            "rolling_speed": "the rolling speed", "snow_depth": "the snow depth", "snow_density": "the snow density",
+            "braking_traction": "braking and traction", "left_right": "left and right slip angles",
+            "slip": "the slip", "snow_type": "the snow type"}
+
+
+def separating_measurement(a: Law, b: Law, ctx: Context) -> str:
+    """The measurement that would tell law ``a`` from its look-alike ``b``."""
+    va, vb = set(a.depends_on), set(b.depends_on)
+    if va != vb:
+        only = sorted(va ^ vb)
+        return ("vary " + " and ".join(_MEASURE.get(v, v) for v in only) + " independently of the other "
+                "conditions (the two laws depend on different ones)")
+    if a.kind == b.kind == "brush" and a.brush != b.brush:
+        return (f"sweep small slips at fine steps: the {a.brush} and {b.brush} contacts reach full sliding at "
+                "different slips, so the law's onset tells which contact it belongs to")
+    if a.kind == "force" and b.kind == "force" and a.scale != b.scale:
+        return "measure over a wider load range (the scales F_z, F_z^n and the sinkage part at its ends)"
+    spread = ", ".join(f"{_MEASURE.get(v, v)} up to {ctx.ranges.get(v, 0):.2g} (normalised)" for v in sorted(va)
+                       if v in ctx.ranges)
+    return (f"measure over a wider range of " + " and ".join(_MEASURE.get(v, v) for v in sorted(va))
+            + f": the forms part at its ends (these data reach {spread or 'the tested range'})")
+
+
 def _extends(law: Law, lead: Law) -> bool:
     """Whether ``law`` is ``lead`` with more terms (the same brush and conditions and then some)."""
     if law.kind != "brush" or lead.kind != "brush" or law.brush != lead.brush:
@@ -451,6 +491,9 @@ def discover(data, base_builder, base_fit, *, fold, blocks, base_cv, base_held, 
         lead = by_name[best["effect"]]
         alike = [r for r in rows if r["effect"] in judgement.tied_with + judgement.ambiguous_with
                  and r["significance"] == "yes" and not _extends(by_name[r["effect"]], lead)]
+        for r in alike:
+            r["look_alike_of"] = best["effect"]
+            r["separating_measurement"] = separating_measurement(lead, by_name[r["effect"]], ctx)
         discovered = [best] + alike
     if discovered:
         verdict = (f"discovered: {best['law']} (CV {best['cv_rmse_N']:.1f} N, base {base_cv:.1f} N, noise floor "

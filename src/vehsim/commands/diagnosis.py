@@ -255,11 +255,16 @@ def _run_diagnose(args):
         raise _user_error("--fixed-base needs --params with the base parameter values")
     result = diagnose(data, args.model, candidates=name_list("--candidates", args.candidates), effects=args.effect, base_params=params,
                       fit_base=not args.fixed_base, folds=args.folds, starts=args.starts, loss=args.loss,
-                      seed=args.seed, max_samples=max_samples, progress=_show_progress(args))
+                      seed=args.seed, max_samples=max_samples, progress=_show_progress(args),
+                      discover=args.discover, effect_dir=args.effect_dir if args.discover else None,
+                      data_name=Path(args.data).name)
     if args.plot:
-        # where the model fails: the residual before and after the best candidate, with the noise band
+        # where the model fails: the residual before and after the best candidate (or the discovered law),
+        # with the noise band
         top = result.candidates[0]["effect"] if result.candidates and result.candidates[0]["significance"] != "no" \
             else None
+        if result.discovered:
+            top = result.discovered[0]["effect"]
         best = result.fits.get(top) if top else None
         plot_residual_change(
             data, result.base_fit.residual, None if best is None else best.residual, result.noise_floor_N, args.plot,
@@ -291,7 +296,31 @@ def _run_diagnose(args):
     for b in result.borderline:
         print(f"  borderline{' (' + b['effect'] + ')' if b['effect'] else ''}: {b['text']}; to settle: {b['settle']}")
     print(f"missing_effect: {result.missing_effect}")
+    if args.discover:
+        _print_discovery(result)
     return 0
+
+
+def _print_discovery(result):
+    """The ``--discover`` part of the diagnose report: the screen, the finalists and the laws written."""
+    d = result.discovery
+    if d is None:
+        print(f"discover: not run, a candidate explains the residual ({result.missing_effect})")
+        return
+    passed = sum(1 for s in d.screened if s["passes_screen"])
+    print(f"discover: {d.laws_tried} laws tried, {passed} pass the screen; not varied by the data: "
+          f"{', '.join(d.not_varied) or 'none'} ({d.seconds['total']:.1f} s)")
+    for c in d.finalists:
+        verdict = ("explains" if c["explains"] else "n.s." if c["significance"] == "no" else
+                   "implausible" if c["plausibility"] == "no" else
+                   "borderline" if "borderline" in (c["significance"], c["explanation"], c["plausibility"]) else
+                   "partial")
+        print(f"  {c['effect']:<44} CV {c['cv_rmse_N']:>8.1f} N  t {c['cv_block_t']:>6.1f}  {verdict}")
+    print(d.verdict)
+    for row in result.discovered:
+        print(f"  law: {row['law']}")
+        if row["effect_file"]:
+            print(f"    written: {row['effect_file']}; use it: --effect {row['effect_file']}:{row['effect_class']}")
 
 
 def _run_ladder(args):
@@ -394,7 +423,12 @@ def register(subparsers) -> None:
     p.add_argument("--folds", type=Count(2), default=5, help="cross-validation folds (default 5)")
     p.add_argument("--plot", metavar="FILE", help="figure of the residual (measured - model) against slip per load, "
                                                   "base and best candidate, with the noise band")
-    p.set_defaults(func=_run_diagnose, outputs={"plot": "figure"})
+    p.add_argument("--discover", action="store_true",
+                   help="when no candidate explains the residual, search sparse generalisations of the base laws "
+                        "(docs/diagnosis.md, 'Discovering a law') and write each law found as an effect plug-in")
+    p.add_argument("--effect-dir", default=".", metavar="DIR",
+                   help="with --discover: folder for the written effect files discovered_<law>.py (default .)")
+    p.set_defaults(func=_run_diagnose, outputs={"plot": "figure", "effect_dir": "dir"})
 
     p = subparsers.add_parser("ladder", help="add effects one at a time and show the error after each",
                               description="Add effects in the given order (--add) or greedily, refit, "

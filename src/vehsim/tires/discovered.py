@@ -219,7 +219,9 @@ def force_law_source(class_name: str, name: str, shape: str, scale: str, values:
 def load_source(source: str, class_name: str):
     """The class ``class_name`` defined by module text ``source`` (a module registered under a name
     derived from the text, as the dataclass machinery needs)."""
-    module_name = f"vehsim_discovered_{hashlib.sha1(source.encode()).hexdigest()[:16]}"
+    # a vehsim module name: the text is vehsim's, so its forces skip the plug-in checks (vehsim.tires.plugin);
+    # the file written for the user is a plug-in like any other once loaded from disk
+    module_name = f"vehsim.tires.discovered_law_{hashlib.sha1(source.encode()).hexdigest()[:16]}"
     module = sys.modules.get(module_name)
     if module is None:
         module = types.ModuleType(module_name)
