@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -31,14 +32,22 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from discovery_rig import write_rig_file  # noqa: E402  (the tests' own generator)
+from discovery_rig import write_rig_file
 
-from vehsim.analysis.candidates import model_builder  # noqa: E402
-from vehsim.analysis.diagnosis import diagnose, evaluate_model, sweep_folds  # noqa: E402
-from vehsim.analysis.discovery import _context, features, law_candidate, law_library, screen  # noqa: E402
-from vehsim.analysis.candidates import add_candidates  # noqa: E402
-from vehsim.analysis.fit import FitProblem, fit_model  # noqa: E402
-from vehsim.measurements.io import read_measurements  # noqa: E402
+from vehsim.analysis.candidates import (
+    add_candidates,
+    model_builder,
+)
+from vehsim.analysis.diagnosis import diagnose, evaluate_model, sweep_folds
+from vehsim.analysis.discovery import (
+    _context,
+    features,
+    law_candidate,
+    law_library,
+    screen,
+)
+from vehsim.analysis.fit import FitProblem, fit_model
+from vehsim.measurements.io import read_measurements
 
 TRUE_LAW = {"mu_sliding_speed": "rubber_snow_mu_sliding_speed", "mu_load": "rubber_snow_mu_load",
             "C_depth": "rubber_snow_C_snow_depth", "force_at_sliding": "force_step_rubber_snow",
@@ -124,15 +133,16 @@ def sizes(out: Path, sizes_text: str):
         path = write_rig_file(out / f"size_{n}.csv", "mu_load", seed=2, points=points)
         data = read_measurements(path)
         _log(out, f"{len(data)} rows read")
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fit_model(data, "double", starts=2)
-        t_fit = time.perf_counter() - t0
-        t0 = time.perf_counter()
+        t_fit, c_fit = time.perf_counter() - t0, time.process_time() - c0
+        t0, c0 = time.perf_counter(), time.process_time()
         result = diagnose(data, "double", candidates=[], starts=2, discover=True)
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         best = result.discovered[0] if result.discovered else None
-        row = {"rows": len(data), "diagnose_discover_s": wall, "discovery_s": result.discovery.seconds,
-               "base_fit_s": t_fit, "ratio_to_base_fit": wall / t_fit, "law": best["law"] if best else None,
+        row = {"rows": len(data), "diagnose_discover_s": wall, "diagnose_discover_cpu_s": cpu,
+               "discovery_s": result.discovery.seconds, "base_fit_s": t_fit, "base_fit_cpu_s": c_fit,
+               "ratio_to_base_fit": wall / t_fit, "load_average": os.getloadavg()[0], "law": best["law"] if best else None,
                "cv_rmse_N": best["cv_rmse_N"] if best else None, "noise_floor_N": result.noise_floor_N,
                "reduction": result.reduction}
         target.write_text(json.dumps(row, indent=1))

@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from discovery_rig import write_rig_file  # noqa: E402
+from discovery_rig import write_rig_file
 
-from vehsim.analysis.diagnosis import diagnose  # noqa: E402
-from vehsim.cli import main  # noqa: E402
-from vehsim.measurements.io import read_measurements  # noqa: E402
+from vehsim.analysis.diagnosis import diagnose
+from vehsim.cli import main
+from vehsim.measurements.io import read_measurements
 
 POINTS = 15
 FOLDS = 3
@@ -114,9 +114,9 @@ def test_cli_discover_json_figure_and_compiled_sine_steer(tmp_path, capsys):
 
 
 def test_a_law_at_zero_coefficient_is_the_base_brush_exactly():
+    from vehsim.analysis.candidates import Condition
     from vehsim.analysis.discovery import Context, Law, law_candidate
     from vehsim.tires import make_tire
-    from vehsim.analysis.candidates import Condition
     base = make_tire("double")
     brushes = {e.name: e for e in base.effects}
     ranges = {"load": 0.5, "sliding_speed": 10.0, "snow_depth": 0.4}
@@ -136,10 +136,10 @@ def test_a_law_at_zero_coefficient_is_the_base_brush_exactly():
 
 def test_digging_takes_the_rubber_values_from_the_law_that_replaces_rubber_snow():
     from vehsim.tires import make_tire
+    from vehsim.tires.brush import BrushParams
     from vehsim.tires.effects import Digging
     from vehsim.tires.load_sensitivity import load_sensitive
     from vehsim.tires.models import rubber_snow
-    from vehsim.tires.brush import BrushParams
     brush = rubber_snow()
     brush = brush.replace(mu_kinetic=0.4)
     tire = make_tire("multi").with_effect(load_sensitive(brush, mu_load=-0.2))

@@ -19,10 +19,10 @@ jointly with the base is 4-6x slower than needed and names the same law; the sea
    degrees of freedom. This is sparse regression of the residual on a feature library with one
    term at a time (forward selection, the base Jacobian always in); PySINDy's STLSQ on the same
    library is compared in ``benchmarks/discovery.py``;
-2. **expands** the laws whose screen passes ``p < alpha / M``: the ``FINALISTS`` best, the other
-   forms of the best one (rational ``1 / (1 + k x)`` and quadratic factors; ``F_z^n`` and sinkage
-   scales of a force) and a two-term law (friction and stiffness of one brush, each with its
-   best condition) where the screen passes both;
+2. **expands** the laws whose screen passes ``p < alpha / M``: the ``FINALISTS`` best, the best
+   law of each of the two best conditions with its other forms (rational ``1 / (1 + k x)`` and
+   quadratic factors; ``F_z^n`` and sinkage scales of a force) and a two-term law (friction and
+   stiffness of one brush, each with its best condition) where the screen passes both;
 3. **confirms** each finalist with the candidates' own rules (:func:`vehsim.analysis.verdict.candidate_loop`
    and :func:`~vehsim.analysis.verdict.judge`): joint nonlinear refit with the base, the same
    sweep-blocked folds, the F-test, the block t of the held-out gain, the CV gain and BIC, and
@@ -40,11 +40,13 @@ from __future__ import annotations
 import dataclasses
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 from scipy import stats
 
 from ..io.atomic import atomic_path
+from ..snow import get_snow
 from ..tires.brush import PLAUSIBLE_BRUSH, BrushEffect
 from ..tires.discovered import (FORMS, SCALES, SHAPES, VARIABLES, brush_law_source, camel, force_law_source,
                                 load_source, sliding_speed_law)
@@ -54,8 +56,8 @@ from .candidates import Candidate, Condition, add_candidates
 from .fit import FitProblem
 from .reduction import reduced_problem
 
-__all__ = ["Law", "law_library", "features", "screen", "expand", "discover", "Discovery", "FINALISTS", "equation", "effect_text", "write_effect_file",
-           "write_discovered"]
+__all__ = ["Law", "law_library", "features", "screen", "expand", "discover", "Discovery", "FINALISTS", "equation",
+           "effect_text", "write_effect_file", "write_discovered", "separating_measurement"]
 
 #: Screened laws expanded into their forms and confirmed by refit and cross-validation.
 FINALISTS = 2
@@ -148,7 +150,6 @@ def _variable_ranges(data) -> dict:
     a = np.deg2rad(a_deg)
     kin = wheel_kinematics(s, a, Fz, vx)
     depths = np.asarray(data["snow_depth_m"], float)
-    from ..snow import get_snow
     density = np.array([get_snow(n).density_kg_m3 for n in data["snow"]], float)
     x = {"load": (Fz - 4000.0) / 4000.0, "sliding_speed": sliding_speed_law(s, a, vx),
          "rolling_speed": (rolling_speed_law(s, vx) - 8.33) / 8.33, "snow_depth": (depths - 0.025) / 0.025,
@@ -194,7 +195,9 @@ def _coefficient_bounds(law: Law, ctx: Context) -> tuple[dict, dict]:
             else:
                 fit[f"{param}_k1"] = (-FIT_SPAN / xmax, FIT_SPAN / xmax)
                 plausible[f"{param}_k1"] = (-PLAUSIBLE_SPAN / xmax, PLAUSIBLE_SPAN / xmax)
-            if form == "quadratic":     # the linear term may compensate: wider ranges for the square
+            if form == "quadratic":     # the two terms may compensate each other: wider ranges for both
+                fit[f"{param}_k1"] = (-2 * FIT_SPAN / xmax, 2 * FIT_SPAN / xmax)
+                plausible[f"{param}_k1"] = (-FIT_SPAN / xmax, FIT_SPAN / xmax)
                 fit[f"{param}_k2"] = (-2 * FIT_SPAN / xmax**2, 2 * FIT_SPAN / xmax**2)
                 plausible[f"{param}_k2"] = (-FIT_SPAN / xmax**2, FIT_SPAN / xmax**2)
         base = BrushEffect.fit_bounds
@@ -343,10 +346,20 @@ def expand(passed, ctx: Context, finalists: int = FINALISTS) -> list[tuple[Law, 
             return {coef: -beta if form == "rational" else beta}
         return {"amplitude": beta} | ({"exponent": 1.0} if law.scale == "Fz^n" else {})
 
-    for row in passed[:finalists]:
+    def condition(law):
+        return law.terms[0][1] if law.kind == "brush" else f"{law.shape}:{law.brush}"
+
+    # the best law of each of the two best conditions (a second condition that screens lower can
+    # still win the refit: the screen is linearised at the base), and the runner-up law
+    leads = []
+    for row in passed:
+        if condition(row["law"]) not in {condition(r["law"]) for r in leads}:
+            leads.append(row)
+        if len(leads) == 2:
+            break
+    for row in passed[:finalists] + leads:
         out.append((row["law"], start(row)))
-    if passed:
-        lead = passed[0]
+    for lead in leads:
         law = lead["law"]
         if law.kind == "brush":
             (param, variable, _), = law.terms
@@ -417,7 +430,7 @@ def separating_measurement(a: Law, b: Law, ctx: Context) -> str:
         return "measure over a wider load range (the scales F_z, F_z^n and the sinkage part at its ends)"
     spread = ", ".join(f"{_MEASURE.get(v, v)} up to {ctx.ranges.get(v, 0):.2g} (normalised)" for v in sorted(va)
                        if v in ctx.ranges)
-    return (f"measure over a wider range of " + " and ".join(_MEASURE.get(v, v) for v in sorted(va))
+    return ("measure over a wider range of " + " and ".join(_MEASURE.get(v, v) for v in sorted(va))
             + f": the forms part at its ends (these data reach {spread or 'the tested range'})")
 
 
@@ -523,13 +536,12 @@ def effect_text(data_name: str, row: dict, law: Law, ctx: Context, base_cv: floa
 def write_effect_file(path, text: str) -> str:
     """Write ``text`` to ``path`` atomically; returns the path."""
     with atomic_path(path) as tmp:
-        tmp.write_text(text)
+        tmp.write_text(text, encoding="utf-8")
     return str(path)
 
 
 def write_discovered(discovery: Discovery, directory, data_name: str, base_cv: float, floor: float) -> list[str]:
     """Write each discovered law to ``directory/discovered_<law>.py`` (atomically); sets the rows' ``effect_file``."""
-    from pathlib import Path
     written = []
     for row in discovery.discovered:
         law = discovery.laws[row["effect"]]

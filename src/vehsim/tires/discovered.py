@@ -25,7 +25,7 @@ import types
 
 import numpy as np
 
-from ..kernels import law, maximum
+from ..kernels import law
 from .kinematics import rolling_speed_law
 
 __all__ = ["sliding_speed_law", "smooth_step_law", "VARIABLES", "FORMS", "SHAPES", "SCALES", "brush_law_source",
