@@ -459,7 +459,7 @@ def discover(data, base_builder, base_fit, *, fold, blocks, base_cv, base_held, 
     ``confirm(candidates, alpha, t_crit) -> (rows, fits, judgement)`` runs the candidates' own loop
     and judgement (supplied by :func:`vehsim.analysis.diagnosis.diagnose`, so the rules are one).
     """
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     if not [e for e in base_builder(Condition(*data.conditions()[0][0])).effects if isinstance(e, BrushEffect)]:
         return Discovery([], [], [], 0, [], "no brush in the base model: nothing to generalise", {"total": 0.0})
     ctx = _context(data, base_builder, base_fit)
@@ -477,7 +477,8 @@ def discover(data, base_builder, base_fit, *, fold, blocks, base_cv, base_held, 
     if not passed:
         return Discovery([], [], screened_out, M, not_varied,
                          f"no law of the library passes the screen (score test p < {limit:.2g}, alpha {alpha:g} over "
-                         f"{M} laws): nothing discovered", {"screen": t_screen, "total": time.perf_counter() - t0})
+                         f"{M} laws): nothing discovered", {"screen": t_screen, "total": time.perf_counter() - t0,
+                                                            "cpu": time.process_time() - c0})
     final_laws = expand(passed, ctx, finalists)
     cands, sources, by_name = [], {}, {}
     for law, start in final_laws:
@@ -518,7 +519,7 @@ def discover(data, base_builder, base_fit, *, fold, blocks, base_cv, base_held, 
         verdict = (f"no law confirmed on the held-out folds ({len(rows)} finalists of {M} laws; block t limit "
                    f"{t_crit:.2f}, F-test limit {alpha / M:.2g}): nothing discovered. {judgement.verdict}")
     return Discovery(discovered, rows, screened_out, M, not_varied, verdict,
-                     {"screen": t_screen, "total": time.perf_counter() - t0},
+                     {"screen": t_screen, "total": time.perf_counter() - t0, "cpu": time.process_time() - c0},
                      sources={r["effect"]: sources[r["effect"]] for r in rows}, fits=fits, judgement=judgement,
                      context=ctx, laws=by_name)
 
