@@ -39,6 +39,9 @@ Procedure (:func:`diagnose`):
    that would separate them (e.g. "measure at two or more loads").
 6. The residual of the base fit (and of the best candidate) is summarised by
    :func:`vehsim.analysis.residuals.residual_structure`.
+7. With ``discover=True`` and no candidate that explains, the library of sparse generalisations of
+   the base laws is searched under the same loop and judgement, corrected for the number of laws
+   tried (:mod:`vehsim.analysis.discovery`); the laws found are ``discovered``, best first.
 
 The candidate loop and the verdict writer are shared with
 :func:`vehsim.analysis.vehicle_diagnosis.diagnose_vehicle` (:func:`vehsim.analysis.verdict.candidate_loop`,
