@@ -620,10 +620,8 @@ def diagnose(data: TireMeasurements, base="double", candidates=None, effects=(),
                 within_factor=noise_factor)
             return law_rows, law_fits, law_judgement
 
-        search = search_laws(data, base_builder, base_fit, fold=fold, blocks=blocks, base_cv=base_cv,
-                             base_held=base_held, floor=floor, structure=structure, alpha=alpha,
-                             min_improvement=min_improvement, noise_factor=noise_factor, reduction=reduction,
-                             confirm=confirm)
+        search = search_laws(data, base_builder, base_fit, blocks=blocks, base_cv=base_cv, floor=floor,
+                             confirm=confirm, alpha=alpha, noise_factor=noise_factor, reduction=reduction)
         found = search.discovered
         if effect_dir is not None:
             write_discovered(search, effect_dir, data_name, base_cv, floor)

@@ -451,9 +451,8 @@ def _context(data, base_builder, base_fit) -> Context:
                    conditions)
 
 
-def discover(data, base_builder, base_fit, *, fold, blocks, base_cv, base_held, floor, structure, starts=2,
-             loss="linear", seed=0, alpha=0.01, min_improvement=0.02, noise_factor=1.5, reduction=None,
-             f_scale=None, finalists: int = FINALISTS, confirm=None):
+def discover(data, base_builder, base_fit, *, blocks, base_cv, floor, confirm, alpha=0.01, noise_factor=1.5,
+             reduction=None, finalists: int = FINALISTS):
     """Search the law library on top of the fitted base (module docstring); returns :class:`Discovery`.
 
     ``confirm(candidates, alpha, t_crit) -> (rows, fits, judgement)`` runs the candidates' own loop
