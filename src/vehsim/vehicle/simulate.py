@@ -19,6 +19,10 @@ from .two_track import State, TwoTrackSystem
 
 __all__ = ["simulate", "SimulationResult", "WHEEL_QUANTITIES", "SIGNAL_UNITS", "METHODS"]
 
+#: The clock of :attr:`SimulationResult.phase_s` (wall time; ``benchmarks/breakdown.py`` sets
+#: ``time.thread_time`` to time the phases in this thread's CPU time on a machine shared with other jobs).
+PHASE_CLOCK = time.perf_counter
+
 #: Per-wheel outputs, shape (n, 4), and their units.
 WHEEL_QUANTITIES = {"Fx": "N", "Fy": "N", "Fz": "N", "slip_ratio": "1", "slip_angle": "rad", "steer": "rad",
                     "vx_wheel": "m/s", "vy_wheel": "m/s", "drive_torque": "N m", "brake_torque": "N m",
@@ -52,8 +56,16 @@ class SimulationResult:
     attrs : dict
         Everything needed to re-run (:meth:`to_attrs`, :meth:`rerun`).
     nfev : int
-        Right-hand-side evaluations.
+        Right-hand-side evaluations (the solver's own; a Jacobian's finite differences are in ``njev``).
+    njev : int
+        Jacobian evaluations.
     wall_time_s : float
+        Wall time of the integration alone [s].
+    phase_s : dict of str -> float
+        Wall time of each part of the run [s] (``benchmarks/breakdown.py``): ``setup`` (the
+        manoeuvre prepared, the system, initial state and output grid), ``engine`` (the compiled
+        right-hand side selected and packed), ``integrate``, ``signals`` (every output signal on the
+        samples), ``metrics`` and ``attrs``; diagnostics only, never stored.
     """
 
     t: np.ndarray
@@ -68,6 +80,8 @@ class SimulationResult:
     attrs: dict = field(default_factory=dict)
     nfev: int = 0
     wall_time_s: float = 0.0
+    njev: int = 0
+    phase_s: dict = field(default_factory=dict, repr=False, compare=False)
 
     # convenience accessors named as the public API promises
     @property
@@ -119,10 +133,23 @@ def _resolve_tire(tire):
     return tire
 
 
+#: ``id(tire) -> (tire, its attrs)``: :func:`tire_spec` rebuilds candidate tires to find the spec
+#: (~0.5 ms), the same for every run of one (frozen) tire object, e.g. every case of a sweep.
+_TIRE_ATTRS: dict = {}
+_TIRE_ATTRS_ENTRIES = 64
+
+
 def _tire_attrs(tire):
     if isinstance(tire, TireModel):
-        spec = tire_spec(tire)
-        return {"spec": spec} if spec else {"custom": tire.name, "effects": list(tire.effect_names)}
+        hit = _TIRE_ATTRS.get(id(tire))
+        if hit is None or hit[0] is not tire:
+            spec = tire_spec(tire)
+            attrs = {"spec": spec} if spec else {"custom": tire.name, "effects": list(tire.effect_names)}
+            if len(_TIRE_ATTRS) >= _TIRE_ATTRS_ENTRIES:
+                _TIRE_ATTRS.clear()
+            _TIRE_ATTRS[id(tire)] = hit = (tire, attrs)   # the tire kept: its id is not reused meanwhile
+        return {key: (dict(value) if isinstance(value, dict) else list(value) if isinstance(value, list) else value)
+                for key, value in hit[1].items()}
     if isinstance(tire, dict):
         return {"per_wheel": {w: _tire_attrs(tire[w]) for w in WHEELS}}
     return {"per_wheel": {w: _tire_attrs(t) for w, t in zip(WHEELS, tire)}}
@@ -206,6 +233,8 @@ def simulate(maneuver, tire=None, vehicle: VehicleParams | None = None, road=Non
     vehicle = VehicleParams() if vehicle is None else vehicle
     if not isinstance(vehicle, VehicleParams):
         raise TypeError(f"vehicle must be a VehicleParams, got {type(vehicle).__name__}")
+    clock = PHASE_CLOCK
+    phase_start = clock()
     tire = _resolve_tire(tire)
     method, rtol, atol, dt_out = solver_settings(maneuver, method, rtol, atol, output_step_s)
 
@@ -214,17 +243,19 @@ def simulate(maneuver, tire=None, vehicle: VehicleParams | None = None, road=Non
     system = TwoTrackSystem(vehicle, resolved, prepared)
     y0 = system.initial_state(prepared.initial_speed_mps)
     t_end = float(prepared.duration_s)
-    t_eval = np.arange(0.0, t_end + 0.5 * dt_out, dt_out)
-    t_eval = t_eval[t_eval <= t_end]
+    t_eval = output_times(t_end, dt_out)
     manoeuvre_events = tuple(prepared.events())
     events = [_EventAdapter(e, system.layout) for e in manoeuvre_events]
+    engine_start = clock()
     compiled, engine_note = select_engine(engine, system)
     # the engine picks the right-hand side only: same method, tolerances and Jacobian rule either way
     rhs = RightHandSide(lambda t, y: (system.evaluate(t, y), None)) if compiled is None else compiled
-    start = time.perf_counter()
+    start = clock()
+    wall_start = time.perf_counter()
     sol = integrate(rhs, (0.0, t_end), y0, method=method, t_eval=t_eval, events=events or None, rtol=rtol, atol=atol,
                     max_step=float(getattr(prepared, "max_step_s", np.inf)))
-    wall = time.perf_counter() - start
+    wall = time.perf_counter() - wall_start
+    phases = {"setup": engine_start - phase_start, "engine": start - engine_start, "integrate": clock() - start}
 
     t, Y = sol.t, sol.y
     event_times = {}
@@ -242,12 +273,22 @@ def simulate(maneuver, tire=None, vehicle: VehicleParams | None = None, road=Non
         message = (f"solver {method} failed at t = {where[0]:.4g} s ({where[2]}; {sol.message}); state: "
                    f"{state_text}. Hint: the wheel spin is stiff - try method='LSODA' or 'Radau', loosen rtol, "
                    "or check the tire model for NaN/inf at this state. The samples up to the failure are kept.")
+    attrs_start = clock()
     attrs = run_attrs(prepared, vehicle, tire, road, method, rtol, atol)
     attrs["engine"] = "numpy" if compiled is None else "numba"
     if engine_note:
         attrs["engine_note"] = engine_note
-    return finish_result(system, prepared, t, Y, event_times, success, message, attrs, contributions,
-                         nfev=int(rhs.nfev), wall_time_s=wall)
+    phases["attrs"] = clock() - attrs_start
+    result = finish_result(system, prepared, t, Y, event_times, success, message, attrs, contributions,
+                           nfev=int(rhs.nfev), wall_time_s=wall, njev=int(getattr(rhs, "njev", 0)))
+    result.phase_s = {**phases, **result.phase_s}
+    return result
+
+
+def output_times(t_end: float, dt_out: float) -> np.ndarray:
+    """The output grid ``0, dt, 2 dt, ...`` up to ``t_end`` (the same for every engine and batch)."""
+    t_eval = np.arange(0.0, t_end + 0.5 * dt_out, dt_out)
+    return t_eval[t_eval <= t_end]
 
 
 def run_attrs(prepared, vehicle, tire, road, method, rtol, atol) -> dict:
@@ -259,7 +300,7 @@ def run_attrs(prepared, vehicle, tire, road, method, rtol, atol) -> dict:
 
 
 def finish_result(system, prepared, t, Y, event_times, success, message, attrs, contributions=True, *,
-                  nfev=0, wall_time_s=0.0) -> SimulationResult:
+                  nfev=0, wall_time_s=0.0, njev=0) -> SimulationResult:
     """Signals, metrics and messages of one car's trajectory ``(t, Y)``, as :func:`simulate` reports them.
 
     Shared by :func:`simulate` and :func:`vehsim.vehicle.batch.simulate_batch`, so a car's
@@ -281,13 +322,15 @@ def finish_result(system, prepared, t, Y, event_times, success, message, attrs, 
         From :func:`run_attrs`.
     contributions : bool
         Also evaluate each tire effect's share of the forces.
-    nfev, wall_time_s : int, float
+    nfev, wall_time_s, njev : int, float, int
         Solver statistics to record.
     """
     t_end = float(prepared.duration_s)
+    start = PHASE_CLOCK()
     result = _assemble(system, prepared, t, Y, contributions)
+    signals_done = PHASE_CLOCK()
     result.success, result.message, result.events = success, message, event_times
-    result.nfev, result.wall_time_s = int(nfev), wall_time_s
+    result.nfev, result.wall_time_s, result.njev = int(nfev), wall_time_s, int(njev)
     result.attrs = attrs
     if success:
         result.metrics = prepared.metrics(result)
@@ -299,6 +342,7 @@ def finish_result(system, prepared, t, Y, event_times, success, message, attrs, 
             result.metrics = prepared.metrics(result)
         except Exception:  # partial results may be too short for some metrics
             result.metrics = {}
+    result.phase_s = {"signals": signals_done - start, "metrics": PHASE_CLOCK() - signals_done}
     return result
 
 
