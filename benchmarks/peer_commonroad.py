@@ -25,9 +25,11 @@ import types
 import numpy as np
 from scipy.integrate import solve_ivp
 
-__all__ = ["available", "run_peer", "PEER_MODELS"]
+__all__ = ["available", "run_peer", "PEER_MODELS", "ALL_PEER_MODELS"]
 
 PEER_MODELS = ("mb", "st")
+#: Every model run_peer accepts: also the single-track drift model (issue 19's yardstick).
+ALL_PEER_MODELS = ("mb", "st", "std")
 PEER_STOP_SPEED_MPS = 0.1
 
 
@@ -58,7 +60,9 @@ def run_peer(model: str, maneuver, *, plain_parameters: bool = True, method=None
 
     Parameters
     ----------
-    model : {"mb", "st"}
+    model : {"mb", "st", "std"}
+        ``std``: the single-track drift model (``vehicle_dynamics_std``: 9 states, Pacejka tires on
+        two wheel spins), the yardstick of issue 19.
     maneuver : vehsim manoeuvre
         Its parameters (speed, amplitude, frequency, start, duration, brake force and bias) and
         its default solver settings are used.
@@ -74,9 +78,11 @@ def run_peer(model: str, maneuver, *, plain_parameters: bool = True, method=None
     """
     from vehiclemodels.init_mb import init_mb
     from vehiclemodels.init_st import init_st
+    from vehiclemodels.init_std import init_std
     from vehiclemodels.parameters_vehicle2 import parameters_vehicle2
     from vehiclemodels.vehicle_dynamics_mb import vehicle_dynamics_mb
     from vehiclemodels.vehicle_dynamics_st import vehicle_dynamics_st
+    from vehiclemodels.vehicle_dynamics_std import vehicle_dynamics_std
 
     p = parameters_vehicle2()
     m = maneuver
@@ -98,8 +104,12 @@ def run_peer(model: str, maneuver, *, plain_parameters: bool = True, method=None
         x0 = np.array(init_st([0.0, 0.0, 0.0, v0, 0.0, 0.0, 0.0]), float)
         dynamics = vehicle_dynamics_st
         yaw_index, speed_index = 5, 3
+    elif model == "std":
+        x0 = np.array(init_std([0.0, 0.0, 0.0, v0, 0.0, 0.0, 0.0], p), float)
+        dynamics = vehicle_dynamics_std
+        yaw_index, speed_index = 5, 3
     else:
-        raise ValueError(f"model must be one of {PEER_MODELS}, got {model!r}")
+        raise ValueError(f"model must be one of {ALL_PEER_MODELS}, got {model!r}")
 
     if braking:
         accel = -float(m.brake_force_N) / float(p.m)

@@ -4,6 +4,7 @@ Run from the repository root (not collected by pytest)::
 
     python benchmarks/run.py [--json benchmarks/results.json] [--sweep-cases 1000] [--serial-cases 100]
                              [--workers 2] [--quick] [--skip-peer] [--skip-sweep]
+                             [--issue19] [--issue19-sweep-cases 10000] [--skip-diagnose]
 
 Measures, in one process, on the same machine:
 
@@ -21,7 +22,15 @@ Measures, in one process, on the same machine:
    ``vehsim.vehicle.batch.simulate_batch``, serial and across the workers); then batched sweeps
    of 1,000 and 10,000 variants (``sine_steer_10000.toml``) through ``run_sweep``, as cases per
    second, with the no-op resume and the results store alone per case;
-6. ``diagnose`` on 2,000 samples with six candidates (``benchmarks/diagnosis.py``).
+6. ``diagnose`` on 2,000 samples with six candidates (``benchmarks/diagnosis.py``);
+7. the issue-19 targets, each printed with its ratio (``--issue19``: only these): the 10 s multi
+   sine steer at rtol 1e-6 against CommonRoad's STD and ST models (``solve_ivp`` LSODA, rtol 1e-6,
+   interleaved), the 10,000-case sweep's wall time per case (``--batch 500``, ``--workers``)
+   against one serial compiled ``simulate`` of the same cases and against their right-hand-side
+   limit (``benchmarks/breakdown.py``), ``diagnose_vehicle`` on six runs against the previous
+   main's figure, and the sine steer's spread over five fresh processes
+   (``benchmarks/fresh_processes.py``). Everything goes through the public API, so it measures
+   whatever integrator ``simulate`` and the sweep use.
 
 Timings are the best of ``--repeats`` runs; ratios are taken within this run, which is what
 carries across machines. Targets of issue 5 are printed next to the measured value.
@@ -333,6 +342,161 @@ def bench_batched(cases: int, workers: int, per_case_serial_s: float | None) -> 
     return out
 
 
+# -- 7. issue 19: the targets of the compiled integration, each with its ratio --------------------
+#: ``diagnose-vehicle`` on the six runs of ``benchmarks/vehicle_fit.py`` (base single, default
+#: candidates) on the previous main (before issue 19's compiled loop): the issue's figure, 57 s and
+#: 4,003 replays on this 2-core machine; the run of ``bench_issue19`` on the same code gave the figure
+#: in docs/performance.md ("Issue 19"), which it is compared with.
+DIAGNOSE_VEHICLE_REFERENCE_S = 57.0
+DIAGNOSE_VEHICLE_REFERENCE_REPLAYS = 4003
+
+
+def _interleaved(repeats, functions):
+    """Best wall and thread-CPU time of each function, called in turn ``repeats`` times (A B A B ...),
+    so a change of the machine's load hits all of them alike."""
+    best = {name: [np.inf, np.inf, None] for name in functions}
+    for _ in range(max(1, repeats)):
+        for name, function in functions.items():
+            wall, cpu = time.perf_counter(), time.thread_time()
+            out = function()
+            row = best[name]
+            row[0] = min(row[0], time.perf_counter() - wall)
+            row[1] = min(row[1], time.thread_time() - cpu)
+            row[2] = out
+    return best
+
+
+def issue19_sine_vs_peer(repeats: int) -> dict:
+    """The 10 s multi sine steer at rtol 1e-6 against CommonRoad's single-track models with
+    ``solve_ivp`` LSODA at rtol 1e-6 (the peer keeps these settings whatever vehsim integrates with)."""
+    import peer_commonroad as peer
+    from vehsim.maneuvers import make_maneuver
+    from vehsim.tires import make_tire
+    from vehsim.vehicle import simulate
+
+    maneuver, tire = make_maneuver("sine-steer"), make_tire("multi")
+    functions = {"vehsim": lambda: simulate(maneuver, tire=tire, contributions=False, rtol=1e-6)}
+    functions["vehsim"]()
+    if peer.available():
+        for model in ("std", "st"):
+            functions[model] = (lambda model=model: peer.run_peer(model, maneuver, method="LSODA", rtol=1e-6))
+    best = _interleaved(repeats, functions)
+    ours = best.pop("vehsim")
+    out = {"vehsim_wall_s": ours[0], "vehsim_cpu_s": ours[1], "vehsim_nfev": ours[2].nfev,
+           "engine": ours[2].attrs["engine"], "method": ours[2].attrs["method"], "goal": 20.0}
+    if not best:
+        out["skipped"] = "commonroad-vehicle-models not installed (pip install -e .[bench])"
+    for model, (wall, cpu, row) in best.items():
+        out[model] = {"wall_s": wall, "cpu_s": cpu, "nfev": row["nfev"], "success": row["success"],
+                      "ratio_wall": wall / ours[0], "ratio_cpu": cpu / ours[1]}
+    return out
+
+
+def issue19_sweep(cases: int, workers: int, batch: int = 500, serial_cases: int = 20) -> dict:
+    """The batched sine-steer sweep (``sine_steer_10000.toml``, ``cases`` of it) on ``workers``: wall
+    time per case, against one serial compiled ``simulate`` of the same cases at the same tolerance
+    (the mean over ``serial_cases`` evenly spaced ones, each the best of 3) and against their
+    right-hand-side limit (evaluations x the compiled RHS's cost in a compiled loop, breakdown.py)."""
+    import breakdown
+    from vehsim.sweep import run_sweep
+    from vehsim.sweep.cases import build_wheel_tires, prepare_case
+    from vehsim.vehicle import simulate
+
+    spec = _sweep_spec(cases, "sine_steer_10000.toml")
+    picked = [spec.cases[i] for i in np.unique(np.linspace(0, len(spec.cases) - 1, serial_cases).round().astype(int))]
+    serial, evaluations, cache = [], [], {}
+    cost = None
+    for case in picked:
+        parts = prepare_case(case, cache)
+        tire = build_wheel_tires(case.params, parts["tire"])
+        kwargs = dict(tire=tire, vehicle=parts["vehicle"], contributions=False)
+        simulate(parts["maneuver"], **kwargs)
+        best = _interleaved(3, {"case": lambda: simulate(parts["maneuver"], **kwargs)})["case"]
+        serial.append(best[0])
+        result = best[2]
+        if cost is None:
+            cost = breakdown.rhs_cost(parts["maneuver"], tire, result, counters=False)
+        evaluations.append(result.nfev + getattr(result, "njev", 0) * (cost["states"] + 1))
+    serial_s = float(np.mean(serial))
+    limit_s = float(np.mean(evaluations)) * cost["rhs_ns"] * 1e-9
+    with tempfile.TemporaryDirectory() as tmp:
+        report = run_sweep(spec, Path(tmp) / "sweep.h5", workers=workers, progress=False, batch_size=min(batch, cases))
+    per_case = report.wall_s / report.total
+    return {"cases": report.total, "workers": report.workers, "batch": min(batch, cases), "wall_s": report.wall_s,
+            "failed": report.failed, "per_case_s": per_case, "serial_simulate_s": serial_s,
+            "serial_cases": len(picked), "rhs_evaluations_per_case": float(np.mean(evaluations)),
+            "rhs_ns": cost["rhs_ns"], "rhs_limit_s": limit_s, "ratio_to_serial": per_case / serial_s,
+            "ratio_to_limit": per_case / limit_s, "goal_ratio_to_serial": 0.15, "goal_ratio_to_limit": 3.0}
+
+
+def issue19_diagnose_vehicle() -> dict:
+    """``diagnose_vehicle`` on the six synthetic runs of ``benchmarks/vehicle_fit.py`` (hidden snow
+    braking x 4), base single, default candidates: wall time, replays and verdict against the
+    previous main's figure (:data:`DIAGNOSE_VEHICLE_REFERENCE_S`)."""
+    from vehicle_fit import RUNS
+    from vehsim.analysis.vehicle_diagnosis import diagnose_vehicle
+    from vehsim.analysis.vehicle_synthetic import make_vehicle_tests
+    from vehsim.measurements.vehicle_tests import read_vehicle_test
+
+    with tempfile.TemporaryDirectory() as tmp:
+        tests = [read_vehicle_test(p) for p in make_vehicle_tests(tmp, "snow_braking", {"scale": 4.0}, runs=RUNS,
+                                                                   seed=3)]
+    start = time.perf_counter()
+    result = diagnose_vehicle(tests, base="single")
+    wall = time.perf_counter() - start
+    return {"runs": len(tests), "wall_s": wall, "replays": result.replays, "missing_effect": result.missing_effect,
+            "verdict": result.verdict, "reference_s": DIAGNOSE_VEHICLE_REFERENCE_S,
+            "reference_replays": DIAGNOSE_VEHICLE_REFERENCE_REPLAYS, "speedup": DIAGNOSE_VEHICLE_REFERENCE_S / wall,
+            "goal": 5.0}
+
+
+def bench_issue19(repeats: int, workers: int, sweep_cases: int, skip_diagnose: bool = False) -> dict:
+    """Every issue-19 target in one run, through the public API only (whatever integrator runs)."""
+    import fresh_processes
+
+    out = {"sine_vs_peer": issue19_sine_vs_peer(max(repeats, 5))}
+    out["sweep"] = issue19_sweep(sweep_cases, workers)
+    out["diagnose_vehicle"] = {"skipped": "--skip-diagnose"} if skip_diagnose else issue19_diagnose_vehicle()
+    out["fresh_processes"] = fresh_processes.run(5, 8, 1e-6)
+    return out
+
+
+def issue19_table(r: dict) -> list:
+    lines = ["Issue 19 targets (one run; ratios within it)"]
+    p = r["sine_vs_peer"]
+    lines.append(f"  10 s multi sine steer, rtol 1e-6: vehsim {1e3 * p['vehsim_wall_s']:.2f} ms wall "
+                 f"({1e3 * p['vehsim_cpu_s']:.2f} ms CPU; {p['engine']}, {p['method']}, nfev {p['vehsim_nfev']})")
+    for model, label in (("std", "CommonRoad STD (drift single track)"), ("st", "CommonRoad ST (single track)")):
+        if model in p:
+            q = p[model]
+            lines.append(f"    vs {label}, LSODA rtol 1e-6: {1e3 * q['wall_s']:.1f} ms -> {q['ratio_wall']:.1f}x wall, "
+                         f"{q['ratio_cpu']:.1f}x CPU (goal >= {p['goal']:g}x){'' if q['success'] else ' PEER FAILED'}")
+    if "skipped" in p:
+        lines.append(f"    peer: {p['skipped']}")
+    s = r["sweep"]
+    failed = f" ({s['failed']} FAILED)" if s["failed"] else ""
+    lines.append(f"  sweep, {s['cases']:,} sine-steer cases, --batch {s['batch']}, {s['workers']} workers: {s['wall_s']:.1f} s, "
+                 f"{1e3 * s['per_case_s']:.3f} ms/case{failed}")
+    lines.append(f"    vs one serial compiled simulate ({1e3 * s['serial_simulate_s']:.2f} ms, mean of {s['serial_cases']}): "
+                 f"{s['ratio_to_serial']:.3f}x (goal <= {s['goal_ratio_to_serial']:g}x)")
+    lines.append(f"    vs the RHS limit ({s['rhs_evaluations_per_case']:.0f} evaluations x {s['rhs_ns']:.0f} ns = "
+                 f"{1e3 * s['rhs_limit_s']:.3f} ms): {s['ratio_to_limit']:.2f}x (goal <= {s['goal_ratio_to_limit']:g}x)")
+    d = r["diagnose_vehicle"]
+    if "skipped" in d:
+        lines.append(f"  diagnose-vehicle: skipped ({d['skipped']})")
+    else:
+        lines.append(f"  diagnose-vehicle, {d['runs']} runs, base single: {d['wall_s']:.1f} s, {d['replays']} replays, "
+                     f"{d['missing_effect']!r}; vs {d['reference_s']:g} s / {d['reference_replays']} replays on the "
+                     f"previous main: {d['speedup']:.2f}x (goal >= {d['goal']:g}x)")
+    f = r["fresh_processes"]
+    lines.append(f"  five fresh processes (sine steer, best of {f['repeats']} each): "
+                 + ", ".join(f"{1e3 * row['best_wall_s']:.2f}" for row in f["processes"])
+                 + f" ms wall, spread {f['spread_best_wall']:.3f}; CPU spread {f['spread_best_cpu']:.3f}"
+                 + (f", instructions {f['spread_instructions']:.4f}" if f.get("spread_instructions") else "")
+                 + f" (goal <= {f['target_spread']:g})")
+    return lines + [""]
+
+
 # -- 6. diagnosis ------------------------------------------------------------------------------
 def bench_diagnosis() -> dict:
     script = HERE / "diagnosis.py"
@@ -454,6 +618,8 @@ def table(results: dict) -> str:
                          f"store alone {_fmt(scale['store_only']['ms_per_case'])} ms/case "
                          f"({scale['store_only']['cases']:,} cases); target: 10,000 cases < 30 s on 2 cores")
         lines.append("")
+    if "issue19" in results:
+        lines += issue19_table(results["issue19"])
     diag = results.get("diagnosis", {})
     if diag:
         if "stdout" in diag:
@@ -475,6 +641,10 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="small sizes, one repeat (a smoke run)")
     parser.add_argument("--skip-peer", action="store_true")
     parser.add_argument("--skip-sweep", action="store_true")
+    parser.add_argument("--issue19", action="store_true", help="only the issue-19 targets (section 7)")
+    parser.add_argument("--issue19-sweep-cases", type=int, default=10_000,
+                        help="cases of the issue-19 sweep (of sine_steer_10000.toml)")
+    parser.add_argument("--skip-diagnose", action="store_true", help="issue 19 without diagnose-vehicle")
     args = parser.parse_args(argv)
     if args.quick:
         args.repeats, args.points, args.sweep_cases, args.serial_cases = 1, 100_000, 20, 10
@@ -487,7 +657,11 @@ def main(argv=None) -> int:
              ("plain", lambda: bench_plain(args.repeats)),
              ("sweep", (lambda: bench_sweep(args.sweep_cases, args.serial_cases, args.workers))
               if not args.skip_sweep else None),
-             ("diagnosis", bench_diagnosis)]
+             ("diagnosis", bench_diagnosis),
+             ("issue19", lambda: bench_issue19(args.repeats, args.workers,
+                                               20 if args.quick else args.issue19_sweep_cases, args.skip_diagnose))]
+    if args.issue19:
+        steps = [step for step in steps if step[0] == "issue19"]
     for name, step in steps:
         if step is None:
             continue

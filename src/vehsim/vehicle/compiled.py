@@ -143,6 +143,13 @@ def rhs(t, y, P, dy):
     return finite
 
 
+def rhs_samples(ts, ys, P, out):
+    ok = True
+    for k in range(ts.shape[0]):
+        ok = rhs_jit(ts[k], ys[k], P, out[k]) and ok
+    return ok
+
+
 def jac(t, y, f0, P, J):
     n = y.shape[0]
     yp = y.copy()
@@ -376,6 +383,9 @@ def _jit(numba, module, cache):
     rhs.compile(types.boolean(types.float64, vector, vector, vector))
     jac = jit(module.jac)
     jac.compile(types.boolean(types.float64, vector, vector, vector, types.float64[:, ::1]))
+    samples = jit(module.rhs_samples)      # the derivatives at the output samples (simulate's signals)
+    samples.compile(types.boolean(vector, types.float64[:, ::1], vector, types.float64[:, ::1]))
+    jac.samples = samples
     return rhs, jac
 
 
@@ -530,6 +540,14 @@ class CompiledRhs(RightHandSide):
             y = np.ascontiguousarray(y, np.float64)
         dy = np.empty(self.n)
         return dy, self._rhs(float(t), y, *self.arrays, dy)
+
+    def derivatives_at(self, t, Y):
+        """``(dy/dt at every sample, all finite)``: ``t`` (k,), ``Y`` (n, k), both as the solver returns
+        them; one compiled loop over the samples, no Python per sample. Not counted in :attr:`nfev`."""
+        ys = np.ascontiguousarray(np.asarray(Y, np.float64).T)
+        out = np.empty_like(ys)
+        ok = self._jac.samples(np.ascontiguousarray(t, np.float64), ys, *self.arrays, out)
+        return out.T, bool(ok)
 
     def jacobian(self, t, y):
         y = np.ascontiguousarray(y, np.float64)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -280,7 +281,7 @@ def simulate(maneuver, tire=None, vehicle: VehicleParams | None = None, road=Non
         attrs["engine_note"] = engine_note
     phases["attrs"] = clock() - attrs_start
     result = finish_result(system, prepared, t, Y, event_times, success, message, attrs, contributions,
-                           nfev=int(rhs.nfev), wall_time_s=wall, njev=int(getattr(rhs, "njev", 0)))
+                           nfev=int(rhs.nfev), wall_time_s=wall, njev=int(getattr(rhs, "njev", 0)), rhs=compiled)
     result.phase_s = {**phases, **result.phase_s}
     return result
 
@@ -300,7 +301,7 @@ def run_attrs(prepared, vehicle, tire, road, method, rtol, atol) -> dict:
 
 
 def finish_result(system, prepared, t, Y, event_times, success, message, attrs, contributions=True, *,
-                  nfev=0, wall_time_s=0.0, njev=0) -> SimulationResult:
+                  nfev=0, wall_time_s=0.0, njev=0, rhs=None) -> SimulationResult:
     """Signals, metrics and messages of one car's trajectory ``(t, Y)``, as :func:`simulate` reports them.
 
     Shared by :func:`simulate` and :func:`vehsim.vehicle.batch.simulate_batch`, so a car's
@@ -324,10 +325,15 @@ def finish_result(system, prepared, t, Y, event_times, success, message, attrs, 
         Also evaluate each tire effect's share of the forces.
     nfev, wall_time_s, njev : int, float, int
         Solver statistics to record.
+    rhs : RightHandSide, optional
+        The car's compiled right-hand side: with one (that has ``derivatives_at``) and no
+        contributions, the body signals come from its derivatives at the samples in one compiled
+        loop and the per-wheel quantities are evaluated (numpy) only when first read
+        (:class:`LazyWheels`); otherwise everything is the numpy model on the samples.
     """
     t_end = float(prepared.duration_s)
     start = PHASE_CLOCK()
-    result = _assemble(system, prepared, t, Y, contributions)
+    result = _assemble(system, prepared, t, Y, contributions, None if contributions else rhs)
     signals_done = PHASE_CLOCK()
     result.success, result.message, result.events = success, message, event_times
     result.nfev, result.wall_time_s, result.njev = int(nfev), wall_time_s, int(njev)
@@ -346,21 +352,82 @@ def finish_result(system, prepared, t, Y, event_times, success, message, attrs, 
     return result
 
 
-def _assemble(system: TwoTrackSystem, maneuver, t, Y, with_contributions) -> SimulationResult:
-    """Evaluate every signal on the output samples in one batched call of the model."""
+def _assemble(system: TwoTrackSystem, maneuver, t, Y, with_contributions, rhs=None) -> SimulationResult:
+    """Every signal on the output samples: the numpy model in one batched call, or (``rhs``, a compiled
+    right-hand side) the body signals from its derivatives and the wheels when first read."""
     names = system.layout.names
     states = {n: Y[i].copy() for i, n in enumerate(names)}
     if len(t) == 0:
         empty4 = np.zeros((0, 4))
         return SimulationResult(t, states, {k: empty4 for k in WHEEL_QUANTITIES}, {}, {k: np.zeros(0) for k in SIGNAL_UNITS},
                                 {}, False, "")
-    _, out = system.evaluate(t, Y, full=True)
-    wheels = {k: np.ascontiguousarray(np.asarray(out[k], float).T) for k in WHEEL_QUANTITIES}
-    signals = {"ax": np.asarray(out["ax"], float), "ay": np.asarray(out["ay"], float),
-               "Mz": np.asarray(out["Mz"], float), "speed": np.hypot(states["vx"], states["vy"]),
-               "sideslip": sideslip_law(states["vx"], states["vy"])}
+    body = _body_signals(system, t, Y, states, rhs) if rhs is not None and not with_contributions else None
+    if body is not None:
+        wheels = LazyWheels(system, t, Y)
+        signals = body
+    else:
+        _, out = system.evaluate(t, Y, full=True)
+        wheels = _wheel_arrays(out)
+        signals = {"ax": np.asarray(out["ax"], float), "ay": np.asarray(out["ay"], float),
+                   "Mz": np.asarray(out["Mz"], float)}
+    signals.update(speed=np.hypot(states["vx"], states["vy"]), sideslip=sideslip_law(states["vx"], states["vy"]))
     contributions = _contributions(system, t, Y, out) if with_contributions else {}
     return SimulationResult(t, states, wheels, contributions, signals, {}, True, "")
+
+
+def _wheel_arrays(out) -> dict:
+    return {k: np.ascontiguousarray(np.asarray(out[k], float).T) for k in WHEEL_QUANTITIES}
+
+
+def _body_signals(system, t, Y, states, rhs):
+    """``ax, ay, Mz`` from the compiled right-hand side's derivatives at the samples, inverting
+    :func:`~vehsim.vehicle.laws.body_law` (``dvx = ax + vy r``, ``dvy = ay - vx r``, ``dr = Mz / I_z``;
+    equal to the numpy model's values to rounding, ~1e-16 relative); None if it cannot (no compiled
+    loop, or a non-finite derivative: then the numpy model says where)."""
+    derivatives_at = getattr(rhs, "derivatives_at", None)
+    if derivatives_at is None:
+        return None
+    dy, finite = derivatives_at(t, Y)
+    if not finite:
+        return None
+    index = system.layout.index
+    vx, vy, r = states["vx"], states["vy"], states["yaw_rate"]
+    return {"ax": dy[index("vx")] - vy * r, "ay": dy[index("vy")] + vx * r,
+            "Mz": dy[index("yaw_rate")] * system.vehicle.yaw_inertia_kgm2}
+
+
+class LazyWheels(Mapping):
+    """:data:`WHEEL_QUANTITIES` of a run (arrays (n, 4)), evaluated with the numpy model on the samples
+    the first time one is read: a sweep that records only metrics never pays for them. The keys are
+    known without evaluating; pickling gives a plain dict."""
+
+    def __init__(self, system, t, Y):
+        self._source, self._arrays = (system, t, Y), None
+
+    def _values(self) -> dict:
+        if self._arrays is None:
+            system, t, Y = self._source
+            self._arrays = _wheel_arrays(system.evaluate(t, Y, full=True)[1])
+            self._source = None
+        return self._arrays
+
+    def __getitem__(self, key):
+        return self._values()[key]
+
+    def __iter__(self):
+        return iter(WHEEL_QUANTITIES)
+
+    def __len__(self):
+        return len(WHEEL_QUANTITIES)
+
+    def __contains__(self, key):
+        return key in WHEEL_QUANTITIES
+
+    def __reduce__(self):
+        return dict, (dict(self._values()),)
+
+    def __repr__(self):
+        return f"LazyWheels({'evaluated' if self._arrays is not None else 'not evaluated'}: {', '.join(self)})"
 
 
 def _contributions(system, t, Y, out):

@@ -1,0 +1,141 @@
+"""The compiled 10 s sine steer in several fresh processes: is its time a property of the process? (issue 19)
+
+Run from the repository root (not collected by pytest)::
+
+    python benchmarks/fresh_processes.py [--processes 5] [--repeats 8] [--rtol 1e-6] [--json out.json]
+
+Starts ``--processes`` fresh Python processes one after the other; each loads vehsim, runs the 10 s
+multi sine steer once (compile or load from the kernel cache) and then ``--repeats`` times, and
+reports its best wall time, its best CPU time (``time.thread_time``: not counting the time other
+jobs had the core) and, where the kernel allows hardware counters (``perf_counters.py``), the
+user-space instructions and cycles of its fastest run. The first process of the set gets an empty
+kernel cache (it compiles); the others load from it. Each process has its own hash seed and its own
+address-space layout, as any fresh process does.
+
+The spread is max / min over the processes. Done-when of issue 19: the sine steer's time within
+20 % across five fresh processes. The instructions tell whether the processes ran the same code
+(a different path, e.g. a cached kernel that differs from a fresh one, changes them), the cycles per
+instruction whether the same code ran slower (layout, caches, another job on the core), and
+cycles / CPU time the clock frequency.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(HERE))
+
+#: What one fresh process runs; prints one JSON line.
+CHILD = r"""
+import json, sys, time
+sys.path.insert(0, {here!r})
+from perf_counters import Counters
+from vehsim.maneuvers import make_maneuver
+from vehsim.tires import make_tire
+from vehsim.vehicle import simulate
+
+maneuver, tire = make_maneuver("sine-steer"), make_tire("multi")
+start = time.perf_counter()
+result = simulate(maneuver, tire=tire, contributions=False, rtol={rtol})
+first = time.perf_counter() - start
+counting = Counters.available()
+runs = []
+for _ in range({repeats}):
+    counters = Counters() if counting else None
+    wall, cpu = time.perf_counter(), time.thread_time()
+    if counters is None:
+        result = simulate(maneuver, tire=tire, contributions=False, rtol={rtol})
+    else:
+        with counters:
+            result = simulate(maneuver, tire=tire, contributions=False, rtol={rtol})
+    row = {{"wall_s": time.perf_counter() - wall, "cpu_s": time.thread_time() - cpu}}
+    if counters is not None:
+        row.update(counters.values)
+        counters.close()
+    runs.append(row)
+best = min(runs, key=lambda r: r["cpu_s"])
+print(json.dumps({{"first_call_s": first, "best_wall_s": min(r["wall_s"] for r in runs), "best_cpu_s": best["cpu_s"],
+                  "instructions": best.get("instructions"), "cycles": best.get("cycles"),
+                  "task_clock_ns": best.get("task_clock_ns"), "nfev": result.nfev,
+                  "engine": result.attrs["engine"]}}))
+"""
+
+
+def run(processes: int = 5, repeats: int = 8, rtol: float = 1e-6, fresh_cache_first: bool = True,
+        progress=None) -> dict:
+    """Run the sine steer in ``processes`` fresh processes; figures per process and their spreads."""
+    code = CHILD.format(here=str(HERE), rtol=rtol, repeats=repeats)
+    rows = []
+    with tempfile.TemporaryDirectory() as fresh:
+        for k in range(processes):
+            env = dict(os.environ)
+            env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "src"), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+            if fresh_cache_first and k == 0:
+                env["VEHSIM_CACHE_DIR"] = fresh          # empty: this process compiles
+            proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=ROOT)
+            if proc.returncode != 0:
+                raise RuntimeError(f"process {k} failed: {proc.stderr[-2000:]}")
+            row = json.loads(proc.stdout.strip().splitlines()[-1])
+            row["kernel"] = "compiled fresh" if (fresh_cache_first and k == 0) else "from the cache"
+            rows.append(row)
+            if progress:
+                progress(k, row)
+
+    def spread(key):
+        values = [r[key] for r in rows if r.get(key)]
+        return max(values) / min(values) if values else None
+
+    out = {"processes": rows, "repeats": repeats, "rtol": rtol, "spread_best_wall": spread("best_wall_s"),
+           "spread_best_cpu": spread("best_cpu_s"), "spread_instructions": spread("instructions"),
+           "spread_cycles": spread("cycles"), "target_spread": 1.2}
+    ghz = [r["cycles"] / r["task_clock_ns"] for r in rows if r.get("cycles") and r.get("task_clock_ns")]
+    if ghz:
+        out["clock_GHz"] = [round(g, 3) for g in ghz]
+    return out
+
+
+def report(out: dict) -> str:
+    lines = [f"10 s multi sine steer (rtol {out['rtol']:g}), {len(out['processes'])} fresh processes, best of "
+             f"{out['repeats']} each:",
+             "  process  kernel          best wall [ms]  best CPU [ms]  instructions [M]  cycles [M]  IPC"]
+    for k, r in enumerate(out["processes"]):
+        ins = r.get("instructions")
+        cyc = r.get("cycles")
+        lines.append(f"  {k:>7}  {r['kernel']:<14}  {1e3 * r['best_wall_s']:>14.2f}  {1e3 * r['best_cpu_s']:>13.2f}"
+                     + (f"  {ins / 1e6:>16.2f}  {cyc / 1e6:>10.2f}  {ins / cyc:.2f}" if ins and cyc else ""))
+    lines.append(f"  spread (max/min): wall {out['spread_best_wall']:.3f}, CPU {out['spread_best_cpu']:.3f}"
+                 + (f", instructions {out['spread_instructions']:.4f}, cycles {out['spread_cycles']:.3f}"
+                    if out.get("spread_instructions") else "")
+                 + f" (target <= {out['target_spread']})")
+    if out.get("clock_GHz"):
+        lines.append(f"  clock (cycles / CPU time): {', '.join(f'{g:.2f}' for g in out['clock_GHz'])} GHz")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description="issue 19: the compiled sine steer in fresh processes")
+    parser.add_argument("--processes", type=int, default=5)
+    parser.add_argument("--repeats", type=int, default=8)
+    parser.add_argument("--rtol", type=float, default=1e-6)
+    parser.add_argument("--json", default=None)
+    args = parser.parse_args(argv)
+    out = run(args.processes, args.repeats, args.rtol,
+              progress=lambda k, r: print(f"  process {k}: {1e3 * r['best_wall_s']:.2f} ms", file=sys.stderr))
+    text = report(out)
+    print(text)
+    if args.json:
+        from common import write_json
+        write_json(args.json, {**out, "table": text})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
