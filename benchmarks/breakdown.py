@@ -196,16 +196,17 @@ def store_per_case(cases: int = 2000, batch: int = 500) -> dict:
     metrics = {name: 1.0 + i for i, name in enumerate(("peak_lateral_accel_mps2", "peak_yaw_rate_radps",
                                                       "peak_sideslip_rad", "final_speed_mps",
                                                       "final_lateral_position_m", "rhs_evaluations_count"))}
+    all_cases = spec.cases
     with tempfile.TemporaryDirectory() as tmp:
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.thread_time()
         with SweepStore(Path(tmp) / "store.h5") as store:
             store.set_spec(spec)
-            all_cases = spec.cases
             for i in range(0, len(all_cases), batch):
                 store.add_many([(c, CaseResult(c.key, c.index, "done", metrics=dict(metrics), units={}))
                                 for c in all_cases[i:i + batch]])
-        wall = time.perf_counter() - start
-    return {"cases": len(all_cases), "wall_s": wall, "ms_per_case": wall / len(all_cases) * 1e3}
+        wall, cpu = time.perf_counter() - start, time.thread_time() - cpu
+    return {"cases": len(all_cases), "wall_s": wall, "ms_per_case": wall / len(all_cases) * 1e3,
+            "cpu_ms_per_case": cpu / len(all_cases) * 1e3}
 
 
 def sweep_per_case(cases: int, workers: int = 1, batch: int = 500) -> dict:
@@ -244,7 +245,8 @@ def report(results: dict) -> str:
         lines.append("")
     if "store" in results:
         s = results["store"]
-        lines.append(f"Sweep store alone (HDF5 journal + commits): {s['ms_per_case']:.3f} ms/case ({s['cases']} cases)")
+        lines.append(f"Sweep store alone (HDF5 journal + commits): {s['ms_per_case']:.3f} ms/case wall, "
+                     f"{s['cpu_ms_per_case']:.3f} ms CPU ({s['cases']} cases)")
     if "sweep" in results:
         s = results["sweep"]
         limit = next(iter(r for k, r in results["cases"].items() if k.startswith("sweep")), None)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import hashlib
 import json
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any, Mapping
 
 __all__ = ["Case", "SpecError"]
@@ -45,10 +46,11 @@ class Case:
     params: Mapping[str, Any]
     series: tuple[str, ...] = ()
 
-    @property
+    @cached_property
     def key(self) -> str:
         """Stable identity: SHA-1 of the kind and the sorted parameters (not of the index), so a
-        resumed or reordered sweep recognises the cases it has already run."""
+        resumed or reordered sweep recognises the cases it has already run. Computed once per case
+        (a sweep reads it about a dozen times per case; ``params`` is not changed after the case is made)."""
         text = json.dumps({"kind": self.kind, "params": {k: _canonical(v) for k, v in sorted(self.params.items())}},
                           sort_keys=True, separators=(",", ":"))
         return hashlib.sha1(text.encode()).hexdigest()[:20]

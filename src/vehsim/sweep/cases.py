@@ -373,6 +373,17 @@ def batch_key(case: Case) -> str | None:
     unless :data:`BATCH_STOPPING_MANEUVERS`)."""
     if case.kind != "maneuver":
         return None
+    # once per case and setting: the runner plans with it and the worker groups with it again, and
+    # _stops builds the manoeuvre (kept in the case's __dict__, so it travels with a pickled case)
+    memo = case.__dict__.get("_batch_key")
+    if memo is not None and memo[0] is BATCH_STOPPING_MANEUVERS:
+        return memo[1]
+    key = _batch_key(case)
+    case.__dict__["_batch_key"] = (BATCH_STOPPING_MANEUVERS, key)
+    return key
+
+
+def _batch_key(case: Case) -> str | None:
     if not BATCH_STOPPING_MANEUVERS and _stops(case):
         return None
     numeric = {k for k, v in case.params.items()

@@ -240,6 +240,9 @@ def _cache_key(source: str, functions) -> tuple:
 
 _KEYS = {}
 _COMPILED = {}
+#: ``ids of the root functions -> (roots, _reachable(roots))``: the same kernels give the same graph,
+#: ~0.4 ms per case to walk (the files' texts still go into every cache key, :func:`_cache_key`).
+_REACHABLE = {}
 #: Generated right-hand sides kept in the cache directory (the most recently used; older ones and
 #: numba's files of them are deleted when a new one is written, :func:`prune_cache`).
 CACHE_ENTRIES = 64
@@ -328,7 +331,10 @@ def _compile(source: str, bindings: dict):
     # what the generated code calls: the template's laws and the bound kernels, and all they call
     roots = [getattr(vehicle_laws, n) for n in vehicle_laws.__all__ if callable(getattr(vehicle_laws, n))]
     roots += [kinematics.point_kinematics] + [f for f in bindings.values() if inspect.isfunction(f)]
-    reachable = _reachable(roots)
+    memo = _REACHABLE.get(tuple(map(id, roots)))
+    if memo is None or any(a is not b for a, b in zip(memo[0], roots)):
+        memo = _REACHABLE[tuple(map(id, roots))] = (tuple(roots), _reachable(roots))   # roots kept: ids not reused
+    reachable = memo[1]
     key = _cache_key(source, reachable)
     if key in _COMPILED:
         return _COMPILED[key]
