@@ -42,8 +42,9 @@ class SimulationResult:
         Output times [s].
     states : dict of str -> ndarray (n,)
         Every ODE state by name (units in :data:`~vehsim.vehicle.two_track.STATE_UNITS`).
-    wheels : dict of str -> ndarray (n, 4)
-        :data:`WHEEL_QUANTITIES`: tire forces, loads, slips, steer, torques.
+    wheels : mapping of str -> ndarray (n, 4)
+        :data:`WHEEL_QUANTITIES`: tire forces, loads, slips, steer, torques (a :class:`LazyWheels`,
+        evaluated when first read, on the compiled engine without contributions).
     contributions : dict of str -> (Fx, Fy)
         Each tire effect's share of the forces, arrays (n, 4) [N]; they add up to ``Fx, Fy``
         (zero on wheels whose tire lacks the effect).
