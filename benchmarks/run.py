@@ -343,12 +343,15 @@ def bench_batched(cases: int, workers: int, per_case_serial_s: float | None) -> 
 
 
 # -- 7. issue 19: the targets of the compiled integration, each with its ratio --------------------
-#: ``diagnose-vehicle`` on the six runs of ``benchmarks/vehicle_fit.py`` (base single, default
-#: candidates) on the previous main (before issue 19's compiled loop): the issue's figure, 57 s and
-#: 4,003 replays on this 2-core machine; the run of ``bench_issue19`` on the same code gave the figure
-#: in docs/performance.md ("Issue 19"), which it is compared with.
-DIAGNOSE_VEHICLE_REFERENCE_S = 57.0
-DIAGNOSE_VEHICLE_REFERENCE_REPLAYS = 4003
+#: ``diagnose_vehicle`` on the six synthetic runs of ``benchmarks/vehicle_fit.py`` (hidden snow
+#: braking x 4, seed 3), base single, default candidates, on the previous main (3cb5d83, before issue
+#: 19's compiled loop), measured on this 2-core machine (docs/performance.md, "Issue 19"): wall time
+#: (the machine then loaded by other jobs, load ~15), CPU time of the process, replays, the effect found.
+#: (The issue's own figure, 57 s / 4,003 replays, is of a six-run set it does not name.)
+DIAGNOSE_VEHICLE_REFERENCE_S = float("nan")
+DIAGNOSE_VEHICLE_REFERENCE_CPU_S = float("nan")
+DIAGNOSE_VEHICLE_REFERENCE_REPLAYS = 0
+DIAGNOSE_VEHICLE_REFERENCE_EFFECT = "snow_braking"
 
 
 def _interleaved(repeats, functions):
@@ -404,7 +407,7 @@ def issue19_sweep(cases: int, workers: int, batch: int = 500, serial_cases: int 
 
     spec = _sweep_spec(cases, "sine_steer_10000.toml")
     picked = [spec.cases[i] for i in np.unique(np.linspace(0, len(spec.cases) - 1, serial_cases).round().astype(int))]
-    serial, evaluations, cache = [], [], {}
+    serial, serial_cpu, evaluations, cache = [], [], [], {}
     cost = None
     for case in picked:
         parts = prepare_case(case, cache)
@@ -413,20 +416,35 @@ def issue19_sweep(cases: int, workers: int, batch: int = 500, serial_cases: int 
         simulate(parts["maneuver"], **kwargs)
         best = _interleaved(3, {"case": lambda: simulate(parts["maneuver"], **kwargs)})["case"]
         serial.append(best[0])
+        serial_cpu.append(best[1])
         result = best[2]
         if cost is None:
             cost = breakdown.rhs_cost(parts["maneuver"], tire, result, counters=False)
         evaluations.append(result.nfev + getattr(result, "njev", 0) * (cost["states"] + 1))
     serial_s = float(np.mean(serial))
     limit_s = float(np.mean(evaluations)) * cost["rhs_ns"] * 1e-9
+    import resource
+
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    parent = time.process_time()
     with tempfile.TemporaryDirectory() as tmp:
         report = run_sweep(spec, Path(tmp) / "sweep.h5", workers=workers, progress=False, batch_size=min(batch, cases))
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    # core time of the sweep: this process and its (finished, reaped) workers
+    core_s = (time.process_time() - parent) + (after.ru_utime - children.ru_utime) + (after.ru_stime - children.ru_stime)
     per_case = report.wall_s / report.total
+    # what the wall time per case would be with the workers' cores to themselves: core time / workers
+    per_case_cpu = core_s / report.total / max(report.workers, 1)
+    serial_cpu_s = float(np.mean(serial_cpu))
+    limit_cpu_s = float(np.mean(evaluations)) * cost["rhs_cpu_ns"] * 1e-9
     return {"cases": report.total, "workers": report.workers, "batch": min(batch, cases), "wall_s": report.wall_s,
-            "failed": report.failed, "per_case_s": per_case, "serial_simulate_s": serial_s,
+            "core_s": core_s, "failed": report.failed, "per_case_s": per_case, "per_case_cpu_s": per_case_cpu,
+            "serial_simulate_s": serial_s, "serial_simulate_cpu_s": serial_cpu_s,
             "serial_cases": len(picked), "rhs_evaluations_per_case": float(np.mean(evaluations)),
-            "rhs_ns": cost["rhs_ns"], "rhs_limit_s": limit_s, "ratio_to_serial": per_case / serial_s,
-            "ratio_to_limit": per_case / limit_s, "goal_ratio_to_serial": 0.15, "goal_ratio_to_limit": 3.0}
+            "rhs_ns": cost["rhs_ns"], "rhs_cpu_ns": cost["rhs_cpu_ns"], "rhs_limit_s": limit_s,
+            "rhs_limit_cpu_s": limit_cpu_s, "ratio_to_serial": per_case / serial_s,
+            "ratio_to_limit": per_case / limit_s, "ratio_to_serial_cpu": per_case_cpu / serial_cpu_s,
+            "ratio_to_limit_cpu": per_case_cpu / limit_cpu_s, "goal_ratio_to_serial": 0.15, "goal_ratio_to_limit": 3.0}
 
 
 def issue19_diagnose_vehicle() -> dict:
@@ -441,12 +459,15 @@ def issue19_diagnose_vehicle() -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         tests = [read_vehicle_test(p) for p in make_vehicle_tests(tmp, "snow_braking", {"scale": 4.0}, runs=RUNS,
                                                                    seed=3)]
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     result = diagnose_vehicle(tests, base="single")
-    wall = time.perf_counter() - start
-    return {"runs": len(tests), "wall_s": wall, "replays": result.replays, "missing_effect": result.missing_effect,
-            "verdict": result.verdict, "reference_s": DIAGNOSE_VEHICLE_REFERENCE_S,
-            "reference_replays": DIAGNOSE_VEHICLE_REFERENCE_REPLAYS, "speedup": DIAGNOSE_VEHICLE_REFERENCE_S / wall,
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu
+    return {"runs": len(tests), "wall_s": wall, "cpu_s": cpu, "replays": result.replays,
+            "missing_effect": result.missing_effect, "verdict": result.verdict,
+            "reference_s": DIAGNOSE_VEHICLE_REFERENCE_S, "reference_cpu_s": DIAGNOSE_VEHICLE_REFERENCE_CPU_S,
+            "reference_replays": DIAGNOSE_VEHICLE_REFERENCE_REPLAYS,
+            "reference_missing_effect": DIAGNOSE_VEHICLE_REFERENCE_EFFECT,
+            "speedup": DIAGNOSE_VEHICLE_REFERENCE_S / wall, "speedup_cpu": DIAGNOSE_VEHICLE_REFERENCE_CPU_S / cpu,
             "goal": 5.0}
 
 
@@ -464,6 +485,7 @@ def bench_issue19(repeats: int, workers: int, sweep_cases: int, skip_diagnose: b
 def issue19_table(r: dict) -> list:
     lines = ["Issue 19 targets (one run; ratios within it)"]
     p = r["sine_vs_peer"]
+    lines.append("  (the machine may be shared: each figure also as CPU time, which other jobs move far less)")
     lines.append(f"  10 s multi sine steer, rtol 1e-6: vehsim {1e3 * p['vehsim_wall_s']:.2f} ms wall "
                  f"({1e3 * p['vehsim_cpu_s']:.2f} ms CPU; {p['engine']}, {p['method']}, nfev {p['vehsim_nfev']})")
     for model, label in (("std", "CommonRoad STD (drift single track)"), ("st", "CommonRoad ST (single track)")):
@@ -477,17 +499,23 @@ def issue19_table(r: dict) -> list:
     failed = f" ({s['failed']} FAILED)" if s["failed"] else ""
     lines.append(f"  sweep, {s['cases']:,} sine-steer cases, --batch {s['batch']}, {s['workers']} workers: {s['wall_s']:.1f} s, "
                  f"{1e3 * s['per_case_s']:.3f} ms/case{failed}")
-    lines.append(f"    vs one serial compiled simulate ({1e3 * s['serial_simulate_s']:.2f} ms, mean of {s['serial_cases']}): "
-                 f"{s['ratio_to_serial']:.3f}x (goal <= {s['goal_ratio_to_serial']:g}x)")
-    lines.append(f"    vs the RHS limit ({s['rhs_evaluations_per_case']:.0f} evaluations x {s['rhs_ns']:.0f} ns = "
-                 f"{1e3 * s['rhs_limit_s']:.3f} ms): {s['ratio_to_limit']:.2f}x (goal <= {s['goal_ratio_to_limit']:g}x)")
+    lines.append(f"    core time {s['core_s']:.1f} s: {1e3 * s['per_case_cpu_s']:.3f} ms/case per worker (the wall time per case "
+                 "with the cores to themselves)")
+    lines.append(f"    vs one serial compiled simulate ({1e3 * s['serial_simulate_s']:.2f} ms wall, "
+                 f"{1e3 * s['serial_simulate_cpu_s']:.2f} ms CPU; mean of {s['serial_cases']}): {s['ratio_to_serial']:.3f}x wall, "
+                 f"{s['ratio_to_serial_cpu']:.3f}x CPU (goal <= {s['goal_ratio_to_serial']:g}x)")
+    lines.append(f"    vs the RHS limit ({s['rhs_evaluations_per_case']:.0f} evaluations x {s['rhs_ns']:.0f} ns wall / "
+                 f"{s['rhs_cpu_ns']:.0f} ns CPU = {1e3 * s['rhs_limit_s']:.3f} / {1e3 * s['rhs_limit_cpu_s']:.3f} ms): "
+                 f"{s['ratio_to_limit']:.2f}x wall, {s['ratio_to_limit_cpu']:.2f}x CPU (goal <= {s['goal_ratio_to_limit']:g}x)")
     d = r["diagnose_vehicle"]
     if "skipped" in d:
         lines.append(f"  diagnose-vehicle: skipped ({d['skipped']})")
     else:
-        lines.append(f"  diagnose-vehicle, {d['runs']} runs, base single: {d['wall_s']:.1f} s, {d['replays']} replays, "
-                     f"{d['missing_effect']!r}; vs {d['reference_s']:g} s / {d['reference_replays']} replays on the "
-                     f"previous main: {d['speedup']:.2f}x (goal >= {d['goal']:g}x)")
+        same = "same effect" if d["missing_effect"] == d["reference_missing_effect"] else "DIFFERENT EFFECT"
+        lines.append(f"  diagnose-vehicle, {d['runs']} runs, base single: {d['wall_s']:.1f} s wall, {d['cpu_s']:.1f} s CPU, "
+                     f"{d['replays']} replays, {d['missing_effect']!r}; previous main {d['reference_s']:g} s / "
+                     f"{d['reference_cpu_s']:g} s CPU / {d['reference_replays']} replays, {d['reference_missing_effect']!r} "
+                     f"({same}): {d['speedup']:.2f}x wall, {d['speedup_cpu']:.2f}x CPU (goal >= {d['goal']:g}x)")
     f = r["fresh_processes"]
     lines.append(f"  five fresh processes (sine steer, best of {f['repeats']} each): "
                  + ", ".join(f"{1e3 * row['best_wall_s']:.2f}" for row in f["processes"])
