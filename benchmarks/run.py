@@ -348,9 +348,9 @@ def bench_batched(cases: int, workers: int, per_case_serial_s: float | None) -> 
 #: 19's compiled loop), measured on this 2-core machine (docs/performance.md, "Issue 19"): wall time
 #: (the machine then loaded by other jobs, load ~15), CPU time of the process, replays, the effect found.
 #: (The issue's own figure, 57 s / 4,003 replays, is of a six-run set it does not name.)
-DIAGNOSE_VEHICLE_REFERENCE_S = float("nan")
-DIAGNOSE_VEHICLE_REFERENCE_CPU_S = float("nan")
-DIAGNOSE_VEHICLE_REFERENCE_REPLAYS = 0
+DIAGNOSE_VEHICLE_REFERENCE_S = 824.0          # wall, load ~15: compare the CPU time, not this
+DIAGNOSE_VEHICLE_REFERENCE_CPU_S = 153.5
+DIAGNOSE_VEHICLE_REFERENCE_REPLAYS = 8334
 DIAGNOSE_VEHICLE_REFERENCE_EFFECT = "snow_braking"
 
 
