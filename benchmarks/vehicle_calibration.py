@@ -1,0 +1,367 @@
+"""Calibration of the vehicle diagnosis (issue 14, item 6): how often ``diagnose_vehicle`` names the
+right effect on run sets from an independent car, how often it names one that is not there.
+
+Every case is a set of five runs, each a different manoeuvre (sine steer, step steer, braking on
+10 mm of snow, a locked-wheel stop, a drive-off, the others on 25 mm), made by ``benchmarks/calibration/vehicle.py`` (an independent
+two-track and brush; it does not import vehsim) with one effect at 50, 100 and 200 % of its
+reference size (``vehicle.REFERENCE``) or none (controls). Ensemble A's truth contacts have the
+thesis's parabolic pressure (vehsim's base can represent them), ensemble B's a flatter one (it
+cannot). Each set is read with ``read_vehicle_test`` and diagnosed with ``diagnose_vehicle`` at
+its defaults on the numba engine, except ``transfer=False`` (leave-one-run-out is reported, never
+decides, and costs a refit per run). Beside it the oracle with the base known: the
+likelihood-ratio test of the true effect at its true size against none, whose power is
+``P(chi2_1(lambda) > chi2_1,1-alpha)`` with the noncentrality ``lambda`` of the effect in noise
+units (an upper bound for any method that must also fit the base).
+
+    nice -n 10 python benchmarks/vehicle_calibration.py [--workers 2] [--seeds 2] [--controls 4]
+        [--work DIR] [--json docs/figures/vehicle_calibration.json]
+        [--figure docs/figures/vehicle_calibration.png] [--summary-only]
+
+Resumable: every case's result is a JSON file in ``--work`` (default ``/tmp/vehsim-vehicle-calibration``),
+stamped with a fingerprint of vehsim's and the generator's sources; a rerun skips the cases whose
+result has the current fingerprint. Progress: ``--work``/progress.txt. Not collected by pytest
+(``tests/test_vehicle_diagnosis_independent.py`` diagnoses one such set).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+if str(HERE) not in sys.path:
+    sys.path.insert(0, str(HERE))
+
+from calibration import vehicle as V  # noqa: E402  (benchmarks/ on sys.path)
+
+STRENGTHS = (0.5, 1.0, 2.0)
+#: effect -> base of vehsim and of the truth (snow_snow is tested on single: double contains it).
+EFFECT_BASE = {"snow_braking": "double", "rolling_resistance": "double", "snow_snow": "single"}
+#: vehsim's vehicle candidates per base (Bonferroni m): snow_braking, bulldozing, digging,
+#: rolling_resistance; single also snow_snow.
+N_CANDIDATES = {"double": 4, "single": 5}
+FAMILY_ALPHA = 0.01
+ENSEMBLES = {"A": "parabolic", "B": "flat"}
+#: Run duration [s]: long enough for the verdicts to hold with margin (docs/vehicle-diagnosis.md,
+#: "Independent car"), short to keep a diagnosis near a minute.
+DURATION_S = 1.5
+
+
+@dataclass(frozen=True)
+class Case:
+    ensemble: str
+    effect: str | None
+    strength: float
+    seed: int
+    base: str = "double"
+
+    @property
+    def key(self):
+        eff = f"{self.effect}-{int(round(100 * self.strength))}" if self.effect else f"control-{self.base}"
+        return f"{self.ensemble}-{eff}-s{self.seed}"
+
+    @property
+    def truth(self):
+        return V.Truth(base=EFFECT_BASE.get(self.effect, self.base), pressure=ENSEMBLES[self.ensemble],
+                       effect=self.effect, strength=self.strength)
+
+
+def runs_for(seed: int, duration_s: float = DURATION_S):
+    """The five manoeuvres; start speeds vary by seed (45-55 km/h, drive-off 4.5-5.5 m/s). The
+    braking run is on 10 mm of snow, the others on 25 mm: a second depth tells snow braking (it
+    grows with the depth) from rolling resistance (it does not), docs/vehicle-diagnosis.md section 4."""
+    rng = np.random.default_rng(1000 + seed)
+    u = rng.uniform(-0.1, 0.1, 5)
+    v = 50 / 3.6
+    return [V.Run("sine-steer", v * (1 + u[0]), duration_s, name="sine"),
+            V.Run("step-steer", v * (1 + u[1]), duration_s, name="step"),
+            V.Run("braking", v * (1 + u[2]), duration_s, depth_m=0.010, name="brake_10mm"),
+            V.Run("locked-braking", v * (1 + u[3]), duration_s, name="locked"),
+            V.Run("drive-off", 5.0 * (1 + u[4]), duration_s, name="drive")]
+
+
+def cases(seeds: int, controls: int, controls_b: int, seeds_b: int):
+    """All cases, ordered so that a partial run is a balanced ensemble: round ``j`` holds seed
+    ``j`` of every row (controls first, then each effect at 100, 50 and 200 %)."""
+    rounds = {}
+    for ens, n_ctrl, n_eff, strengths in (("A", controls, seeds, (1.0, 0.5, 2.0)),
+                                          ("B", controls_b, seeds_b, (1.0,))):
+        for s in range(n_ctrl):
+            rounds.setdefault(s, []).extend(Case(ens, None, 0.0, s, base) for base in ("double", "single"))
+        for s in range(n_eff):
+            rounds.setdefault(s, []).extend(Case(ens, eff, k, s, EFFECT_BASE[eff]) for k in strengths
+                                            for eff in EFFECT_BASE)
+    return [c for j in sorted(rounds) for c in rounds[j]]
+
+
+def fingerprint() -> str:
+    """Hash of vehsim's and the generator's sources: results of other code are recomputed."""
+    import vehsim
+    h = hashlib.sha256()
+    roots = [Path(vehsim.__file__).resolve().parent, HERE / "calibration"]
+    for p in sorted(p for r in roots for p in r.rglob("*.py")) + [Path(__file__).resolve()]:
+        h.update(p.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def classify(d: dict) -> str:
+    """The named effect, ``borderline`` (the answer itself), ``partly`` (a significant candidate
+    that does not explain), or ``none``."""
+    if d["missing_effect"]:
+        return d["missing_effect"]
+    if str(d.get("verdict", "")).lower().startswith("borderline"):
+        return "borderline"
+    if any(c.get("significant") for c in d["candidates"]):
+        return "partly"
+    return "none"
+
+
+def oracle_power(noncentrality: float, alpha: float) -> float:
+    """Power of the 1-dof likelihood-ratio test with the base known: ``P(chi2_1(lambda) > crit)``."""
+    from scipy.stats import chi2, ncx2
+    crit = chi2.ppf(1 - alpha, 1)
+    return float(ncx2.sf(crit, 1, noncentrality)) if noncentrality > 0 else float(alpha)
+
+
+def run_case(case: Case, work: str, stamp: str) -> dict:
+    """Make, write, read and diagnose one run set."""
+    from threadpoolctl import threadpool_limits
+
+    from vehsim.analysis.vehicle_diagnosis import diagnose_vehicle
+    from vehsim.measurements.vehicle_tests import read_vehicle_test
+
+    with threadpool_limits(1):
+        t0 = time.perf_counter()
+        folder = Path(work) / "files" / case.key
+        paths, info = V.make_run_set(folder, runs_for(case.seed), case.truth, seed=case.seed)
+        tests = [read_vehicle_test(p) for p in paths]
+        t1 = time.perf_counter()
+        d = diagnose_vehicle(tests, case.base, engine="numba", transfer=False).to_dict()
+        t2 = time.perf_counter()
+    alpha = FAMILY_ALPHA / N_CANDIDATES[case.base]
+    return {
+        "key": case.key, "fingerprint": stamp, "ensemble": case.ensemble, "effect": case.effect,
+        "strength": case.strength, "seed": case.seed, "base": case.base,
+        "reference": V.REFERENCE.get(case.effect), "effect_size": info["rms_noise_units"],
+        "noncentrality": info["noncentrality"], "locked_share": info["locked_share"],
+        "oracle_power": oracle_power(info["noncentrality"], alpha) if case.effect else alpha,
+        "vehsim": {"class": classify(d), "missing_effect": d["missing_effect"], "ambiguous_with": d["ambiguous_with"],
+                   "nothing_missing": d["nothing_missing"], "borderline": bool(d.get("borderline")),
+                   "verdict": d["verdict"], "noise_floor": d["noise_floor"], "base_rmse": d["base_rmse"],
+                   "base_cv_rmse": d["base_cv_rmse"],
+                   "candidates": [{k: c.get(k) for k in ("effect", "rmse", "cv_rmse", "f_test_p", "cv_block_t",
+                                                         "cv_improvement", "explained_fraction", "significant",
+                                                         "explains", "params", "not_significant_because")}
+                                  for c in d["candidates"]]},
+        "seconds": {"make_read": t1 - t0, "diagnose": t2 - t1},
+    }
+
+
+def _load(work: Path, stamp) -> dict:
+    out = {}
+    for p in (work / "results").glob("*.json"):
+        try:
+            r = json.loads(p.read_text())
+        except (OSError, json.JSONDecodeError):
+            continue
+        if stamp is None or r.get("fingerprint") == stamp:
+            out[r["key"]] = r
+    return out
+
+
+def _write_atomic(path: Path, text: str):
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
+
+
+def run_all(todo, work: Path, stamp: str, workers: int):
+    done = _load(work, stamp)
+    pending = [c for c in todo if c.key not in done]
+    progress = work / "progress.txt"
+
+    def say(msg):
+        print(msg, flush=True)
+        with open(progress, "a") as fh:
+            fh.write(msg + "\n")
+    say(f"{time.strftime('%H:%M:%S')} {len(todo)} cases, {len(todo) - len(pending)} done before (fingerprint "
+        f"{stamp}), {len(pending)} to run on {workers} worker(s)")
+    t0 = time.perf_counter()
+    if pending:
+        import multiprocessing as mp
+        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+            futures = {pool.submit(run_case, c, str(work), stamp): c for c in pending}
+            for j, fut in enumerate(as_completed(futures), 1):
+                try:
+                    r = fut.result()
+                except Exception as exc:                     # one bad case must not lose the others
+                    say(f"[{j}/{len(pending)}] {futures[fut].key}: FAILED {type(exc).__name__}: {exc}")
+                    continue
+                _write_atomic(work / "results" / f"{r['key']}.json", json.dumps(r, default=float))
+                done[r["key"]] = r
+                el = time.perf_counter() - t0
+                say(f"{time.strftime('%H:%M:%S')} [{j}/{len(pending)}] {r['key']}: vehsim {r['vehsim']['class']} "
+                    f"(size {r['effect_size']:.2f} noise units, oracle {100 * r['oracle_power']:.0f} %; diagnose "
+                    f"{r['seconds']['diagnose']:.0f} s); elapsed {el / 60:.1f} min, ETA "
+                    f"{el / j * (len(pending) - j) / 60:.1f} min")
+    return [done[c.key] for c in todo if c.key in done]
+
+
+COLUMNS = ("none", "partly", "borderline", "snow_snow", "snow_braking", "bulldozing", "digging", "rolling_resistance")
+
+
+def summarize(results) -> dict:
+    out = {}
+    for ens in sorted({r["ensemble"] for r in results}):
+        rs = [r for r in results if r["ensemble"] == ens]
+        rows = [f"control-{b}" for b in ("double", "single")] + list(EFFECT_BASE)
+        confusion = {}
+        for name in rows:
+            sel = [r for r in rs if (r["effect"] or f"control-{r['base']}") == name]
+            counts = {c: 0 for c in COLUMNS}
+            for r in sel:
+                c = r["vehsim"]["class"]
+                counts[c if c in counts else "partly"] += 1
+            if sel:
+                confusion[name] = counts
+        controls = [r for r in rs if r["effect"] is None]
+        fp = [r for r in controls if r["vehsim"]["missing_effect"]]
+        power = []
+        for eff in EFFECT_BASE:
+            for k in sorted({r["strength"] for r in rs if r["effect"] == eff}):
+                sel = [r for r in rs if r["effect"] == eff and r["strength"] == k]
+                power.append({
+                    "effect": eff, "strength": k, "n": len(sel),
+                    "size_noise_units": float(np.mean([r["effect_size"] for r in sel])),
+                    "noncentrality": float(np.mean([r["noncentrality"] for r in sel])),
+                    "vehsim_power": float(np.mean([r["vehsim"]["missing_effect"] == eff for r in sel])),
+                    "vehsim_named_or_ambiguous": float(np.mean(
+                        [r["vehsim"]["missing_effect"] == eff or eff in (r["vehsim"]["ambiguous_with"] or [])
+                         for r in sel])),
+                    "vehsim_wrong_effect": float(np.mean(
+                        [bool(r["vehsim"]["missing_effect"]) and r["vehsim"]["missing_effect"] != eff for r in sel])),
+                    "oracle_power": float(np.mean([r["oracle_power"] for r in sel])),
+                    "classes": [r["vehsim"]["class"] for r in sel],
+                })
+        borderline = sum(r["vehsim"]["class"] == "borderline" for r in rs)
+        n_ctrl = max(len(controls), 1)
+        out[ens] = {
+            "truth_pressure": ENSEMBLES[ens], "cases": len(rs), "confusion": confusion,
+            "controls": len(controls), "false_positives": len(fp), "false_positive_rate": len(fp) / n_ctrl,
+            # one-sided 95 % upper bound of the false-positive rate (Clopper-Pearson)
+            "false_positive_rate_upper95": _upper95(len(fp), len(controls)),
+            "false_positive_verdicts": [f"{r['key']}: {r['vehsim']['missing_effect']}" for r in fp],
+            "power": power, "borderline": borderline, "borderline_rate": borderline / max(len(rs), 1),
+            "targets": {"false_positive_rate_le_5pct": len(fp) / n_ctrl <= 0.05,
+                        "borderline_le_10pct": borderline / max(len(rs), 1) <= 0.10,
+                        "power_ge_90pct_where_oracle_ge_99pct": (
+                            all(p["vehsim_power"] >= 0.9 for p in power if p["oracle_power"] >= 0.99)
+                            if ens == "A" else None)},
+            "diagnose_seconds_median": float(np.median([r["seconds"]["diagnose"] for r in rs])),
+        }
+    return out
+
+
+def _upper95(k, n):
+    from scipy.stats import beta
+    return float(beta.ppf(0.95, k + 1, n - k)) if n and k < n else 1.0
+
+
+def plot(summary: dict, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ens = sorted(summary)
+    fig, axes = plt.subplots(1, len(ens) + 1, figsize=(5.2 * (len(ens) + 1), 4.2),
+                             gridspec_kw={"width_ratios": [1.3] * len(ens) + [1]})
+    for ax, e in zip(axes, ens):
+        conf = summary[e]["confusion"]
+        rows = list(conf)
+        M = np.array([[conf[r][c] for c in COLUMNS] for r in rows], float)
+        frac = M / np.maximum(M.sum(axis=1, keepdims=True), 1)
+        ax.imshow(frac, cmap="Blues", vmin=0, vmax=1, aspect="auto")
+        for a in range(M.shape[0]):
+            for b in range(M.shape[1]):
+                if M[a, b]:
+                    ax.text(b, a, f"{int(M[a, b])}", ha="center", va="center",
+                            color="white" if frac[a, b] > 0.6 else "black", fontsize=8)
+        ax.set_xticks(range(len(COLUMNS)), [c.replace("_", "\n") for c in COLUMNS], fontsize=7)
+        ax.set_yticks(range(len(rows)), rows, fontsize=8)
+        ax.set_xlabel("vehsim verdict")
+        s = summary[e]
+        ax.set_title(f"ensemble {e} (truth pressure {s['truth_pressure']}):\nfalse positives {s['false_positives']}/"
+                     f"{s['controls']}, borderline {s['borderline']}/{s['cases']}", fontsize=9)
+    ax = axes[-1]
+    for i, eff in enumerate(EFFECT_BASE):
+        for e, mk in (("A", "o"), ("B", "s")):
+            pts = [p for p in summary.get(e, {}).get("power", []) if p["effect"] == eff]
+            if not pts:
+                continue
+            x = [p["size_noise_units"] for p in pts]
+            ax.plot(x, [p["vehsim_power"] for p in pts], mk + "-", color=f"C{i}", label=f"{eff} ({e})")
+            ax.plot(x, [p["oracle_power"] for p in pts], mk + ":", color=f"C{i}", mfc="none")
+    ax.set_xscale("log")
+    ax.set_ylim(-0.03, 1.03)
+    ax.set_xlabel("effect RMS per sample / sensor noise")
+    ax.set_ylabel("power (right effect named)")
+    ax.set_title("vehsim (solid) and oracle, base known (dotted)", fontsize=9)
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    fig.suptitle("diagnose_vehicle on run sets from an independent two-track", fontsize=11)
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--seeds", type=int, default=3, help="run sets per effect and strength, ensemble A")
+    ap.add_argument("--controls", type=int, default=6, help="control sets per base, ensemble A")
+    ap.add_argument("--seeds-b", type=int, default=1, help="run sets per effect at 100 %%, ensemble B")
+    ap.add_argument("--controls-b", type=int, default=2, help="control sets per base, ensemble B")
+    ap.add_argument("--work", default="/tmp/vehsim-vehicle-calibration")
+    ap.add_argument("--json", default=str(HERE.parent / "docs" / "figures" / "vehicle_calibration.json"))
+    ap.add_argument("--figure", default=str(HERE.parent / "docs" / "figures" / "vehicle_calibration.png"))
+    ap.add_argument("--summary-only", action="store_true", help="only summarise the results in --work")
+    a = ap.parse_args(argv)
+    todo = cases(a.seeds, a.controls, a.controls_b, a.seeds_b)
+    work = Path(a.work)
+    (work / "results").mkdir(parents=True, exist_ok=True)
+    stamp = fingerprint()
+    if a.summary_only:
+        found = _load(work, None)
+        results = [found[c.key] for c in todo if c.key in found]
+        stamp = sorted({r["fingerprint"] for r in results})
+        print(f"summarising {len(results)} of {len(todo)} cases (fingerprints {', '.join(stamp)})")
+    else:
+        results = run_all(todo, work, stamp, a.workers)
+    summary = summarize(results)
+    from common import machine, write_json
+    write_json(a.json, {"machine": machine(), "fingerprint": stamp, "strengths": STRENGTHS,
+                        "reference": V.REFERENCE, "duration_s": DURATION_S, "summary": summary, "cases": results},
+               indent=None)
+    plot(summary, a.figure)
+    for e, s in summary.items():
+        print(f"ensemble {e}: false positives {s['false_positives']}/{s['controls']} (95 % upper bound "
+              f"{100 * s['false_positive_rate_upper95']:.0f} %), borderline {s['borderline']}/{s['cases']}")
+        for p in s["power"]:
+            print(f"  {p['effect']:19s} {100 * p['strength']:4.0f} %  size {p['size_noise_units']:6.2f}  vehsim "
+                  f"{100 * p['vehsim_power']:4.0f} % (wrong {100 * p['vehsim_wrong_effect']:3.0f} %)  oracle "
+                  f"{100 * p['oracle_power']:4.0f} %  {p['classes']}")
+        print("  targets:", s["targets"])
+    print(f"wrote {a.json} and {a.figure}")
+
+
+if __name__ == "__main__":
+    main()

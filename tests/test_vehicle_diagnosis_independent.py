@@ -1,0 +1,116 @@
+"""Issue 14: ``diagnose_vehicle`` on runs from a car vehsim did not make.
+
+The runs come from ``benchmarks/calibration/vehicle.py``: its own two-track, its own brush (closed
+form along the patch), a brake that locks a wheel as a hybrid state, its own integration
+(``solve_ivp`` with events) and its own CSV writer; it imports nothing from vehsim. A set in which
+every run is a different manoeuvre (sine steer, step steer, braking on 10 mm of snow, a
+locked-wheel stop, a drive-off) and whose truth has snow braking the base lacks is diagnosed
+right, as read and with every input value multiplied by (1 + 1e-9 e), on the numba engine (the
+numpy engine is ~30x slower: ``benchmarks/vehicle_calibration.py`` and the docs hold its figures).
+The run length is the shortest at which the verdict holds with margin (docs/vehicle-diagnosis.md,
+"Independent car").
+"""
+
+import ast
+import dataclasses
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
+sys.path.insert(0, str(BENCH))
+
+from calibration import physics as P  # noqa: E402
+from calibration import vehicle as V  # noqa: E402
+
+#: Run length [s] of the diagnosed set (see the module docstring).
+DURATION_S = 1.5
+#: Snow braking at 2x the thesis's force (vehsim's ``scale``; plausible 0.2-5).
+STRENGTH = 2.0
+
+
+def test_vehicle_generator_does_not_use_vehsim():
+    tree = ast.parse((BENCH / "calibration" / "vehicle.py").read_text())
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Import, ast.ImportFrom)):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else [node.module or ""]
+            assert not any(n.split(".")[0] == "vehsim" for n in names)
+    code = ("import sys; sys.path.insert(0, %r); from calibration import vehicle as V; "
+            "V.simulate(V.Run('locked-braking', duration_s=1.0), V.Truth(effect='snow_braking', strength=1.0)); "
+            "print(any(m.split('.')[0] == 'vehsim' for m in sys.modules))" % str(BENCH))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+
+
+@pytest.mark.parametrize("pressure", ["parabolic", "flat"])
+def test_closed_form_brush_is_the_numerical_integral(pressure):
+    # the generator's brush (break point in closed form) against the calibration's node-by-node integral
+    sx, sy = np.meshgrid(np.linspace(-0.3, 0.6, 19), np.linspace(-0.2, 0.2, 9))
+    for brush in (P.rubber_brush(pressure), P.snow_brush(pressure)):
+        fast = np.array(V.brush_forces(brush, sx, sy, 4000.0))
+        nodes = np.array(brush.forces(sx, sy, 4000.0))
+        assert np.max(np.abs(fast - nodes)) < 2e-4 * brush.mu * 4000.0 + 0.2   # the 400-node midpoint error
+
+
+def test_locked_wheel_stop_holds_the_wheels_and_decelerates_at_the_friction_limit():
+    tr = V.simulate(V.Run("locked-braking", duration_s=2.0), V.Truth())
+    assert np.all(tr.locked_share > 0.5)                       # every wheel held at 0 for most of the run
+    held = tr.t > 1.0
+    for w in V.WHEELS:
+        assert np.all(tr.signals[f"wheel_speed_{w}_radps"][held] == 0.0)
+    # sliding rubber + snow-snow: ax = -(mu_rubber + mu_snow) g, Eq. (4.25) for the two contacts
+    mu = P.RUBBER_NORDIC[0] + P.SNOW_NORDIC[0]
+    assert np.median(tr.signals["ax_mps2"][held]) == pytest.approx(-mu * 9.81, rel=0.01)
+
+
+def _perturbed(test, seed):
+    from vehsim.measurements.vehicle import VehicleMeasurements
+    rng = np.random.default_rng(seed)
+    cols = {k: (np.asarray(v, float) * (1 + 1e-9 * rng.standard_normal(len(v))) if k != "time_s" else v)
+            for k, v in test.data.columns.items()}
+    torque = None if test.torque is None else test.torque * (1 + 1e-9 * rng.standard_normal(test.torque.shape))
+    return dataclasses.replace(test, data=VehicleMeasurements(cols, test.data.source), torque=torque)
+
+
+@pytest.fixture(scope="module")
+def independent_verdicts(tmp_path_factory):
+    """The heterogeneous independent set (truth double + snow braking x 2), diagnosed with base
+    double as read and perturbed (numba; ``transfer=False``: leave-one-run-out never decides)."""
+    pytest.importorskip("numba")
+    from vehsim.analysis.vehicle_diagnosis import diagnose_vehicle
+    from vehsim.measurements.vehicle_tests import read_vehicle_test
+    import vehicle_calibration as VC
+    folder = tmp_path_factory.mktemp("independent_car")
+    paths, info = V.make_run_set(folder, VC.runs_for(0, DURATION_S), V.Truth(effect="snow_braking",
+                                                                              strength=STRENGTH), seed=11)
+    tests = [read_vehicle_test(p) for p in paths]
+    out = {"info": info, "kinds": [t.kind for t in tests]}
+    for label, runs in (("as_read", tests), ("perturbed", [_perturbed(t, 40 + i) for i, t in enumerate(tests)])):
+        out[label] = diagnose_vehicle(runs, "double", engine="numba", transfer=False).to_dict()
+    return out
+
+
+def test_heterogeneous_independent_set_is_diagnosed_right(independent_verdicts):
+    info = independent_verdicts["info"]
+    assert min(info["locked_share"]["locked"]) > 0.3               # the stop's wheels are locked
+    for label in ("as_read", "perturbed"):
+        r = independent_verdicts[label]
+        assert r["missing_effect"] == "snow_braking", r["verdict"]
+        assert r["ambiguous_with"] == [] and not r["verdict"].lower().startswith("borderline")
+        best = next(c for c in r["candidates"] if c["effect"] == "snow_braking")
+        assert best["explains"] and best["cv_rmse"] < 1.5 * r["noise_floor"]
+        # the fitted scale is the truth's: vehsim's compaction force and the generator's (both
+        # Eq. 5.8-5.17, written twice) agree to ~15 % at 4 kN on D7
+        assert best["params"]["snow_braking.scale"] == pytest.approx(STRENGTH, rel=0.25)
+        # with margin: the block t far above its threshold, the base far from the noise
+        assert best["cv_block_t"] > 2 * 1.7 and r["base_cv_rmse"] > 3 * best["cv_rmse"]
+
+
+def test_independent_verdict_survives_input_rounding(independent_verdicts):
+    a, b = independent_verdicts["as_read"], independent_verdicts["perturbed"]
+    assert [(c["effect"], c["significant"], c["explains"]) for c in a["candidates"]] == \
+        [(c["effect"], c["significant"], c["explains"]) for c in b["candidates"]]
+    assert b["base_cv_rmse"] == pytest.approx(a["base_cv_rmse"], rel=1e-5)
