@@ -8,14 +8,19 @@ reference size (``vehicle.REFERENCE``) or none (controls). Ensemble A's truth co
 thesis's parabolic pressure (vehsim's base can represent them), ensemble B's a flatter one (it
 cannot). Each set is read with ``read_vehicle_test`` and diagnosed with ``diagnose_vehicle`` at
 its defaults on the numba engine, except ``transfer=False`` (leave-one-run-out is reported, never
-decides, and costs a refit per run). Beside it the oracle with the base known: the
+decides, and costs a refit per run) and ``starts=1`` (one start per candidate, as
+``benchmarks/vehicle_verdicts.py``: the shared machine gives a niced run a few % of a core). Beside it the oracle with the base known: the
 likelihood-ratio test of the true effect at its true size against none, whose power is
 ``P(chi2_1(lambda) > chi2_1,1-alpha)`` with the noncentrality ``lambda`` of the effect in noise
 units (an upper bound for any method that must also fit the base).
 
     nice -n 10 python benchmarks/vehicle_calibration.py [--workers 2] [--seeds 2] [--controls 4]
         [--work DIR] [--json docs/figures/vehicle_calibration.json]
-        [--figure docs/figures/vehicle_calibration.png] [--summary-only]
+        [--figure docs/figures/vehicle_calibration.png] [--summary-only] [--hold-base]
+
+``--hold-base`` holds vehsim's base at Table 5.1/5.2 (ensemble A's truth values; in ensemble B
+the truth's flatter contacts then cannot be absorbed by a refit of the base) and fits only each
+candidate's own parameters, as the suite's test of the independent set does: ~5x cheaper.
 
 Resumable: every case's result is a JSON file in ``--work`` (default ``/tmp/vehsim-vehicle-calibration``),
 stamped with a fingerprint of vehsim's and the generator's sources; a rerun skips the cases whose
@@ -131,8 +136,15 @@ def oracle_power(noncentrality: float, alpha: float) -> float:
     return float(ncx2.sf(crit, 1, noncentrality)) if noncentrality > 0 else float(alpha)
 
 
-def run_case(case: Case, work: str, stamp: str) -> dict:
-    """Make, write, read and diagnose one run set."""
+def held_base(base: str) -> dict:
+    """vehsim's base parameters at Table 5.1/5.2 (the truth's values in ensemble A)."""
+    from vehsim.analysis.candidates import Condition, model_builder
+    return {k: v for k, (v, _) in model_builder(base)(Condition("nordic", "D7", 0.025)).fit_parameters().items()}
+
+
+def run_case(case: Case, work: str, stamp: str, hold_base: bool = False) -> dict:
+    """Make, write, read and diagnose one run set (``hold_base``: the base held at Table 5.1/5.2,
+    only each candidate's own parameters fitted)."""
     from threadpoolctl import threadpool_limits
 
     from vehsim.analysis.vehicle_diagnosis import diagnose_vehicle
@@ -144,11 +156,12 @@ def run_case(case: Case, work: str, stamp: str) -> dict:
         paths, info = V.make_run_set(folder, runs_for(case.seed), case.truth, seed=case.seed)
         tests = [read_vehicle_test(p) for p in paths]
         t1 = time.perf_counter()
-        d = diagnose_vehicle(tests, case.base, engine="numba", transfer=False).to_dict()
+        held = dict(base_params=held_base(case.base), fit_base=False) if hold_base else {}
+        d = diagnose_vehicle(tests, case.base, engine="numba", transfer=False, starts=1, **held).to_dict()
         t2 = time.perf_counter()
     alpha = FAMILY_ALPHA / N_CANDIDATES[case.base]
     return {
-        "key": case.key, "fingerprint": stamp, "ensemble": case.ensemble, "effect": case.effect,
+        "key": case.key, "fingerprint": stamp, "hold_base": hold_base, "ensemble": case.ensemble, "effect": case.effect,
         "strength": case.strength, "seed": case.seed, "base": case.base,
         "reference": V.REFERENCE.get(case.effect), "effect_size": info["rms_noise_units"],
         "noncentrality": info["noncentrality"], "locked_share": info["locked_share"],
@@ -183,7 +196,7 @@ def _write_atomic(path: Path, text: str):
     tmp.replace(path)
 
 
-def run_all(todo, work: Path, stamp: str, workers: int):
+def run_all(todo, work: Path, stamp: str, workers: int, hold_base: bool = False):
     done = _load(work, stamp)
     pending = [c for c in todo if c.key not in done]
     progress = work / "progress.txt"
@@ -198,7 +211,7 @@ def run_all(todo, work: Path, stamp: str, workers: int):
     if pending:
         import multiprocessing as mp
         with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-            futures = {pool.submit(run_case, c, str(work), stamp): c for c in pending}
+            futures = {pool.submit(run_case, c, str(work), stamp, hold_base): c for c in pending}
             for j, fut in enumerate(as_completed(futures), 1):
                 try:
                     r = fut.result()
@@ -334,7 +347,13 @@ def main(argv=None):
     ap.add_argument("--json", default=str(HERE.parent / "docs" / "figures" / "vehicle_calibration.json"))
     ap.add_argument("--figure", default=str(HERE.parent / "docs" / "figures" / "vehicle_calibration.png"))
     ap.add_argument("--summary-only", action="store_true", help="only summarise the results in --work")
+    ap.add_argument("--hold-base", action="store_true",
+                    help="hold the base at Table 5.1/5.2 (fit only the candidates' own parameters; ~5x cheaper); "
+                         "results in WORK-held, files *_held.json/png")
     a = ap.parse_args(argv)
+    if a.hold_base:
+        a.work, a.json, a.figure = (a.work.rstrip("/") + "-held", a.json.replace(".json", "_held.json"),
+                                    a.figure.replace(".png", "_held.png"))
     todo = cases(a.seeds, a.controls, a.controls_b, a.seeds_b)
     work = Path(a.work)
     (work / "results").mkdir(parents=True, exist_ok=True)
@@ -345,10 +364,10 @@ def main(argv=None):
         stamp = sorted({r["fingerprint"] for r in results})
         print(f"summarising {len(results)} of {len(todo)} cases (fingerprints {', '.join(stamp)})")
     else:
-        results = run_all(todo, work, stamp, a.workers)
+        results = run_all(todo, work, stamp, a.workers, a.hold_base)
     summary = summarize(results)
     from common import machine, write_json
-    write_json(a.json, {"machine": machine(), "fingerprint": stamp, "strengths": STRENGTHS,
+    write_json(a.json, {"machine": machine(), "fingerprint": stamp, "hold_base": a.hold_base, "strengths": STRENGTHS,
                         "reference": V.REFERENCE, "duration_s": DURATION_S, "summary": summary, "cases": results},
                indent=None)
     plot(summary, a.figure)

@@ -78,23 +78,31 @@ def _perturbed(test, seed):
 @pytest.fixture(scope="module")
 def independent_verdicts(tmp_path_factory):
     """The heterogeneous independent set (truth double + snow braking x 2), diagnosed with base
-    double as read and perturbed (numba; ``transfer=False``: leave-one-run-out never decides)."""
+    double and the default candidates as read and perturbed, on numba. Lean: the base held at
+    Table 5.1/5.2 (the truth's values; only each candidate's own parameters fitted), one start,
+    ``transfer=False`` (leave-one-run-out never decides): ~8 s per diagnosis once compiled. The
+    same set with the base fitted at the defaults (``starts=2``) gives the same verdict as read and
+    perturbed (docs/vehicle-diagnosis.md, "Independent car"), at ~2 CPU-minutes per diagnosis."""
     pytest.importorskip("numba")
+    import vehicle_calibration as VC
+
     from vehsim.analysis.vehicle_diagnosis import diagnose_vehicle
     from vehsim.measurements.vehicle_tests import read_vehicle_test
-    import vehicle_calibration as VC
     folder = tmp_path_factory.mktemp("independent_car")
     paths, info = V.make_run_set(folder, VC.runs_for(0, DURATION_S), V.Truth(effect="snow_braking",
                                                                               strength=STRENGTH), seed=11)
     tests = [read_vehicle_test(p) for p in paths]
     out = {"info": info, "kinds": [t.kind for t in tests]}
+    held = VC.held_base("double")
     for label, runs in (("as_read", tests), ("perturbed", [_perturbed(t, 40 + i) for i, t in enumerate(tests)])):
-        out[label] = diagnose_vehicle(runs, "double", engine="numba", transfer=False).to_dict()
+        out[label] = diagnose_vehicle(runs, "double", base_params=held, fit_base=False, starts=1, engine="numba",
+                                      transfer=False).to_dict()
     return out
 
 
 def test_heterogeneous_independent_set_is_diagnosed_right(independent_verdicts):
     info = independent_verdicts["info"]
+    assert sorted(independent_verdicts["kinds"]) == ["braking", "braking", "driving", "steering", "steering"]
     assert min(info["locked_share"]["locked"]) > 0.3               # the stop's wheels are locked
     for label in ("as_read", "perturbed"):
         r = independent_verdicts[label]
@@ -105,12 +113,21 @@ def test_heterogeneous_independent_set_is_diagnosed_right(independent_verdicts):
         # the fitted scale is the truth's: vehsim's compaction force and the generator's (both
         # Eq. 5.8-5.17, written twice) agree to ~15 % at 4 kN on D7
         assert best["params"]["snow_braking.scale"] == pytest.approx(STRENGTH, rel=0.25)
-        # with margin: the block t far above its threshold, the base far from the noise
+        # with margin: the block t far above its threshold (t_0.95 ~ 1.7), the base far from the
+        # noise, the look-alike rolling resistance far worse (the 10 mm braking run separates the two)
         assert best["cv_block_t"] > 2 * 1.7 and r["base_cv_rmse"] > 3 * best["cv_rmse"]
+        rr = next(c for c in r["candidates"] if c["effect"] == "rolling_resistance")
+        assert rr["cv_rmse"] > 2 * best["cv_rmse"] and not rr["explains"]
 
 
 def test_independent_verdict_survives_input_rounding(independent_verdicts):
     a, b = independent_verdicts["as_read"], independent_verdicts["perturbed"]
     assert [(c["effect"], c["significant"], c["explains"]) for c in a["candidates"]] == \
         [(c["effect"], c["significant"], c["explains"]) for c in b["candidates"]]
-    assert b["base_cv_rmse"] == pytest.approx(a["base_cv_rmse"], rel=1e-5)
+    # the deciding numbers move by rounding only (1e-9 inputs); a badly misfitting candidate
+    # (digging) may stop elsewhere and is not compared
+    assert b["base_cv_rmse"] == pytest.approx(a["base_cv_rmse"], rel=1e-6)
+    ca, cb = ({c["effect"]: c for c in x["candidates"]} for x in (a, b))
+    for eff in ("snow_braking", "rolling_resistance"):
+        assert cb[eff]["cv_rmse"] == pytest.approx(ca[eff]["cv_rmse"], rel=1e-5)
+        assert cb[eff]["cv_block_t"] == pytest.approx(ca[eff]["cv_block_t"], rel=1e-5)
