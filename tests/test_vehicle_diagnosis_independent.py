@@ -90,7 +90,8 @@ def independent_verdicts(tmp_path_factory):
     from vehsim.measurements.vehicle_tests import read_vehicle_test
     folder = tmp_path_factory.mktemp("independent_car")
     paths, info = V.make_run_set(folder, VC.runs_for(0, DURATION_S), V.Truth(effect="snow_braking",
-                                                                              strength=STRENGTH), seed=11)
+                                                                              strength=STRENGTH), seed=11,
+                                 with_effect_size=False)
     tests = [read_vehicle_test(p) for p in paths]
     out = {"info": info, "kinds": [t.kind for t in tests]}
     held = VC.held_base("double")

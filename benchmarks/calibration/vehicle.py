@@ -421,8 +421,9 @@ def effect_size(with_effect: Trace, without: Trace) -> dict:
     return {"noncentrality": float(np.sum(d**2)), "rms_noise_units": float(np.sqrt(np.mean(d**2))), "samples": d.size}
 
 
-def make_run_set(out_dir, runs, truth: Truth, seed: int, car: Car = Car(), prefix="") -> tuple[list, dict]:
-    """Simulate ``runs`` with ``truth`` (and without its effect, for the effect size), write noisy CSVs.
+def make_run_set(out_dir, runs, truth: Truth, seed: int, car: Car = Car(), prefix="",
+                 with_effect_size: bool = True) -> tuple[list, dict]:
+    """Simulate ``runs`` with ``truth`` (and, ``with_effect_size``, without its effect), write noisy CSVs.
 
     Returns the paths and ``{"noncentrality", "rms_noise_units", "samples", "locked_share"}``
     summed/averaged over the runs.
@@ -432,7 +433,7 @@ def make_run_set(out_dir, runs, truth: Truth, seed: int, car: Car = Car(), prefi
     for j, run in enumerate(runs):
         name = run.name or f"{run.kind}_{j}"
         trace = simulate(run, truth, car)
-        if truth.effect is not None:
+        if truth.effect is not None and with_effect_size:
             es = effect_size(trace, simulate(run, truth.without_effect(), car))
             lam, n = lam + es["noncentrality"], n + es["samples"]
         locked[name] = [round(float(x), 3) for x in trace.locked_share]
