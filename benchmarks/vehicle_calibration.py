@@ -323,6 +323,10 @@ def plot(summary: dict, path):
             ax.plot(x, [p["vehsim_power"] for p in pts], mk + "-", color=f"C{i}", label=f"{eff} ({e})")
             ax.plot(x, [p["oracle_power"] for p in pts], mk + ":", color=f"C{i}", mfc="none")
     ax.set_xscale("log")
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+    ax.xaxis.set_major_formatter(ScalarFormatter())
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.set_xticks([1, 2, 5, 10, 20, 50])
     ax.set_ylim(-0.03, 1.03)
     ax.set_xlabel("effect RMS per sample / sensor noise")
     ax.set_ylabel("power (right effect named)")

@@ -38,9 +38,9 @@ def test_vehicle_generator_does_not_use_vehsim():
         if isinstance(node, (ast.Import, ast.ImportFrom)):
             names = [a.name for a in node.names] if isinstance(node, ast.Import) else [node.module or ""]
             assert not any(n.split(".")[0] == "vehsim" for n in names)
-    code = ("import sys; sys.path.insert(0, %r); from calibration import vehicle as V; "
+    code = (f"import sys; sys.path.insert(0, {str(BENCH)!r}); from calibration import vehicle as V; "
             "V.simulate(V.Run('locked-braking', duration_s=1.0), V.Truth(effect='snow_braking', strength=1.0)); "
-            "print(any(m.split('.')[0] == 'vehsim' for m in sys.modules))" % str(BENCH))
+            "print(any(m.split('.')[0] == 'vehsim' for m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
 
