@@ -322,12 +322,13 @@ def separation_advice(sig_a: set, sig_b: set, variety: dict, advice: dict, same_
             f" but the difference stays within the noise; {more_text}")
 
 
-def signature_separator(candidates, condition: Condition, blocks, advise):
+def signature_separator(candidates, condition: Condition, blocks, advise, gain_t=paired_gain_t):
     """``separate(best_row, other_row) -> (block_t, signatures, suggestion)`` for :func:`vehsim.analysis.verdict.judge`.
 
     The block t of the best row's held-out gain over the other's (``_held``), both signatures
     (:func:`signature` at the fitted values, probed at ``condition``) and ``advise(sig_best, sig_other)``,
-    the measurement that would separate them.
+    the measurement that would separate them. ``gain_t`` is the block statistic
+    (:func:`~vehsim.analysis.verdict.log_ratio_t` for vehicle runs).
     """
     by_name = {c.name: c for c in candidates}
     cache = {}
@@ -338,7 +339,7 @@ def signature_separator(candidates, condition: Condition, blocks, advise):
         return cache[row["effect"]]
 
     def separate(best, other):
-        t = paired_gain_t(other["_held"], best["_held"], blocks)
+        t = gain_t(other["_held"], best["_held"], blocks)
         a, b = sig(best), sig(other)
         return float(t), [sorted(a), sorted(b)], advise(a, b)
     return separate

@@ -3,10 +3,19 @@
 :func:`ladder` starts from a base model fitted to the data and adds effects in the given order
 (``add=["snow_snow", "snow_braking", ...]``) or greedily, best cross-validated error first. At
 every step all parameters are refitted jointly (warm start from the previous step) and the step is
-cross-validated on sweep-respecting folds; the step is *significant* by the same tests as
-:func:`vehsim.analysis.diagnosis.diagnose` (F-test, paired held-out gain beyond its scatter,
-relative CV gain, BIC; without the diagnosis's margins). The greedy ladder stops when no
-remaining effect makes a significant step.
+cross-validated on sweep-respecting folds. A step is judged by the shared decisions of
+:mod:`vehsim.analysis.verdict` (:func:`~vehsim.analysis.verdict.significance`: F-test, held-out
+gain beyond its block scatter, relative CV gain, BIC, each with its margin): ``significance`` is
+``"yes"``, ``"no"`` or ``"borderline"`` (a statistic within 20 % of its threshold), and
+``significant`` is ``significance == "yes"``. The block statistic is the scale-free
+:func:`~vehsim.analysis.verdict.log_ratio_t` (per-block log ratio of the held-out mean squared
+errors), not the diagnosis's :func:`~vehsim.analysis.verdict.paired_gain_t`: a ladder step is a
+large gain whose squared-error gain is concentrated in the few blocks where the previous step
+fails most (high slip, high load), so the raw gain's block scatter put true steps inside the
+margin (digging on the tests' multi set: raw t = 1.95 against 1.70, borderline band up to 2.04;
+log ratio t = 4.27); docs/diagnosis.md, "The ladder". The greedy ladder takes clear steps and
+stops at the first best step that is not clear; a borderline one is shown, marked, and named in
+``stopped`` with the figure inside the margin.
 """
 
 from __future__ import annotations
@@ -22,9 +31,10 @@ from ..measurements.schema import TireMeasurements
 from ..options import check_count, name_list
 from ..plots import save_figure
 from .candidates import add_candidates, applicable_candidates, check_candidate_fits_base, get_candidates, model_builder
-from .diagnosis import cross_validate, evaluate_model, nested_f_test, paired_gain_t, sample_blocks, sweep_folds
+from .diagnosis import cross_validate, evaluate_model, nested_f_test, sample_blocks, sweep_folds
 from .fit import FitProblem, _as_candidates, fit_model, noise_floor
 from .reduction import DEFAULT_MAX_FIT_SAMPLES, block_length, plan_reduction, reduced_problem, robust_scale
+from .verdict import combine, log_ratio_t, significance
 
 __all__ = ["ladder", "Ladder", "plot_ladder"]
 
@@ -51,7 +61,7 @@ class Ladder:
         """The ladder as a text table."""
         lines = [f"{'step':<32} {'params':>6} {'RMSE [N]':>9} {'CV RMSE [N]':>12} {'BIC':>10}  significant"]
         for s in self.steps:
-            sig = "-" if s["significant"] is None else ("yes" if s["significant"] else "no")
+            sig = "-" if s["significant"] is None else s["significance"]
             label = s["model"] if s["added"] is None else _step_label(s)
             lines.append(f"{label:<32} {s['n_params']:>6d} {s['rmse_N']:>9.1f} {s['cv_rmse_N']:>12.1f} "
                          f"{s['bic']:>10.1f}  {sig}")
@@ -74,11 +84,14 @@ def _step(fit, cv, held, name, previous, blocks, alpha, min_improvement, t_crit,
         prev_fit, prev_cv, prev_held = previous
         # a replacing effect is not nested in the previous step: judged by CV and BIC alone
         p = nested_f_test(prev_fit, fit) if replaces is None else None
-        t = paired_gain_t(prev_held, held, blocks)
+        t = log_ratio_t(prev_held, held, blocks)
         gain = 1.0 - cv / prev_cv if prev_cv > 0 else 0.0
+        tests = significance(p, alpha, t, t_crit, gain, min_improvement, fit.bic - prev_fit.bic)
+        outcome = combine(tests)
         row.update({"f_test_p": p, "cv_block_t": float(np.clip(t, -1e9, 1e9)), "cv_improvement": gain,
-                    "significant": bool((p is None or p < alpha) and t > t_crit and gain >= min_improvement
-                                        and fit.bic < prev_fit.bic)})
+                    "significance": outcome, "significant": outcome == "yes",
+                    "not_significant_because": [("borderline: " if d.outcome == "borderline" else "") + d.text
+                                                for d in tests if d.outcome != "yes"]})
     return row
 
 
@@ -165,8 +178,13 @@ def ladder(data: TireMeasurements, base="single", add=None, effects=(), *, folds
         row = _step(f, c, h, p.model_name, current, blocks, alpha, min_improvement, t_crit, cand.replaces)
         row["added"] = cand.name
         if greedy and not row["significant"]:
-            stopped = (f"no remaining effect makes a significant step (best: {cand.name}, CV RMSE "
-                       f"{current[1]:.1f} -> {c:.1f} N)")
+            if row["significance"] == "borderline":
+                steps.append(row)
+                stopped = (f"borderline step: {cand.name} (CV RMSE {current[1]:.1f} -> {c:.1f} N; inside the margin: "
+                           + "; ".join(row["not_significant_because"]) + "); repeat the sweeps to settle it")
+            else:
+                stopped = (f"no remaining effect makes a significant step (best: {cand.name}, CV RMSE "
+                           f"{current[1]:.1f} -> {c:.1f} N)")
             break
         steps.append(row)
         added.append(cand)

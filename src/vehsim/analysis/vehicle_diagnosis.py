@@ -17,7 +17,7 @@ whole runs in place of sweeps:
    (not for a replacing candidate), the held-out gain ``e_base^2 - e_cand^2`` averaged per block
    of ``block_s`` (0.5 s) of a run has ``t > t_0.95(B - 1)`` over the B blocks, the CV RMSE falls
    by ``min_improvement`` (2 %) and BIC falls; it *explains* the residual when its CV error is
-   within ``noise_factor`` (:data:`VEHICLE_NOISE_FACTOR`, 2) of the noise floor (about 1: the
+   within ``noise_factor`` (:data:`VEHICLE_NOISE_FACTOR`, 1.5) of the noise floor (about 1: the
    residuals are in units of sensor noise). The loop and the verdict (margins, ties, borderline decisions) are the rig
    diagnosis's, :mod:`vehsim.analysis.verdict`; vehicle runs have no residual-structure analysis.
 5. Look-alikes: a significant candidate the best does not beat beyond the block scatter is
@@ -47,18 +47,18 @@ from .candidates import Condition, add_candidates, applicable_candidates, get_ca
 from .diagnosis import _without_effect, f_test_p, separation_advice, signature_separator
 from .fit import check_parameter_values
 from .noise import noise_floor
-from .verdict import candidate_loop, judge, plausible_bounds
+from .verdict import EXPLAIN_FACTOR, candidate_loop, judge, log_ratio_t, plausible_bounds
 from .vehicle_fit import (FIT_TOL, REFIT_TOL, VehicleFitProblem, refit_chord, result_from, screen_parameters,
                           solve_vehicle)
 
 __all__ = ["diagnose_vehicle", "VehicleDiagnosis", "time_block_folds", "run_folds", "run_blocks", "vehicle_variety",
            "separating_run"]
 
-#: CV / noise floor within which a candidate explains the runs. Larger than the rig's
-#: (:data:`vehsim.analysis.verdict.EXPLAIN_FACTOR`, 1.5) while the folds hold out whole runs: the CV
-#: error then includes the transfer to an unseen manoeuvre (the true tire of the shipped set gives
-#: 1.65); set it to the rig's once the folds lie within runs (issue 14, item 2).
-VEHICLE_NOISE_FACTOR = 2.0
+#: CV / noise floor within which a candidate explains the runs: the rig's
+#: (:data:`vehsim.analysis.verdict.EXPLAIN_FACTOR`, 1.5), one stated factor now that the folds lie
+#: within runs (the true tire's CV / floor: 1.06 on the shipped set, 1.09 on the heterogeneous
+#: set, docs/vehicle-diagnosis.md; while whole runs were held out it was 1.65 and the factor 2).
+VEHICLE_NOISE_FACTOR = EXPLAIN_FACTOR
 
 _RUN_TEXT = {
     "load": "repeat a run at a second load (ballast the car: two loads)",
@@ -360,7 +360,7 @@ def diagnose_vehicle(tests, base="double", candidates=None, effects=(), *, base_
         cands, fit_candidate, cross_validate_candidate, base_fit=base_fit, base_cv=base_cv, base_held=base_held,
         blocks=blocks, f_test=f_test, alpha=alpha, min_improvement=min_improvement, t_crit=t_crit,
         cv_key="cv_rmse", rmse_key="rmse", fold_rmse=lambda held: _fold_rmse(held, fold),
-        plausible_of=lambda cand: plausible_bounds(cand.effect(condition)))
+        plausible_of=lambda cand: plausible_bounds(cand.effect(condition)), gain_t=log_ratio_t)
     skipped += more_skipped
     for r in rows:
         r.update(transfers.get(r["effect"], {}))
@@ -377,7 +377,7 @@ def diagnose_vehicle(tests, base="double", candidates=None, effects=(), *, base_
     judgement = judge(rows, base_cv=base_cv, floor=floor, cv_key="cv_rmse", unit=" x sensor noise",
                       data_word="the runs", t_crit=t_crit, min_improvement=min_improvement, structure=None,
                       structure_after=lambda row: None, settle_more="repeat the runs",
-                      separate=signature_separator(cands, condition, blocks, advise), within_factor=noise_factor,
+                      separate=signature_separator(cands, condition, blocks, advise, log_ratio_t), within_factor=noise_factor,
                       fits_text="replays the runs")
     runs = [{"name": t.name, "kind": t.kind, "samples": len(t), "condition": list(t.condition),
              "transfer_fold": None if run_fold is None else int(run_fold[i]), "compared": t.compared,

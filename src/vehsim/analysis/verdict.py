@@ -29,7 +29,7 @@ import numpy as np
 
 __all__ = ["MARGIN", "TIE_RTOL", "EXPLAIN_FACTOR", "BIC_MARGIN", "Decision", "decide", "combine",
            "significance", "plausibility", "plausible_bounds", "candidate_loop",
-           "rank_with_ties", "judge", "fmt", "paired_gain_t", "t_stat", "Judgement"]
+           "rank_with_ties", "judge", "fmt", "paired_gain_t", "log_ratio_t", "t_stat", "Judgement"]
 
 #: Relative half-width of the borderline band around every threshold (a statistic within 20 %).
 MARGIN = 0.2
@@ -50,6 +50,21 @@ def paired_gain_t(held_out_a, held_out_b, blocks) -> float:
     d = np.asarray(held_out_a) ** 2 - np.asarray(held_out_b) ** 2
     per_block = np.bincount(blocks, weights=d) / np.maximum(np.bincount(blocks), 1)
     return t_stat(per_block)
+
+
+def log_ratio_t(held_out_a, held_out_b, blocks) -> float:
+    """t statistic of the per-block log ratio ``log(MSE_a / MSE_b)`` of the held-out errors, blocks as units.
+
+    Positive when b predicts the held-out data better. Scale-free: every block counts by its
+    *relative* gain, so a replay error that grows along a run (an integrated speed error grows
+    with time) does not let the last blocks' scatter swamp a gain seen in every block, as it does
+    in :func:`paired_gain_t`. The vehicle diagnosis uses it (docs/vehicle-diagnosis.md).
+    """
+    n = np.maximum(np.bincount(blocks), 1)
+    tiny = np.finfo(float).tiny
+    mse_a = np.maximum(np.bincount(blocks, weights=np.asarray(held_out_a) ** 2) / n, tiny)
+    mse_b = np.maximum(np.bincount(blocks, weights=np.asarray(held_out_b) ** 2) / n, tiny)
+    return t_stat(np.log(mse_a / mse_b))
 
 
 def t_stat(d) -> float:
@@ -168,7 +183,8 @@ def plausibility(effect_name: str, params: dict, stderr: dict, bounds: dict) -> 
 
 
 def candidate_loop(candidates, fit_candidate, cross_validate, *, base_fit, base_cv, base_held, blocks, f_test,
-                   alpha, min_improvement, t_crit, cv_key, rmse_key, fold_rmse, plausible_of):
+                   alpha, min_improvement, t_crit, cv_key, rmse_key, fold_rmse, plausible_of,
+                   gain_t=paired_gain_t):
     """Fit, cross-validate and test every candidate against the base.
 
     Parameters
@@ -192,6 +208,9 @@ def candidate_loop(candidates, fit_candidate, cross_validate, *, base_fit, base_
         ``fold_rmse(held) -> list`` per fold.
     plausible_of : callable
         ``plausible_of(candidate) -> {field: (low, high)}``.
+    gain_t : callable
+        ``gain_t(held_base, held_candidate, blocks) -> t`` of the held-out gain
+        (:func:`paired_gain_t` on a rig, :func:`log_ratio_t` for vehicle runs).
 
     Returns
     -------
@@ -211,7 +230,7 @@ def candidate_loop(candidates, fit_candidate, cross_validate, *, base_fit, base_
         cv, held = cross_validate(cand, fit, context)
         fits[cand.name] = fit
         p_value = f_test(base_fit, fit) if cand.replaces is None else None
-        t = paired_gain_t(base_held, held, blocks)
+        t = gain_t(base_held, held, blocks)
         gain = 1.0 - cv / base_cv if base_cv > 0 else 0.0
         tests = significance(p_value, alpha / m, t, t_crit, gain, min_improvement, fit.bic - base_fit.bic)
         sig = combine(tests)
