@@ -17,7 +17,8 @@
    :func:`vehsim.analysis.vehicle_synthetic.make_vehicle_tests`, i.e. with vehsim's own
    two-track and brush (not an independent generator: see the issue-14 report).
 
-    /work/venv/bin/python benchmarks/vehicle_verdicts.py [--skip-noise] [--numpy] [--sets shipped,heterogeneous]
+    /work/venv/bin/python benchmarks/vehicle_verdicts.py [--skip-noise] [--numpy | --engines numba,numpy]
+        [--sets shipped,heterogeneous] [--progress FILE.jsonl]
 """
 
 from __future__ import annotations
@@ -102,14 +103,29 @@ def summary(report, seconds):
             "replays": report["replays"], "seconds": round(seconds, 1)}
 
 
-def verdicts(name, tests, base, engines):
+def verdicts(name, tests, base, engines, progress=None, label_filter=("as_read", "perturbed")):
+    """Diagnose ``tests`` per engine as read and perturbed; with ``progress`` (a JSON-lines file) each
+    finished diagnosis is appended and skipped on a rerun (the run is resumable)."""
+    done = {}
+    if progress is not None and Path(progress).exists():
+        for line in Path(progress).read_text().splitlines():
+            entry = json.loads(line)
+            done[entry["set"], entry["key"]] = entry["summary"]
     out = {}
     for engine in engines:
-        for label, runs in (("as_read", tests), ("perturbed", [perturbed(t, 101 + i) for i, t in enumerate(tests)])):
+        for label in label_filter:
+            key = f"{engine}/{label}"
+            if (name, key) in done:
+                out[key] = done[name, key]
+                continue
+            runs = tests if label == "as_read" else [perturbed(t, 101 + i) for i, t in enumerate(tests)]
             start = time.perf_counter()
             report = diagnose_vehicle(runs, base, starts=1, engine=engine).to_dict()
-            out[f"{engine}/{label}"] = summary(report, time.perf_counter() - start)
-            print(name, engine, label, json.dumps(out[f"{engine}/{label}"]), flush=True)
+            out[key] = summary(report, time.perf_counter() - start)
+            print(name, key, json.dumps(out[key]), flush=True)
+            if progress is not None:
+                with open(progress, "a") as f:
+                    f.write(json.dumps({"set": name, "key": key, "summary": out[key]}) + "\n")
     keys = list(out)
     same = all((out[k]["missing_effect"], out[k]["ambiguous_with"], out[k]["nothing_missing"])
                == (out[keys[0]]["missing_effect"], out[keys[0]]["ambiguous_with"], out[keys[0]]["nothing_missing"])
@@ -122,21 +138,23 @@ def main():
     parser.add_argument("--skip-noise", action="store_true")
     parser.add_argument("--numpy", action="store_true", help="also diagnose on the numpy engine (slow)")
     parser.add_argument("--sets", default="shipped,heterogeneous")
+    parser.add_argument("--engines", default=None, help="comma-separated engines (overrides --numpy)")
+    parser.add_argument("--progress", default=None, help="JSON-lines file: finished diagnoses, skipped on a rerun")
     args = parser.parse_args()
-    engines = ["numba"] + (["numpy"] if args.numpy else [])
+    engines = args.engines.split(",") if args.engines else ["numba"] + (["numpy"] if args.numpy else [])
     result = {"machine": machine()}
     if not args.skip_noise:
         result["sensitivity_noise"] = sensitivity_noise()
     sets = args.sets.split(",")
     if "shipped" in sets:
         shipped = [read_vehicle_test(p) for p in sorted(DATA.glob("vt_*.csv"))]
-        result["shipped"] = verdicts("shipped", shipped, "double", engines)
+        result["shipped"] = verdicts("shipped", shipped, "double", engines, args.progress)
     if "heterogeneous" in sets:
         with tempfile.TemporaryDirectory() as tmp:
             paths = make_vehicle_tests(tmp, "snow_snow", None, base="single", runs=HETEROGENEOUS_RUNS, seed=14,
                                        prefix="h_")
             tests = [read_vehicle_test(p) for p in paths]
-        result["heterogeneous"] = verdicts("heterogeneous", tests, "single", engines)
+        result["heterogeneous"] = verdicts("heterogeneous", tests, "single", engines, args.progress)
     print(json.dumps(result, indent=1))
 
 

@@ -21,7 +21,9 @@ def test_given_order_single_double_multi(data):
     assert [s["added"] for s in result.steps] == [None, "snow_snow", "snow_braking", "bulldozing", "digging"]
     cv = [s["cv_rmse_N"] for s in result.steps]
     assert all(b < a for a, b in zip(cv, cv[1:]))             # every true effect lowers the held-out error
-    assert all(s["significant"] for s in result.steps[1:])
+    # each true step is clearly significant by the diagnosis's rules with their margins (none borderline)
+    assert all(s["significant"] and s["significance"] == "yes" and not s["not_significant_because"]
+               for s in result.steps[1:])
     assert result.steps[-1]["rmse_N"] < 1.2 * data.meta["noise_rms_N"]
     assert result.steps[0]["rmse_N"] > 2 * data.meta["noise_rms_N"]
 

@@ -254,7 +254,9 @@ def _short(test, seconds, seed=None):
 def small_set_verdicts(shipped):
     """One small set (the two braking runs, 1.6 s; the base's parameters held at Table 5.1/5.2, so
     only each candidate's own is fitted) diagnosed on both engines and with perturbed inputs
-    (benchmarks/vehicle_verdicts.py does the shipped and heterogeneous sets)."""
+    (benchmarks/vehicle_verdicts.py does the shipped and heterogeneous sets). The leave-one-run-out
+    transfer check, reported and not deciding, runs on the first only."""
+    pytest.importorskip("numba")
     from vehsim.analysis.candidates import Condition, model_builder
     brakes = [t for t in shipped if t.kind == "braking"]
     held = {k: v for k, (v, _) in model_builder("double")(Condition(*brakes[0].condition)).fit_parameters().items()}
@@ -262,19 +264,26 @@ def small_set_verdicts(shipped):
     for engine, seed in (("numba", None), ("numba", 3), ("numpy", None)):   # numpy: ~30x slower, once
         runs = [_short(t, 1.6, None if seed is None else seed + i) for i, t in enumerate(brakes)]
         out[engine, seed] = diagnose_vehicle(runs, "double", CANDIDATES, base_params=held, fit_base=False, starts=1,
-                                             engine=engine).to_dict()
+                                             engine=engine, transfer=not out).to_dict()
     return out
 
 
-@pytest.mark.xfail(strict=False, reason="known failure on the merged main (issue 14 left open): the 1.6 s small set "
-                   "names no effect in a clean run; the engines-and-perturbation agreement is not yet shown on main")
 def test_small_set_verdict_is_the_same_on_both_engines_and_perturbed_inputs(small_set_verdicts):
-    pytest.importorskip("numba")
     reports = list(small_set_verdicts.values())
     for r in reports:
         assert r["missing_effect"] == "snow_braking" and r["ambiguous_with"] == []
         assert r["convergence"]["fits_converged"]
+        # decided with margin, not at a threshold: no decision inside its band, the held-out gain's
+        # block t (per-block log MSE ratio) far beyond t_0.95 (measured 9.7 against 1.89), the CV error
+        # clear of the explain band (1.06 x the floor; borderline from 1.42)
+        assert r["borderline"] == []
+        block_t = next(d for d in r["decisions"] if d["effect"] == "snow_braking" and d["name"] == "block_t")
+        assert block_t["outcome"] == "yes" and block_t["statistic"] > 2 * block_t["threshold"]
+        best = r["candidates"][0]
+        assert best["effect"] == "snow_braking" and best["cv_over_floor"] < 1.2
     first = reports[0]
+    # the transfer to an unseen run is reported beside the verdict (it does not decide)
+    assert first["base_transfer_cv_rmse"] > first["candidates"][0]["transfer_cv_rmse"] > 0
     for r in reports[1:]:
         assert [(c["effect"], c["significant"], c["explains"]) for c in r["candidates"]] == \
             [(c["effect"], c["significant"], c["explains"]) for c in first["candidates"]]

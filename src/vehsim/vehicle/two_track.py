@@ -15,9 +15,20 @@ wheel angle, rear: 0). Its centre moves with ``(vx - r y_i, vy + r x_i)`` in bod
 into wheel axes ``(v_xw, v_yw)``; the tire forces ``(Fx, Fy)`` in wheel axes are rotated back,
 ``Fxb = cos(delta) Fx - sin(delta) Fy``, ``Fyb = sin(delta) Fx + cos(delta) Fy``.
 
-Wheel spin, ``omega_i``::
+Wheel spin, ``omega_i`` (:func:`~vehsim.vehicle.laws.wheel_spin_law`), with the brake a Coulomb
+friction that can hold the wheel::
 
-    I_w domega/dt = T_drive - T_brake tanh(omega / omega_reg) - R_e Fx
+    I_w domega/dt = T_free - T_applied,        T_free = T_drive - R_e Fx
+    T_applied = s T_brake + (1 - |s|) clip(T_free, -T_brake, T_brake),     s = tanh(omega / omega_reg)
+
+A rolling wheel (``|omega| >> omega_reg``, ``s = +-1``) gets the full brake torque against its
+rotation. At ``omega = 0`` (``s = 0``) the brake supplies whatever holds the wheel up to
+``T_brake``: while ``T_brake > |T_free|`` (the brake torque exceeds the friction torque of the
+road, ``R_e |Fx|``) ``domega/dt = 0`` and ``omega = 0`` attracts from either side, so a locked
+wheel stays at exactly 0 rad/s while the car slides; once ``T_brake`` falls below ``|T_free|``
+the wheel is released and spins up with ``I_w domega/dt = T_free - sign(T_free) T_brake``.
+(Before issue 14 the law was ``T_brake tanh(omega / omega_reg)`` alone, which let a locked wheel
+creep at ``omega_reg atanh(|T_free| / T_brake)``, ~0.05 rad/s.)
 
 Slips with the low-speed regularisation (v_reg = ``low_speed_regularisation_mps``)::
 
@@ -31,7 +42,7 @@ wheel on a stopping car sees a slip -> 0 with v_x and the tire force fades like 
 damper (slope ~ C_x F_z / v_reg). The car therefore comes to rest smoothly (standstill is a
 terminal event of the braking manoeuvre) and stays at rest; nothing divides by v_x. This is the
 "slip with a speed floor" form used by e.g. Pacejka (Tire and Vehicle Dynamics, 3rd ed., Sec. 8.6)
-for low-speed simulation; the brake torque's ``tanh`` is the matching smooth Coulomb law.
+for low-speed simulation; the brake's ``tanh`` blend is the matching smooth Coulomb law.
 
 The right-hand side is written for states of shape ``(n_states,)`` *or* ``(n_states, n_batch)``
 (wheel arrays then ``(4, n_batch)``): the same code integrates one car, post-processes all output
