@@ -155,9 +155,12 @@ def test_diagnosis_names_the_hidden_snow_braking_and_separates_its_look_alike(hi
 
 
 def test_one_snow_depth_cannot_separate_snow_braking_from_rolling_resistance(shipped):
-    one_depth = [t for t in shipped if t.condition[2] == 0.025]
-    report = diagnose_vehicle(one_depth, "double", CANDIDATES, starts=1).to_dict()
-    assert report["missing_effect"] in CANDIDATES
+    """The 25 mm runs, their first 2 s (the transfer check, which does not decide, left out): at one
+    depth and one load both effects are one constant resistance; the pair is reported ambiguous
+    (here tied: CV 1.0811 each) with the run that separates them."""
+    one_depth = [_short(t, 2.0) for t in shipped if t.condition[2] == 0.025]
+    report = diagnose_vehicle(one_depth, "double", CANDIDATES, starts=1, transfer=False).to_dict()
+    assert report["missing_effect"] in CANDIDATES and report["borderline"] == []
     other = ({"snow_braking", "rolling_resistance"} - {report["missing_effect"]}).pop()
     assert report["ambiguous_with"] == [other]
     suggestion = next(e["suggestion"] for e in report["separation"] if not e["separable"])
@@ -165,12 +168,14 @@ def test_one_snow_depth_cannot_separate_snow_braking_from_rolling_resistance(shi
 
 
 def test_control_set_without_a_hidden_effect_gets_null(tmp_path):
-    runs = {"brake": ("braking", 0.025, 2.5), "coast": ("coast-down", 0.025, 2.5), "sine": ("sine-steer", 0.025, 2.5)}
+    runs = {"brake": ("braking", 0.025, 2.0), "coast": ("coast-down", 0.025, 2.0), "sine": ("sine-steer", 0.025, 2.0)}
     tests = [read_vehicle_test(p) for p in make_vehicle_tests(tmp_path, None, runs=runs, seed=5)]
-    report = diagnose_vehicle(tests, "double", CANDIDATES, starts=1).to_dict()
+    report = diagnose_vehicle(tests, "double", CANDIDATES, starts=1, transfer=False).to_dict()
     assert report["missing_effect"] is None
-    assert report["nothing_missing"]
-    assert all(not c["significant"] for c in report["candidates"])
+    assert report["nothing_missing"] and report["borderline"] == []
+    assert all(c["significance"] == "no" for c in report["candidates"])
+    # with margin: the base within noise (measured CV / floor 1.07, borderline from 1.42)
+    assert report["base_cv_rmse"] < 1.2 * report["noise_floor"]
 
 
 # -- issue 14: locked wheels, folds within runs, verdicts that do not depend on the engine --------------
@@ -274,7 +279,7 @@ def test_small_set_verdict_is_the_same_on_both_engines_and_perturbed_inputs(smal
         assert r["missing_effect"] == "snow_braking" and r["ambiguous_with"] == []
         assert r["convergence"]["fits_converged"]
         # decided with margin, not at a threshold: no decision inside its band, the held-out gain's
-        # block t (per-block log MSE ratio) far beyond t_0.95 (measured 9.7 against 1.89), the CV error
+        # block t (per-block log MSE ratio) far beyond t_0.95 (measured 7.8 against 2.02), the CV error
         # clear of the explain band (1.06 x the floor; borderline from 1.42)
         assert r["borderline"] == []
         block_t = next(d for d in r["decisions"] if d["effect"] == "snow_braking" and d["name"] == "block_t")

@@ -103,12 +103,15 @@ def run_folds(n_runs: int, folds: int | None = None) -> np.ndarray:
 
 def run_blocks(problem: VehicleFitProblem, block_s: float = 0.5) -> np.ndarray:
     """Block id of every residual sample: run and ``block_s`` window of its time (all signals of
-    that window together), the units of the paired held-out test."""
+    that window together), the units of the paired held-out test. A tail shorter than half a
+    block joins the block before it (a 3.0 s run sampled at 0.01 s has six blocks, not six and
+    one of a single sample)."""
     out, offset = [], 0
     for test in problem.tests:
-        t = test.time
+        t = test.time - test.time[0]
         window = np.floor(t / block_s).astype(int)
-        window = np.minimum(window, max(int(window.max()), 0))
+        last = max(int(np.floor(t[-1] / block_s + 0.5)) - 1, 0)
+        window = np.minimum(window, last)
         out.append(np.tile(window, len(test.compared)) + offset)
         offset += int(window.max()) + 1
     return np.concatenate(out)
