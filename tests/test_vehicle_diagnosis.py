@@ -138,7 +138,9 @@ def test_fit_vehicle_recovers_the_hidden_snow_braking_scale(shipped):
 # -- diagnosis -------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def hidden_diagnosis(shipped):
-    return diagnose_vehicle(shipped, "double", CANDIDATES, starts=1)
+    """The shipped set, the first 2 s of each run (braking from 0.5 s; the transfer check, which
+    does not decide, left out; the full set with all candidates: benchmarks/vehicle_verdicts.py)."""
+    return diagnose_vehicle([_short(t, 2.0) for t in shipped], "double", CANDIDATES, starts=1, transfer=False)
 
 
 def test_diagnosis_names_the_hidden_snow_braking_and_separates_its_look_alike(hidden_diagnosis):
@@ -149,8 +151,9 @@ def test_diagnosis_names_the_hidden_snow_braking_and_separates_its_look_alike(hi
     best = report["candidates"][0]
     assert best["cv_rmse"] < 0.1 * report["base_cv_rmse"]
     assert best["params"]["snow_braking.scale"] == pytest.approx(4.0, rel=0.05)
-    # two snow depths tell snow braking from rolling resistance
-    assert report["ambiguous_with"] == []
+    # two snow depths tell snow braking from rolling resistance, with margin (none borderline)
+    assert report["ambiguous_with"] == [] and report["borderline"] == []
+    assert [e["outcome"] for e in report["separation"]] == ["yes"]
     json.dumps(report)
 
 
