@@ -234,6 +234,23 @@ def test_a_locked_wheel_is_replayed_at_standstill_on_both_engines(engine):
     assert np.min(r.signals["speed"][late]) > 5.0      # still sliding, not stopped
 
 
+def test_block_statistic_sees_a_gain_that_grows_along_the_run():
+    """A replay error that grows along a run (a missing resistance: the speed error grows with time):
+    the candidate halves the error in every one of 8 blocks. The raw squared gain's t is held near 1
+    by the last block, which carries most of it (1.1-1.25 over seeds 0-5); the per-block log MSE
+    ratio's is not (23-41); it is ~0 when the two models are the same up to noise."""
+    from vehsim.analysis.verdict import log_ratio_t, paired_gain_t
+    rng = np.random.default_rng(1)
+    blocks = np.repeat(np.arange(8), 200)
+    size = np.exp(blocks)                                  # error x e per block: 1 ... 1100
+    base = size * rng.standard_normal(blocks.size)
+    better = 0.5 * size * rng.standard_normal(blocks.size)
+    assert paired_gain_t(base, better, blocks) < 1.5
+    assert log_ratio_t(base, better, blocks) > 10          # log 4 per block, scatter ~0.15
+    same = size * rng.standard_normal(blocks.size)
+    assert abs(log_ratio_t(base, same, blocks)) < 3
+
+
 def test_time_block_folds_put_every_run_in_every_fold(shipped):
     from vehsim.analysis.candidates import model_builder
     from vehsim.analysis.vehicle_diagnosis import time_block_folds

@@ -2,23 +2,26 @@
 
 The procedure and its rules are those of the rig diagnosis (:mod:`vehsim.analysis.diagnosis`),
 with replays of the runs (:mod:`vehsim.analysis.vehicle_fit`) in place of force predictions and
-whole runs in place of sweeps:
+runs in place of sweeps:
 
 1. Fit the base model to all runs; its fitted parameters are those the runs identify
    (:func:`~vehsim.analysis.vehicle_fit.screen_parameters`, screened once on the base, so every
    candidate refits the same base parameters plus its own).
 2. For each candidate effect (built-in or ``FILE.py:NAME``; one with ``replaces`` is swapped in),
    refit jointly from the base optimum (and from its own parameters at 15 % of their bounds).
-3. Cross-validate base and candidates on the same folds: each fold holds out whole runs (one run
-   per fold up to ``folds`` runs), refits on the others from the full-data optimum (chord
-   iterations with the full fit's Jacobian, parameters the other runs do not see held) and
-   replays the held-out runs. A candidate cannot win by fitting one run's noise.
+3. Cross-validate base and candidates on the same folds of time blocks within every run
+   (:func:`time_block_folds`): each fold is refitted on the other blocks of all runs from the
+   full-data optimum (Levenberg-Marquardt to ``REFIT_TOL``, first Jacobian the full fit's) and the
+   held-out blocks are replayed. Leave-one-run-out (:func:`run_folds`) is reported beside it as
+   the transfer to an unseen manoeuvre and does not decide.
 4. A candidate is *significant* when the nested F-test on the full fit gives ``p < alpha / m``
-   (not for a replacing candidate), the held-out gain ``e_base^2 - e_cand^2`` averaged per block
-   of ``block_s`` (0.5 s) of a run has ``t > t_0.95(B - 1)`` over the B blocks, the CV RMSE falls
-   by ``min_improvement`` (2 %) and BIC falls; it *explains* the residual when its CV error is
-   within ``noise_factor`` (:data:`VEHICLE_NOISE_FACTOR`, 1.5) of the noise floor (about 1: the
-   residuals are in units of sensor noise). The loop and the verdict (margins, ties, borderline decisions) are the rig
+   (not for a replacing candidate), the per-block log ratio of the held-out mean squared errors,
+   ``log(MSE_base / MSE_cand)`` over blocks of ``block_s`` (0.5 s) of a run
+   (:func:`~vehsim.analysis.verdict.log_ratio_t`; scale-free, because a replay error grows along
+   a run), has ``t > t_0.95(B - 1)`` over the B blocks, the CV RMSE falls by ``min_improvement``
+   (2 %) and BIC falls; it *explains* the residual when its CV error is within ``noise_factor``
+   (:data:`VEHICLE_NOISE_FACTOR`, 1.5) of the noise floor (about 1: the residuals are in units of
+   sensor noise). The loop and the verdict (margins, ties, borderline decisions) are the rig
    diagnosis's, :mod:`vehsim.analysis.verdict`; vehicle runs have no residual-structure analysis.
 5. Look-alikes: a significant candidate the best does not beat beyond the block scatter is
    ambiguous; the signatures (:func:`vehsim.analysis.diagnosis.signature`) say in what the two
