@@ -128,7 +128,9 @@ def test_replay_runs_on_the_compiled_engine_when_numba_is_there(shipped):
 
 # -- fit -----------------------------------------------------------------------------------------------
 def test_fit_vehicle_recovers_the_hidden_snow_braking_scale(shipped):
-    fit = fit_vehicle(shipped, "double", candidates=["snow_braking"], parameters=["snow_braking.scale"],
+    """The two braking runs (25 and 10 mm), their first 2 s: braking from 0.5 s on."""
+    brakes = [_short(t, 2.0) for t in shipped if t.kind == "braking"]
+    fit = fit_vehicle(brakes, "double", candidates=["snow_braking"], parameters=["snow_braking.scale"],
                       identifiability=False)
     truth = _truth(shipped[0])["hidden_params"]["scale"]
     assert fit.params["snow_braking.scale"] == pytest.approx(truth, rel=0.03)
