@@ -59,7 +59,7 @@ __all__ = ["diagnose_vehicle", "VehicleDiagnosis", "time_block_folds", "run_fold
 
 #: CV / noise floor within which a candidate explains the runs: the rig's
 #: (:data:`vehsim.analysis.verdict.EXPLAIN_FACTOR`, 1.5), one stated factor now that the folds lie
-#: within runs (the true tire's CV / floor: 1.06 on the shipped set, 1.09 on the heterogeneous
+#: within runs (the true tire's CV / floor: 1.06 on the shipped set, 1.02 on the heterogeneous
 #: set, docs/vehicle-diagnosis.md; while whole runs were held out it was 1.65 and the factor 2).
 VEHICLE_NOISE_FACTOR = EXPLAIN_FACTOR
 
