@@ -128,7 +128,9 @@ def test_replay_runs_on_the_compiled_engine_when_numba_is_there(shipped):
 
 # -- fit -----------------------------------------------------------------------------------------------
 def test_fit_vehicle_recovers_the_hidden_snow_braking_scale(shipped):
-    fit = fit_vehicle(shipped, "double", candidates=["snow_braking"], parameters=["snow_braking.scale"],
+    """The two braking runs (25 and 10 mm), their first 2 s: braking from 0.5 s on."""
+    brakes = [_short(t, 2.0) for t in shipped if t.kind == "braking"]
+    fit = fit_vehicle(brakes, "double", candidates=["snow_braking"], parameters=["snow_braking.scale"],
                       identifiability=False)
     truth = _truth(shipped[0])["hidden_params"]["scale"]
     assert fit.params["snow_braking.scale"] == pytest.approx(truth, rel=0.03)
@@ -138,7 +140,9 @@ def test_fit_vehicle_recovers_the_hidden_snow_braking_scale(shipped):
 # -- diagnosis -------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def hidden_diagnosis(shipped):
-    return diagnose_vehicle(shipped, "double", CANDIDATES, starts=1)
+    """The shipped set, the first 2 s of each run (braking from 0.5 s; the transfer check, which
+    does not decide, left out; the full set with all candidates: benchmarks/vehicle_verdicts.py)."""
+    return diagnose_vehicle([_short(t, 2.0) for t in shipped], "double", CANDIDATES, starts=1, transfer=False)
 
 
 def test_diagnosis_names_the_hidden_snow_braking_and_separates_its_look_alike(hidden_diagnosis):
@@ -149,15 +153,19 @@ def test_diagnosis_names_the_hidden_snow_braking_and_separates_its_look_alike(hi
     best = report["candidates"][0]
     assert best["cv_rmse"] < 0.1 * report["base_cv_rmse"]
     assert best["params"]["snow_braking.scale"] == pytest.approx(4.0, rel=0.05)
-    # two snow depths tell snow braking from rolling resistance
-    assert report["ambiguous_with"] == []
+    # two snow depths tell snow braking from rolling resistance, with margin (none borderline)
+    assert report["ambiguous_with"] == [] and report["borderline"] == []
+    assert [e["outcome"] for e in report["separation"]] == ["yes"]
     json.dumps(report)
 
 
 def test_one_snow_depth_cannot_separate_snow_braking_from_rolling_resistance(shipped):
-    one_depth = [t for t in shipped if t.condition[2] == 0.025]
-    report = diagnose_vehicle(one_depth, "double", CANDIDATES, starts=1).to_dict()
-    assert report["missing_effect"] in CANDIDATES
+    """The 25 mm runs, their first 2 s (the transfer check, which does not decide, left out): at one
+    depth and one load both effects are one constant resistance; the pair is reported ambiguous
+    (here tied: CV 1.0811 each) with the run that separates them."""
+    one_depth = [_short(t, 2.0) for t in shipped if t.condition[2] == 0.025]
+    report = diagnose_vehicle(one_depth, "double", CANDIDATES, starts=1, transfer=False).to_dict()
+    assert report["missing_effect"] in CANDIDATES and report["borderline"] == []
     other = ({"snow_braking", "rolling_resistance"} - {report["missing_effect"]}).pop()
     assert report["ambiguous_with"] == [other]
     suggestion = next(e["suggestion"] for e in report["separation"] if not e["separable"])
@@ -165,12 +173,14 @@ def test_one_snow_depth_cannot_separate_snow_braking_from_rolling_resistance(shi
 
 
 def test_control_set_without_a_hidden_effect_gets_null(tmp_path):
-    runs = {"brake": ("braking", 0.025, 2.5), "coast": ("coast-down", 0.025, 2.5), "sine": ("sine-steer", 0.025, 2.5)}
+    runs = {"brake": ("braking", 0.025, 2.0), "coast": ("coast-down", 0.025, 2.0), "sine": ("sine-steer", 0.025, 2.0)}
     tests = [read_vehicle_test(p) for p in make_vehicle_tests(tmp_path, None, runs=runs, seed=5)]
-    report = diagnose_vehicle(tests, "double", CANDIDATES, starts=1).to_dict()
+    report = diagnose_vehicle(tests, "double", CANDIDATES, starts=1, transfer=False).to_dict()
     assert report["missing_effect"] is None
-    assert report["nothing_missing"]
-    assert all(not c["significant"] for c in report["candidates"])
+    assert report["nothing_missing"] and report["borderline"] == []
+    assert all(c["significance"] == "no" for c in report["candidates"])
+    # with margin: the base within noise (measured CV / floor 1.07, borderline from 1.42)
+    assert report["base_cv_rmse"] < 1.2 * report["noise_floor"]
 
 
 # -- issue 14: locked wheels, folds within runs, verdicts that do not depend on the engine --------------
@@ -226,6 +236,23 @@ def test_a_locked_wheel_is_replayed_at_standstill_on_both_engines(engine):
     assert np.min(r.signals["speed"][late]) > 5.0      # still sliding, not stopped
 
 
+def test_block_statistic_sees_a_gain_that_grows_along_the_run():
+    """A replay error that grows along a run (a missing resistance: the speed error grows with time):
+    the candidate halves the error in every one of 8 blocks. The raw squared gain's t is held near 1
+    by the last block, which carries most of it (1.1-1.25 over seeds 0-5); the per-block log MSE
+    ratio's is not (23-41); it is ~0 when the two models are the same up to noise."""
+    from vehsim.analysis.verdict import log_ratio_t, paired_gain_t
+    rng = np.random.default_rng(1)
+    blocks = np.repeat(np.arange(8), 200)
+    size = np.exp(blocks)                                  # error x e per block: 1 ... 1100
+    base = size * rng.standard_normal(blocks.size)
+    better = 0.5 * size * rng.standard_normal(blocks.size)
+    assert paired_gain_t(base, better, blocks) < 1.5
+    assert log_ratio_t(base, better, blocks) > 10          # log 4 per block, scatter ~0.15
+    same = size * rng.standard_normal(blocks.size)
+    assert abs(log_ratio_t(base, same, blocks)) < 3
+
+
 def test_time_block_folds_put_every_run_in_every_fold(shipped):
     from vehsim.analysis.candidates import model_builder
     from vehsim.analysis.vehicle_diagnosis import time_block_folds
@@ -254,7 +281,9 @@ def _short(test, seconds, seed=None):
 def small_set_verdicts(shipped):
     """One small set (the two braking runs, 1.6 s; the base's parameters held at Table 5.1/5.2, so
     only each candidate's own is fitted) diagnosed on both engines and with perturbed inputs
-    (benchmarks/vehicle_verdicts.py does the shipped and heterogeneous sets)."""
+    (benchmarks/vehicle_verdicts.py does the shipped and heterogeneous sets). The leave-one-run-out
+    transfer check, reported and not deciding, runs on the first only."""
+    pytest.importorskip("numba")
     from vehsim.analysis.candidates import Condition, model_builder
     brakes = [t for t in shipped if t.kind == "braking"]
     held = {k: v for k, (v, _) in model_builder("double")(Condition(*brakes[0].condition)).fit_parameters().items()}
@@ -262,19 +291,26 @@ def small_set_verdicts(shipped):
     for engine, seed in (("numba", None), ("numba", 3), ("numpy", None)):   # numpy: ~30x slower, once
         runs = [_short(t, 1.6, None if seed is None else seed + i) for i, t in enumerate(brakes)]
         out[engine, seed] = diagnose_vehicle(runs, "double", CANDIDATES, base_params=held, fit_base=False, starts=1,
-                                             engine=engine).to_dict()
+                                             engine=engine, transfer=not out).to_dict()
     return out
 
 
-@pytest.mark.xfail(strict=False, reason="known failure on the merged main (issue 14 left open): the 1.6 s small set "
-                   "names no effect in a clean run; the engines-and-perturbation agreement is not yet shown on main")
 def test_small_set_verdict_is_the_same_on_both_engines_and_perturbed_inputs(small_set_verdicts):
-    pytest.importorskip("numba")
     reports = list(small_set_verdicts.values())
     for r in reports:
         assert r["missing_effect"] == "snow_braking" and r["ambiguous_with"] == []
         assert r["convergence"]["fits_converged"]
+        # decided with margin, not at a threshold: no decision inside its band, the held-out gain's
+        # block t (per-block log MSE ratio) far beyond t_0.95 (measured 7.8 against 2.02), the CV error
+        # clear of the explain band (1.06 x the floor; borderline from 1.42)
+        assert r["borderline"] == []
+        block_t = next(d for d in r["decisions"] if d["effect"] == "snow_braking" and d["name"] == "block_t")
+        assert block_t["outcome"] == "yes" and block_t["statistic"] > 2 * block_t["threshold"]
+        best = r["candidates"][0]
+        assert best["effect"] == "snow_braking" and best["cv_over_floor"] < 1.2
     first = reports[0]
+    # the transfer to an unseen run is reported beside the verdict (it does not decide)
+    assert first["base_transfer_cv_rmse"] > first["candidates"][0]["transfer_cv_rmse"] > 0
     for r in reports[1:]:
         assert [(c["effect"], c["significant"], c["explains"]) for c in r["candidates"]] == \
             [(c["effect"], c["significant"], c["explains"]) for c in first["candidates"]]

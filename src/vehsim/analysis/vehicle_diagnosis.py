@@ -2,23 +2,26 @@
 
 The procedure and its rules are those of the rig diagnosis (:mod:`vehsim.analysis.diagnosis`),
 with replays of the runs (:mod:`vehsim.analysis.vehicle_fit`) in place of force predictions and
-whole runs in place of sweeps:
+runs in place of sweeps:
 
 1. Fit the base model to all runs; its fitted parameters are those the runs identify
    (:func:`~vehsim.analysis.vehicle_fit.screen_parameters`, screened once on the base, so every
    candidate refits the same base parameters plus its own).
 2. For each candidate effect (built-in or ``FILE.py:NAME``; one with ``replaces`` is swapped in),
    refit jointly from the base optimum (and from its own parameters at 15 % of their bounds).
-3. Cross-validate base and candidates on the same folds: each fold holds out whole runs (one run
-   per fold up to ``folds`` runs), refits on the others from the full-data optimum (chord
-   iterations with the full fit's Jacobian, parameters the other runs do not see held) and
-   replays the held-out runs. A candidate cannot win by fitting one run's noise.
+3. Cross-validate base and candidates on the same folds of time blocks within every run
+   (:func:`time_block_folds`): each fold is refitted on the other blocks of all runs from the
+   full-data optimum (Levenberg-Marquardt to ``REFIT_TOL``, first Jacobian the full fit's) and the
+   held-out blocks are replayed. Leave-one-run-out (:func:`run_folds`) is reported beside it as
+   the transfer to an unseen manoeuvre and does not decide.
 4. A candidate is *significant* when the nested F-test on the full fit gives ``p < alpha / m``
-   (not for a replacing candidate), the held-out gain ``e_base^2 - e_cand^2`` averaged per block
-   of ``block_s`` (0.5 s) of a run has ``t > t_0.95(B - 1)`` over the B blocks, the CV RMSE falls
-   by ``min_improvement`` (2 %) and BIC falls; it *explains* the residual when its CV error is
-   within ``noise_factor`` (:data:`VEHICLE_NOISE_FACTOR`, 2) of the noise floor (about 1: the
-   residuals are in units of sensor noise). The loop and the verdict (margins, ties, borderline decisions) are the rig
+   (not for a replacing candidate), the per-block log ratio of the held-out mean squared errors,
+   ``log(MSE_base / MSE_cand)`` over blocks of ``block_s`` (0.5 s) of a run
+   (:func:`~vehsim.analysis.verdict.log_ratio_t`; scale-free, because a replay error grows along
+   a run), has ``t > t_0.95(B - 1)`` over the B blocks, the CV RMSE falls by ``min_improvement``
+   (2 %) and BIC falls; it *explains* the residual when its CV error is within ``noise_factor``
+   (:data:`VEHICLE_NOISE_FACTOR`, 1.5) of the noise floor (about 1: the residuals are in units of
+   sensor noise). The loop and the verdict (margins, ties, borderline decisions) are the rig
    diagnosis's, :mod:`vehsim.analysis.verdict`; vehicle runs have no residual-structure analysis.
 5. Look-alikes: a significant candidate the best does not beat beyond the block scatter is
    ambiguous; the signatures (:func:`vehsim.analysis.diagnosis.signature`) say in what the two
@@ -47,18 +50,18 @@ from .candidates import Condition, add_candidates, applicable_candidates, get_ca
 from .diagnosis import _without_effect, f_test_p, separation_advice, signature_separator
 from .fit import check_parameter_values
 from .noise import noise_floor
-from .verdict import candidate_loop, judge, plausible_bounds
+from .verdict import EXPLAIN_FACTOR, candidate_loop, judge, log_ratio_t, plausible_bounds
 from .vehicle_fit import (FIT_TOL, REFIT_TOL, VehicleFitProblem, refit_chord, result_from, screen_parameters,
                           solve_vehicle)
 
 __all__ = ["diagnose_vehicle", "VehicleDiagnosis", "time_block_folds", "run_folds", "run_blocks", "vehicle_variety",
            "separating_run"]
 
-#: CV / noise floor within which a candidate explains the runs. Larger than the rig's
-#: (:data:`vehsim.analysis.verdict.EXPLAIN_FACTOR`, 1.5) while the folds hold out whole runs: the CV
-#: error then includes the transfer to an unseen manoeuvre (the true tire of the shipped set gives
-#: 1.65); set it to the rig's once the folds lie within runs (issue 14, item 2).
-VEHICLE_NOISE_FACTOR = 2.0
+#: CV / noise floor within which a candidate explains the runs: the rig's
+#: (:data:`vehsim.analysis.verdict.EXPLAIN_FACTOR`, 1.5), one stated factor now that the folds lie
+#: within runs (the true tire's CV / floor: 1.06 on the shipped set, 1.02 on the heterogeneous
+#: set, docs/vehicle-diagnosis.md; while whole runs were held out it was 1.65 and the factor 2).
+VEHICLE_NOISE_FACTOR = EXPLAIN_FACTOR
 
 _RUN_TEXT = {
     "load": "repeat a run at a second load (ballast the car: two loads)",
@@ -103,12 +106,15 @@ def run_folds(n_runs: int, folds: int | None = None) -> np.ndarray:
 
 def run_blocks(problem: VehicleFitProblem, block_s: float = 0.5) -> np.ndarray:
     """Block id of every residual sample: run and ``block_s`` window of its time (all signals of
-    that window together), the units of the paired held-out test."""
+    that window together), the units of the paired held-out test. A tail shorter than half a
+    block joins the block before it (a 3.0 s run sampled at 0.01 s has six blocks, not six and
+    one of a single sample)."""
     out, offset = [], 0
     for test in problem.tests:
-        t = test.time
+        t = test.time - test.time[0]
         window = np.floor(t / block_s).astype(int)
-        window = np.minimum(window, max(int(window.max()), 0))
+        last = max(int(np.floor(t[-1] / block_s + 0.5)) - 1, 0)
+        window = np.minimum(window, last)
         out.append(np.tile(window, len(test.compared)) + offset)
         offset += int(window.max()) + 1
     return np.concatenate(out)
@@ -360,7 +366,7 @@ def diagnose_vehicle(tests, base="double", candidates=None, effects=(), *, base_
         cands, fit_candidate, cross_validate_candidate, base_fit=base_fit, base_cv=base_cv, base_held=base_held,
         blocks=blocks, f_test=f_test, alpha=alpha, min_improvement=min_improvement, t_crit=t_crit,
         cv_key="cv_rmse", rmse_key="rmse", fold_rmse=lambda held: _fold_rmse(held, fold),
-        plausible_of=lambda cand: plausible_bounds(cand.effect(condition)))
+        plausible_of=lambda cand: plausible_bounds(cand.effect(condition)), gain_t=log_ratio_t)
     skipped += more_skipped
     for r in rows:
         r.update(transfers.get(r["effect"], {}))
@@ -377,7 +383,7 @@ def diagnose_vehicle(tests, base="double", candidates=None, effects=(), *, base_
     judgement = judge(rows, base_cv=base_cv, floor=floor, cv_key="cv_rmse", unit=" x sensor noise",
                       data_word="the runs", t_crit=t_crit, min_improvement=min_improvement, structure=None,
                       structure_after=lambda row: None, settle_more="repeat the runs",
-                      separate=signature_separator(cands, condition, blocks, advise), within_factor=noise_factor,
+                      separate=signature_separator(cands, condition, blocks, advise, log_ratio_t), within_factor=noise_factor,
                       fits_text="replays the runs")
     runs = [{"name": t.name, "kind": t.kind, "samples": len(t), "condition": list(t.condition),
              "transfer_fold": None if run_fold is None else int(run_fold[i]), "compared": t.compared,
