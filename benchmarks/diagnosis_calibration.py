@@ -40,9 +40,7 @@ if str(HERE) not in sys.path:
 from calibration import rig  # noqa: E402  (benchmarks/ on sys.path)
 
 STRENGTHS = (0.25, 0.5, 1.0, 2.0)
-#: vehsim's candidate count (Bonferroni m) per base: double tries snow_braking, bulldozing, digging,
-#: offset, rolling_resistance; single also snow_snow.
-N_CANDIDATES = {"double": 5, "single": 6}
+#: vehsim's family level; the oracle uses it over vehsim's own candidate count (Bonferroni m).
 FAMILY_ALPHA = 0.01
 
 
@@ -100,13 +98,15 @@ def run_case(case: rig.Case, work: str, stamp: str) -> dict:
         t1 = time.perf_counter()
         diag = diagnose(data, base=info["base"]).to_dict()
         t2 = time.perf_counter()
-        m = N_CANDIDATES[info["base"]]
-        alpha = FAMILY_ALPHA / m
+        # vehsim's Bonferroni m: the candidates its loop tried (rows, and those with no effect on the data)
+        m = len(diag["candidates"]) + sum(str(s.get("reason", "")).startswith("no effect on these data")
+                                          for s in diag["skipped"])
+        alpha = FAMILY_ALPHA / max(m, 1)
         y = np.where(rows["test"] == "longitudinal", rows["Fx_N"], rows["Fy_N"])
         tested = [case.effect] if case.effect else [e for e in rig.EFFECTS
                                                     if info["base"] == "single" or e != "snow_snow"]
         ora, crit = oracle.oracle_test(info["truth"], rows, y, info["sweep_noise"], tested, alpha,
-                                       case.strength if case.effect else None)
+                                       rig.amplitude(case.effect, case.strength) if case.effect else None)
         lam = (oracle.noncentrality(info["truth"], rows, info["clean"], info["sweep_noise"]) if case.effect
                else 0.0)
         t3 = time.perf_counter()
@@ -121,7 +121,7 @@ def run_case(case: rig.Case, work: str, stamp: str) -> dict:
                    "nothing_missing": diag["nothing_missing"], "borderline": bool(diag.get("borderline")),
                    "verdict": diag["verdict"], "noise_floor_N": diag["noise_floor_N"],
                    "base_rmse_N": diag["base_rmse_N"], "base_cv_rmse_N": diag["base_cv_rmse_N"],
-                   "candidates": [{k: c.get(k) for k in ("effect", "cv_rmse_N", "f_test_p", "cv_block_t",
+                   "candidates": [{k: c.get(k) for k in ("effect", "cv_rmse_N", "f_test_p", "cv_block_t", "cv_block_t_limit",
                                                          "cv_improvement", "explained_fraction", "significant",
                                                          "explains", "params")} for c in diag["candidates"]]},
         "oracle": {"alpha": alpha, "crit": crit, "tests": ora, "noncentrality": lam,
@@ -182,7 +182,7 @@ def _miss_reasons(sel, eff) -> dict:
     ``partly``: its candidate was significant but removed < 50 % of the CV error above vehsim's
     noise floor; ``partly_but_explains_with_true_floor``: of those, how many would explain with the
     true noise RMS of the file (vehsim's floor, from sample-to-sample differences, misses the slow
-    rig oscillation); ``f_test``, ``block_t`` (t <= 1.69), ``cv_gain`` (< 2 %): failed tests of a
+    rig oscillation); ``f_test``, ``block_t`` (t at or below its limit), ``cv_gain`` (< 2 %): failed tests of a
     candidate that was not significant; ``other_named``: another effect was named.
     """
     out = {"partly": 0, "partly_but_explains_with_true_floor": 0, "f_test": 0, "block_t": 0, "cv_gain": 0,
@@ -204,9 +204,9 @@ def _miss_reasons(sel, eff) -> dict:
             if base > floor and 1 - (c["cv_rmse_N"] ** 2 - floor**2) / (base**2 - floor**2) >= 0.5:
                 out["partly_but_explains_with_true_floor"] += 1
             continue
-        alpha = FAMILY_ALPHA / N_CANDIDATES[r["base"]]
+        alpha = r["oracle"]["alpha"]
         out["f_test"] += int(not (c["f_test_p"] is not None and c["f_test_p"] < alpha))
-        out["block_t"] += int(not c["cv_block_t"] > 1.69)
+        out["block_t"] += int(not c["cv_block_t"] > (c.get("cv_block_t_limit") or 1.69))
         out["cv_gain"] += int(not c["cv_improvement"] >= 0.02)
     return out
 

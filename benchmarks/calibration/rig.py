@@ -17,12 +17,19 @@ Ensembles
 ``A`` truth base = the thesis's own model (parabolic pressure, Eq. 4.22): vehsim's base can
 represent it. ``B`` the same contacts with a flatter pressure distribution ``1 - u^4`` (steeper
 edges, as real tires): vehsim's parabolic base cannot represent it exactly.
-Hidden effects and their 100 % size (those of vehsim's own synthetic tests, a few noise levels):
-``snow_snow`` (base single, Table 5.2 as is), ``snow_braking`` (4x the thesis's step force),
-``bulldozing`` (250x Hegedus's sidewall force), ``digging`` (120 claw edges per m, l_e = 30 mm).
-A strength ``k`` multiplies the whole effect force of the *reference* size (:data:`REFERENCE`),
-chosen so that the oracle's non-centrality at 100 % is about 140-390: at 25 % the oracle sits in
-its transition, at 200 % every method should see the effect.
+Hidden effects and their 100 % size, each inside the plausible ranges vehsim declares
+(docs/tires.md, "Plausible ranges") at every strength, so that a right answer is a plausible one:
+``snow_snow`` (base single, Table 5.2 as is), ``snow_braking`` (twice the thesis's step force: a
+snow within the factor 4 of strength of Table 2.1), ``bulldozing`` (twice Hegedus's sidewall force),
+``digging`` (50 claw edges per m, l_e = 30 mm). A strength ``k`` multiplies the whole effect force
+of the reference size by the amplitude ``k ** EXPONENT`` (:func:`amplitude`): ``k`` for snow braking
+and bulldozing (plausible scale 0.2-5: the ladder's 0.5-4 lies inside), ``sqrt(k)`` for snow-snow
+(mu 0.05-0.5, a factor 10, less the margins, cannot hold the ladder's factor 8: 0.5-1.41 x Table 5.2)
+and digging (edge density 20-80 per m, a factor 4: 25-71 per m, exit zone 21-36 mm).
+A physically plausible bulldozing on D7 is below 4 N (the thesis, Sec. 7: "on such a hard snow type
+the penetration is lower and results thus are smaller"): no rig resolves it, and the oracle's power
+says so. (The first runs used 250 x Hegedus and a sixteenth of Table 5.2's snow-snow contact,
+which vehsim rightly refuses as unphysical.)
 """
 
 from __future__ import annotations
@@ -42,12 +49,19 @@ EFFECTS = ("snow_snow", "snow_braking", "bulldozing", "digging")
 #: Effect -> (vehsim base, size at strength 1)
 EFFECT_BASE = {"snow_snow": "single", "snow_braking": "double", "bulldozing": "double", "digging": "double"}
 SNOW_BRAKING_SCALE = 4.0
-BULLDOZING_SCALE = 250.0
-DIGGING_EDGES_PER_M = 120.0
-#: Reference (100 %) size as a multiple of the sizes above: snow-snow a quarter of Table 5.2 (a tire
-#: with little snow in its voids), snow braking the thesis's own step force (4 x 0.25), bulldozing
-#: 250 x the thesis's (whose ~1 N no rig resolves), digging 60 claw edges per m (thesis: 40).
-REFERENCE = {"snow_snow": 0.25, "snow_braking": 0.25, "bulldozing": 1.0, "digging": 0.5}
+BULLDOZING_SCALE = 2.0
+DIGGING_EDGES_PER_M = 50.0
+#: Reference (100 %) size as a multiple of the sizes above: snow-snow Table 5.2, snow braking twice
+#: the thesis's step force (4 x 0.5), bulldozing twice Hegedus's, digging 50 claw edges per m.
+REFERENCE = {"snow_snow": 1.0, "snow_braking": 0.5, "bulldozing": 1.0, "digging": 1.0}
+#: Amplitude exponent of the strength (:func:`amplitude`): sqrt for the effects whose plausible
+#: ranges span less than the ladder's factor 8 with margin.
+EXPONENT = {"snow_snow": 0.5, "digging": 0.5}
+
+
+def amplitude(effect, strength: float) -> float:
+    """Multiplier of the reference effect force at ``strength``: ``strength ** EXPONENT[effect]``."""
+    return float(strength) ** EXPONENT.get(effect, 1.0) if strength else 0.0
 LOADS = (2000.0, 4000.0, 6000.0)
 SPEED = 8.33
 N_PER_SWEEP = 60
@@ -138,7 +152,8 @@ class Truth:
         fx, fy = self.base_forces(s, alpha, Fz)
         if self.effect is not None and self.strength:
             ex, ey = self.effect_forces(s, alpha, Fz, vx)
-            fx, fy = fx + self.strength * ex, fy + self.strength * ey
+            a = amplitude(self.effect, self.strength)
+            fx, fy = fx + a * ex, fy + a * ey
         return fx, fy
 
 
@@ -166,7 +181,7 @@ def make_case(case: Case):
         fx, fy = truth.forces(s, alpha, Fz, vx)
         if case.effect is not None and case.strength:
             ex, ey = truth.effect_forces(s, alpha, Fz, vx)
-            eff = case.strength * (ex if test == "longitudinal" else ey)
+            eff = amplitude(case.effect, case.strength) * (ex if test == "longitudinal" else ey)
         else:
             eff = np.zeros(N_PER_SWEEP)
         omega = 2 * np.pi / rng.uniform(30.0, 60.0)

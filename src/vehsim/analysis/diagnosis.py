@@ -66,9 +66,11 @@ from .candidates import (Candidate, Condition, add_candidates, applicable_candid
 from .fit import FitProblem, FitResult, fit_model, noise_floor, solve
 from .reduction import DEFAULT_MAX_FIT_SAMPLES, block_length, plan_reduction, reduced_problem, robust_scale
 from .residuals import residual_structure
-from .verdict import EXPLAIN_FACTOR, candidate_loop, judge, paired_gain_t, plausible_bounds
+from .noise import correlation_length, projection_inflation
+from .verdict import EXPLAIN_FACTOR, candidate_loop, judge, paired_gain_t, plausible_bounds, t_stat
 
 __all__ = ["diagnose", "Diagnosis", "sweep_folds", "cross_validate", "evaluate_model", "sample_blocks",
+           "blocks_of_sweeps", "held_out_blocks", "held_out_score_t", "correlated_f_test",
            "paired_gain_t", "nested_f_test", "f_test_p", "signature", "separating_measurement", "separation_advice",
            "signature_separator"]
 
@@ -178,7 +180,39 @@ def sample_blocks(data: TireMeasurements, length: int = 10) -> np.ndarray:
     Residuals of neighbouring samples are correlated (rig oscillation, smooth model error);
     blocks are the units of the paired significance test of the held-out errors.
     """
-    sweeps = data.sweep_ids()
+    return blocks_of_sweeps(data.sweep_ids(), length)
+
+
+def held_out_blocks(residual, sweeps) -> np.ndarray:
+    """Blocks as long as the residual stays correlated (:func:`vehsim.analysis.noise.correlation_length`)."""
+    return blocks_of_sweeps(sweeps, correlation_length(residual, sweeps))
+
+
+def held_out_score_t(base_held, cand_held, sweeps) -> tuple[float, float]:
+    """Held-out score test of a candidate against the base: ``(t, t_0.95(B - 1))``.
+
+    With the held-out residuals ``e_b`` (base) and ``e_c`` (candidate), ``delta = e_b - e_c`` is the
+    candidate's change of the out-of-sample prediction. The score ``e_b delta`` has mean
+    ``delta^2 > 0`` when the candidate predicts what the base misses, and mean 0 when it does not:
+    ``delta`` comes from fits to the other folds, independent of the held-out noise (folds hold
+    whole sweeps). Its block means (blocks of the candidate's residual correlation length,
+    :func:`held_out_blocks`, so that block means are about independent under a slow rig
+    oscillation) give ``t = mean / (sd / sqrt(B))``. This is the held-out form of the F-test's
+    score; the squared-error gain ``e_b^2 - e_c^2 = 2 e_b delta - delta^2`` tested before had half
+    its signal-to-noise ratio (docs/diagnosis.md, "The held-out test").
+    """
+    e_b = np.asarray(base_held, float)
+    e_c = np.asarray(cand_held, float)
+    blocks = held_out_blocks(e_c, sweeps)
+    n_blocks = int(blocks.max()) + 1
+    per_block = np.bincount(blocks, weights=e_b * (e_b - e_c)) / np.maximum(np.bincount(blocks), 1)
+    return t_stat(per_block), float(stats.t.ppf(0.95, max(n_blocks - 1, 1)))
+
+
+def blocks_of_sweeps(sweeps, length: int) -> np.ndarray:
+    """:func:`sample_blocks` on sweep ids: runs of about ``length`` consecutive samples per sweep."""
+    sweeps = np.asarray(sweeps)
+    length = max(int(length), 1)
     # vectorised np.array_split of each sweep's rows (file order) into max(1, round(size / length))
     # nearly equal runs, the first ``size % n_blocks`` one sample longer; numbered sweep by sweep
     ids, inverse, counts = np.unique(sweeps, return_inverse=True, return_counts=True)
@@ -322,7 +356,7 @@ def separation_advice(sig_a: set, sig_b: set, variety: dict, advice: dict, same_
             f" but the difference stays within the noise; {more_text}")
 
 
-def signature_separator(candidates, condition: Condition, blocks, advise):
+def signature_separator(candidates, condition: Condition, blocks, advise, sweeps=None):
     """``separate(best_row, other_row) -> (block_t, signatures, suggestion)`` for :func:`vehsim.analysis.verdict.judge`.
 
     The block t of the best row's held-out gain over the other's (``_held``), both signatures
@@ -338,9 +372,15 @@ def signature_separator(candidates, condition: Condition, blocks, advise):
         return cache[row["effect"]]
 
     def separate(best, other):
-        t = paired_gain_t(other["_held"], best["_held"], blocks)
+        if sweeps is None:
+            t, crit = paired_gain_t(other["_held"], best["_held"], blocks), None
+        else:       # blocks of the best's residual correlation length (held_out_blocks)
+            own = held_out_blocks(best["_held"], sweeps)
+            t = paired_gain_t(other["_held"], best["_held"], own)
+            crit = float(stats.t.ppf(0.95, max(int(own.max()), 1)))
         a, b = sig(best), sig(other)
-        return float(t), [sorted(a), sorted(b)], advise(a, b)
+        out = (float(t), [sorted(a), sorted(b)], advise(a, b))
+        return out if crit is None else out + (crit,)
     return separate
 
 
@@ -439,6 +479,23 @@ def nested_f_test(smaller: FitResult, larger: FitResult) -> float:
     rss1 = larger.fit_rss if larger.fit_rss is not None else larger.rss
     n = larger.fit_n if larger.fit_n is not None else larger.n
     return f_test_p(rss0, rss1, larger.n_params - smaller.n_params, n, larger.n_params)
+
+
+def correlated_f_test(smaller: FitResult, larger: FitResult, sweeps) -> float:
+    """:func:`nested_f_test` with its F divided by the noise's variance inflation along the fitted
+    change ``d`` = smaller's minus larger's residual (:func:`vehsim.analysis.noise.projection_inflation`,
+    from the larger fit's residual): under a slow rig oscillation the iid F-test gave p ~ 1e-3 on
+    files with nothing missing."""
+    rss0 = smaller.fit_rss if smaller.fit_rss is not None else smaller.rss
+    rss1 = larger.fit_rss if larger.fit_rss is not None else larger.rss
+    n = larger.fit_n if larger.fit_n is not None else larger.n
+    q, p1 = larger.n_params - smaller.n_params, larger.n_params
+    if not (q > 0 and rss1 < rss0 and n > p1):
+        return f_test_p(rss0, rss1, q, n, p1)
+    inflation = projection_inflation(larger.residual, np.asarray(smaller.residual) - np.asarray(larger.residual),
+                                     sweeps)
+    F = ((rss0 - rss1) / q) / (rss1 / (n - p1)) / inflation
+    return float(stats.f.sf(F, q, n - p1))
 
 
 def f_test_p(rss0: float, rss1: float, q: int, n: int, p1: int) -> float:
@@ -574,9 +631,9 @@ def diagnose(data: TireMeasurements, base="double", candidates=None, effects=(),
 
     rows, fits, more_skipped = candidate_loop(
         cands, fit_candidate, cross_validate_candidate, base_fit=base_fit, base_cv=base_cv, base_held=base_held,
-        blocks=blocks, f_test=nested_f_test, alpha=alpha, min_improvement=min_improvement, t_crit=t_crit,
+        blocks=blocks, f_test=lambda small, large: correlated_f_test(small, large, sweeps), alpha=alpha, min_improvement=min_improvement, t_crit=t_crit,
         cv_key="cv_rmse_N", rmse_key="rmse_N", fold_rmse=lambda held: _fold_rmse(held, fold),
-        plausible_of=plausible_of)
+        plausible_of=plausible_of, held_out_t=lambda b, c: held_out_score_t(b, c, sweeps))
     skipped += more_skipped
     # one noise floor: from the base fit's residual, whatever the candidates (docs/diagnosis.md)
     floor = noise_floor(base_fit.residual, sweeps)
@@ -595,7 +652,7 @@ def diagnose(data: TireMeasurements, base="double", candidates=None, effects=(),
                       t_crit=t_crit, min_improvement=min_improvement, structure=structure,
                       structure_after=structure_after, settle_more="repeat the sweeps",
                       separate=signature_separator(cands, condition, blocks,
-                                                   lambda a, b: separating_measurement(a, b, data)),
+                                                   lambda a, b: separating_measurement(a, b, data), sweeps),
                       within_factor=noise_factor)
     best = judgement.best
     after = structure_after(best) if best is not None else None

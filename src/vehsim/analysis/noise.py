@@ -1,13 +1,14 @@
 """The noise floor of a residual: the error a perfect model would still have (a leaf module).
 
-Used by the fit (the robust loss's scale), the data reduction and both diagnoses (rig and vehicle).
+Used by the fit (the robust loss's scale), the data reduction and both diagnoses (rig and vehicle);
+:func:`correlation_length` sets the blocks of the rig diagnosis's held-out tests.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["noise_floor"]
+__all__ = ["noise_floor", "correlation_length", "projection_inflation"]
 
 
 def noise_floor(residual, sweep_ids) -> float:
@@ -32,3 +33,62 @@ def noise_floor(residual, sweep_ids) -> float:
     robust = 1.4826 * np.median(np.abs(d - np.median(d)))
     kept = d[np.abs(d) <= 5 * robust] if robust > 0 else d
     return float(np.sqrt(np.mean(kept**2) / 6.0))
+
+
+def correlation_length(residual, sweep_ids, max_length: int | None = None) -> int:
+    """Samples over which a residual stays correlated: the first lag at which its autocorrelation
+    within sweeps falls to zero or below.
+
+    The autocorrelation is pooled over sweeps (pairs of samples ``k`` apart in file order within one
+    sweep), uncentred (a per-sweep offset counts as correlation). For white noise this is 1-2
+    samples; for a rig oscillation of period P samples it is about P / 4, the end of the positive
+    lobe (the negative lobe beyond only lowers the variance of a block sum, so blocks of this length
+    are conservative). A smooth model error in the residual lengthens it. Capped at ``max_length``
+    (default half the median sweep length, so every sweep keeps two blocks).
+    """
+    r = np.asarray(residual, float)
+    s = np.asarray(sweep_ids)
+    if r.size < 4:
+        return 1
+    _, counts = np.unique(s, return_counts=True)
+    cap = int(max_length) if max_length is not None else max(1, int(np.median(counts)) // 2)
+    energy = float(r @ r)
+    if energy <= 0:
+        return 1
+    for k in range(1, max(cap, 1) + 1):
+        if k >= r.size:
+            return k
+        same = s[k:] == s[:-k]
+        pairs = int(same.sum())
+        if pairs == 0:
+            return k
+        rho = float(np.sum(r[k:][same] * r[:-k][same]) / pairs) / (energy / r.size)
+        if rho <= 0.0:
+            return k
+    return cap
+
+
+def projection_inflation(residual, direction, sweep_ids) -> float:
+    """Variance inflation of the noise's projection on ``direction`` by its correlation within sweeps.
+
+    ``Var(d . e) = sigma^2 d^T R d`` for noise ``e`` of correlation matrix ``R``; white noise has
+    ``d^T d``. Returns ``d^T R d / d^T d`` (at least 1), ``R`` from the residual's autocorrelation
+    ``rho_k`` within sweeps up to its :func:`correlation_length` (uncentred, as there). The nested
+    F-test of a candidate whose fitted change is ``d`` divides its F by this: a slow rig oscillation
+    projects onto a smooth effect far more than white noise of the same power.
+    """
+    r = np.asarray(residual, float)
+    d = np.asarray(direction, float)
+    s = np.asarray(sweep_ids)
+    dd = float(d @ d)
+    energy = float(r @ r) / max(r.size, 1)
+    if dd <= 0 or energy <= 0 or r.size < 4:
+        return 1.0
+    total = dd
+    for k in range(1, correlation_length(r, s)):
+        same = s[k:] == s[:-k]
+        if not same.any():
+            break
+        rho = float(np.mean(r[k:][same] * r[:-k][same])) / energy
+        total += 2.0 * rho * float(np.sum(d[k:][same] * d[:-k][same]))
+    return float(max(total / dd, 1.0))

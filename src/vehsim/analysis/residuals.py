@@ -10,7 +10,10 @@ The residual is measured minus predicted compared force (``Fx_N`` in longitudina
 * :func:`residual_structure`: for each variable, how much of the residual is a *systematic* bias
   along it. The residual is binned along the variable; the share of the residual sum of squares
   carried by the bin means, ``eta = sum_b n_b mean_b^2 / sum r^2``, and a one-way F-test of the bin
-  means against the within-bin scatter. Pure noise gives ``eta ~ bins / n``; a variable is called
+  means against the within-bin scatter, its F divided by the bin means' variance inflation from the
+  residual's autocorrelation within sweeps (a slow rig oscillation correlates neighbouring samples,
+  which fall into the same bin: without it the test rejected far more often than ``alpha`` on pure
+  rig noise). Pure noise gives ``eta ~ bins / n``; a variable is called
   structured when ``eta >= min_share`` (5 %) and ``p < alpha``. Noise that grows with load is not
   structure: it raises the RMSE at high load but not the bin means.
 """
@@ -26,6 +29,7 @@ from ..plots import save_figure
 from ..tires.brush import BrushEffect
 from ..tires.kinematics import theoretical_slip
 from ..tires.params import RUBBER_SNOW
+from .noise import correlation_length
 from .verdict import combine, decide
 
 __all__ = ["residual_regions", "residual_structure", "sliding_mask", "plot_fit", "plot_residuals",
@@ -206,7 +210,49 @@ def residual_regions(data: TireMeasurements, residual, models=None) -> list[dict
     return rows
 
 
-def _bin_test(r, ids):
+def _noise_autocorrelation(r, slip_cells, sweeps) -> np.ndarray:
+    """``rho_k`` for ``k = 1 .. L - 1`` of the residual's noise within sweeps (file order), ``L`` its
+    correlation length (:func:`vehsim.analysis.noise.correlation_length`).
+
+    The residual minus its means per slip bin and test (``slip_cells``, pooled over the sweeps) is
+    the noise: a structure along slip common to the sweeps is removed, a rig oscillation (another
+    phase in every sweep) is not. Removing means of consecutive runs instead would remove the
+    oscillation with them.
+    """
+    r = np.asarray(r, float)
+    counts = np.bincount(slip_cells)
+    dev = r - (np.bincount(slip_cells, weights=r) / np.maximum(counts, 1))[slip_cells]
+    energy = float(dev @ dev) / max(dev.size, 1)
+    if energy <= 0 or dev.size < 4:
+        return np.zeros(0)
+    rho = []
+    for k in range(1, correlation_length(dev, sweeps)):
+        same = sweeps[k:] == sweeps[:-k]
+        rho.append(float(np.mean(dev[k:][same] * dev[:-k][same])) / energy if same.any() else 0.0)
+    return np.asarray(rho)
+
+
+def _mean_inflation(rho, ids, sweeps) -> float:
+    """Variance inflation of a bin mean by correlated noise, averaged over the bins:
+    ``n_b Var(mean_b) / sigma^2 = 1 + 2 sum_k rho_k c_b(k) / n_b``, ``c_b(k)`` the pairs of samples of
+    bin ``b`` that lie ``k`` apart in one sweep (:func:`_noise_autocorrelation` gives ``rho_k``).
+    White noise: 1; a slow rig oscillation over bins of consecutive samples: 1.5-3."""
+    if rho is None or len(rho) == 0 or ids.size < 4:
+        return 1.0
+    n_bins = int(ids.max()) + 1
+    counts = np.bincount(ids, minlength=n_bins).astype(float)
+    extra = np.zeros(n_bins)
+    for k, rho_k in enumerate(rho, start=1):
+        pair = (sweeps[k:] == sweeps[:-k]) & (ids[k:] == ids[:-k])
+        extra += 2.0 * rho_k * np.bincount(ids[k:][pair], minlength=n_bins)
+    used = counts > 0
+    return float(max(np.mean(1.0 + extra[used] / counts[used]), 1.0))
+
+
+def _bin_test(r, ids, sweeps=None, rho=None):
+    """Share of the residual's sum of squares carried by the bin means and the F-test p-value; with
+    ``sweeps`` and ``rho`` the F statistic is divided by the bins' variance inflation
+    (:func:`_mean_inflation`), so that the test keeps its level under a slow rig oscillation."""
     n_bins = int(ids.max()) + 1
     counts = np.bincount(ids, minlength=n_bins)
     sums = np.bincount(ids, weights=r, minlength=n_bins)
@@ -219,12 +265,15 @@ def _bin_test(r, ids):
     if k < 1 or r.size - k < 2 or ss_total <= 0:
         return 0.0, 1.0, means, counts
     F = (ss_between / k) / max(ss_within / (r.size - k), 1e-300)
+    if sweeps is not None:
+        F /= _mean_inflation(rho, ids, sweeps)
     return ss_between / ss_total, float(stats.f.sf(F, k, r.size - k)), means, counts
 
 
-def _interaction_test(r, main_ids, cell_ids):
+def _interaction_test(r, main_ids, cell_ids, sweeps=None, rho=None):
     """Share of the residual sum of squares carried by cell means beyond the main-effect means,
-    and the F-test p-value of that increment; also the cell means (indexed by cell id)."""
+    and the F-test p-value of that increment (divided by the cells' variance inflation with
+    ``sweeps``, :func:`_mean_inflation`); also the cell means (indexed by cell id)."""
     def ss(ids):
         counts = np.bincount(ids)
         means = np.bincount(ids, weights=r) / np.maximum(counts, 1)
@@ -237,6 +286,8 @@ def _interaction_test(r, main_ids, cell_ids):
         return 0.0, 1.0, cell_means
     within = max(total - ss_cells, 1e-300)
     F = ((ss_cells - ss_main) / df1) / (within / df2)
+    if sweeps is not None:
+        F /= _mean_inflation(rho, cell_ids, sweeps)
     return (ss_cells - ss_main) / total, float(stats.f.sf(F, df1, df2)), cell_means
 
 
@@ -302,6 +353,7 @@ def residual_structure(data: TireMeasurements, residual, *, min_share: float = 0
     r = np.asarray(residual, float)
     lon = data.longitudinal
     measured = data.measured_force
+    sweeps = np.asarray(data.sweep_ids())
     out = []
 
     def outcome(share, p):
@@ -311,13 +363,18 @@ def residual_structure(data: TireMeasurements, residual, *, min_share: float = 0
     def add(name, ids, mask, description):
         if mask.sum() < 4 or ids[mask].max() < 1:
             return
-        share, p, means, counts = _bin_test(r[mask], ids[mask])
+        share, p, means, counts = _bin_test(r[mask], ids[mask], sweeps[mask], rho)
         decided = outcome(share, p)
         structured = decided == "yes"
         out.append({"variable": name, "share": float(share), "p_value": float(p), "structured": structured,
                     "outcome": decided, "n": int(mask.sum()), "description": description() if structured else None})
 
     s, a = data["slip_ratio"], data["slip_angle_deg"]
+    slip_cells = np.zeros(len(r), dtype=int)          # 12 slip bins per test: the noise's autocorrelation
+    for m, x, first in ((lon, s, 0), (~lon, a, 12)):
+        if m.any():
+            slip_cells[m] = first + _slip_bins(x[m], 12)[0]
+    rho = _noise_autocorrelation(r, slip_cells, sweeps)
     if lon.any():
         ids, _ = _slip_bins(s[lon], 12)
         full = np.zeros(len(r), dtype=int)
@@ -378,7 +435,7 @@ def residual_structure(data: TireMeasurements, residual, *, min_share: float = 0
             if np.unique(ids).size < 2:
                 continue
             cells = slip_ids * len(labels) + ids
-            share, p, cell_means = _interaction_test(r[test_mask], slip_ids, cells)
+            share, p, cell_means = _interaction_test(r[test_mask], slip_ids, cells, sweeps[test_mask], rho)
             decided = outcome(share, p)
             structured = decided == "yes"
             description = None

@@ -14,7 +14,8 @@ share and ``-log10 p``; for "explains" and "within noise" the excess of the CV e
 floor, ``CV / floor - 1``, against ``EXPLAIN_FACTOR - 1`` (borderline for CV / floor in 1.42-1.6).
 Two exceptions: the BIC difference (threshold 0) is borderline within 2
 (Kass & Raftery 1995: "not worth more than a bare mention"), and a parameter is borderline
-plausible within 2 standard errors (at least 5 % of the edge's value) of its plausible range's edge.
+plausible within 5 % of the edge's value of its plausible range's edge, and outside it also within
+2 standard errors (:func:`plausibility`).
 A borderline decision is reported with its figure and the measurement that would settle it, never
 decided silently. Candidates whose CV errors differ by less than ``TIE_RTOL`` are *tied*: they are
 ordered by the stated tie rule (fewer fitted parameters, then the order of the candidate list)
@@ -148,7 +149,12 @@ def _quantity(field: str) -> tuple[str, str]:
 def plausibility(effect_name: str, params: dict, stderr: dict, bounds: dict) -> list[Decision]:
     """One decision per declared plausible range: is the fitted value inside it?
 
-    Borderline within ``max(2 SE, 5 % of the edge's value)`` of the nearer edge (inside or out).
+    A value inside the range is plausible (borderline only within 5 % of the edge's value, the
+    stability margin); a value outside is implausible beyond ``max(2 SE, 5 % of the edge)`` and
+    borderline within it. The burden of proof lies on "unphysical": an effect is refused only when
+    the data put its parameter outside the range; an uncertain value inside it is no reason to doubt
+    (before, every in-range value within 2 SE of an edge was borderline, which made most fits of a
+    two-parameter effect with correlated parameters, digging, borderline).
     """
     out = []
     for field, (lo, hi) in bounds.items():
@@ -158,8 +164,10 @@ def plausibility(effect_name: str, params: dict, stderr: dict, bounds: dict) -> 
         v = float(params[key])
         se = stderr.get(key)
         edge = lo if v - lo < hi - v else hi
-        band = max(2.0 * float(se) if se is not None else 0.0, 0.05 * abs(edge))
         distance = min(v - lo, hi - v)           # > 0 inside, < 0 outside
+        band = 0.05 * abs(edge)
+        if distance < 0 and se is not None and np.isfinite(float(se)):
+            band = max(2.0 * float(se), band)
         outcome = "borderline" if abs(distance) < band else ("yes" if distance > 0 else "no")
         label, unit = _quantity(field)
         text = f"{label} {v:.3g}{unit} (plausible {lo:g}-{hi:g})"
@@ -168,7 +176,7 @@ def plausibility(effect_name: str, params: dict, stderr: dict, bounds: dict) -> 
 
 
 def candidate_loop(candidates, fit_candidate, cross_validate, *, base_fit, base_cv, base_held, blocks, f_test,
-                   alpha, min_improvement, t_crit, cv_key, rmse_key, fold_rmse, plausible_of):
+                   alpha, min_improvement, t_crit, cv_key, rmse_key, fold_rmse, plausible_of, held_out_t=None):
     """Fit, cross-validate and test every candidate against the base.
 
     Parameters
@@ -192,6 +200,10 @@ def candidate_loop(candidates, fit_candidate, cross_validate, *, base_fit, base_
         ``fold_rmse(held) -> list`` per fold.
     plausible_of : callable
         ``plausible_of(candidate) -> {field: (low, high)}``.
+    held_out_t : callable, optional
+        ``held_out_t(base_held, held) -> (t, t_crit)``: the held-out test of a candidate with its own
+        critical value (the rig diagnosis's held-out score test, blocks from the residual's
+        correlation length); default :func:`paired_gain_t` over ``blocks`` against ``t_crit``.
 
     Returns
     -------
@@ -211,9 +223,12 @@ def candidate_loop(candidates, fit_candidate, cross_validate, *, base_fit, base_
         cv, held = cross_validate(cand, fit, context)
         fits[cand.name] = fit
         p_value = f_test(base_fit, fit) if cand.replaces is None else None
-        t = paired_gain_t(base_held, held, blocks)
+        if held_out_t is None:
+            t, crit = paired_gain_t(base_held, held, blocks), t_crit
+        else:
+            t, crit = held_out_t(base_held, held)
         gain = 1.0 - cv / base_cv if base_cv > 0 else 0.0
-        tests = significance(p_value, alpha / m, t, t_crit, gain, min_improvement, fit.bic - base_fit.bic)
+        tests = significance(p_value, alpha / m, t, crit, gain, min_improvement, fit.bic - base_fit.bic)
         sig = combine(tests)
         own = lambda d: {k: v for k, v in d.items() if k.startswith(cand.name + ".")}  # noqa: E731
         plaus = plausibility(cand.name, fit.params, fit.stderr, plausible_of(cand))
@@ -224,7 +239,8 @@ def candidate_loop(candidates, fit_candidate, cross_validate, *, base_fit, base_
             "params": own(fit.params), "stderr": own(fit.stderr),
             "base_params": {k: v for k, v in fit.params.items() if not k.startswith(cand.name + ".")},
             "n_params": fit.n_params, "aic": fit.aic, "bic": fit.bic, "delta_bic": fit.bic - base_fit.bic,
-            "f_test_p": p_value, "cv_block_t": float(np.clip(t, -1e9, 1e9)), "cv_fold_" + rmse_key: fold_rmse(held),
+            "f_test_p": p_value, "cv_block_t": float(np.clip(t, -1e9, 1e9)), "cv_block_t_limit": float(crit),
+            "cv_fold_" + rmse_key: fold_rmse(held),
             "cv_improvement": gain, "significance": sig, "significant": sig == "yes",
             "not_significant_because": _reasons(tests), "plausibility": combine(plaus) if plaus else "yes",
             "plausible_ranges": [d.to_dict() for d in plaus], "_held": held, "_order": order,
@@ -286,7 +302,8 @@ def judge(rows, *, base_cv, floor, cv_key, unit, data_word, t_crit, min_improvem
     structure_after : callable
         ``structure_after(row) -> dict or None``, the structure left by a candidate.
     separate : callable
-        ``separate(best_row, other_row) -> (block_t, signatures, suggestion)``.
+        ``separate(best_row, other_row) -> (block_t, signatures, suggestion)``, or with a fourth
+        item, the critical value of that block t (otherwise ``t_crit``).
     settle_more : str
         The measurement that settles a borderline statistic ("repeat the sweeps", "repeat the runs").
     """
@@ -338,9 +355,10 @@ def judge(rows, *, base_cv, floor, cv_key, unit, data_word, t_crit, min_improvem
     ambiguous, separation = [], []
     if top is not None:
         for r in [r for r in significant if r is not top and id(r) not in refused_ids]:
-            t, sigs, suggestion = separate(top, r)
+            t, sigs, suggestion, *own_crit = separate(top, r)
+            crit = float(own_crit[0]) if own_crit else t_crit
             rel = r[cv_key] / top[cv_key] - 1.0
-            parts = [decide("separable_t", max(t, 0.0), t_crit, f"block t = {t:.2f} (limit {t_crit:.2f})"),
+            parts = [decide("separable_t", max(t, 0.0), crit, f"block t = {t:.2f} (limit {crit:.2f})"),
                      decide("separable_gain", max(rel, 0.0), min_improvement,
                             f"CV error {100 * rel:.1f} % higher (limit {100 * min_improvement:.0f} %)")]
             if r["effect"] in tied:
