@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["noise_floor", "correlation_length", "projection_inflation"]
+__all__ = ["noise_floor", "correlation_length", "autocorrelation", "projection_inflation"]
 
 
 def noise_floor(residual, sweep_ids) -> float:
@@ -36,36 +36,46 @@ def noise_floor(residual, sweep_ids) -> float:
 
 
 def correlation_length(residual, sweep_ids, max_length: int | None = None) -> int:
-    """Samples over which a residual stays correlated: the first lag at which its autocorrelation
-    within sweeps falls to zero or below.
+    """Samples over which a residual stays correlated: one more than the lag at which its
+    cumulated autocorrelation within sweeps peaks.
 
-    The autocorrelation is pooled over sweeps (pairs of samples ``k`` apart in file order within one
-    sweep), uncentred (a per-sweep offset counts as correlation). For white noise this is 1-2
-    samples; for a rig oscillation of period P samples it is about P / 4, the end of the positive
-    lobe (the negative lobe beyond only lowers the variance of a block sum, so blocks of this length
-    are conservative). A smooth model error in the residual lengthens it. Capped at ``max_length``
-    (default half the median sweep length, so every sweep keeps two blocks).
+    ``rho_k`` is pooled over sweeps (pairs of samples ``k`` apart in file order within one sweep),
+    uncentred (a per-sweep offset counts as correlation); ``L = 1 + argmax_k sum_{j <= k} rho_j``
+    (1 when no partial sum is positive). For a rig oscillation of period P samples this is about
+    P / 4, the end of the positive lobe (the negative lobe beyond only lowers the variance of a
+    block sum, so blocks of this length are conservative); the peak of the partial sums, unlike the
+    first lag with ``rho_k <= 0``, is not cut short when white noise makes each ``rho_k`` small and
+    noisy (an oscillation with a tenth of the noise's power). A smooth model error in the residual
+    lengthens it. Lags up to ``max_length`` (default half the median sweep length, so every sweep
+    keeps two blocks).
     """
+    rho = autocorrelation(residual, sweep_ids, max_length)
+    if rho.size == 0:
+        return 1
+    partial = np.cumsum(rho)
+    k = int(np.argmax(partial))
+    return k + 2 if partial[k] > 0 else 1
+
+
+def autocorrelation(residual, sweep_ids, max_length: int | None = None) -> np.ndarray:
+    """``rho_k``, ``k = 1 .. K``, of a residual within sweeps (file order; uncentred, pooled over the
+    sweeps; ``K`` = ``max_length`` or half the median sweep length)."""
     r = np.asarray(residual, float)
     s = np.asarray(sweep_ids)
     if r.size < 4:
-        return 1
+        return np.zeros(0)
     _, counts = np.unique(s, return_counts=True)
     cap = int(max_length) if max_length is not None else max(1, int(np.median(counts)) // 2)
-    energy = float(r @ r)
+    energy = float(r @ r) / r.size
     if energy <= 0:
-        return 1
-    for k in range(1, max(cap, 1) + 1):
-        if k >= r.size:
-            return k
+        return np.zeros(0)
+    out = []
+    for k in range(1, min(cap, r.size - 1) + 1):
         same = s[k:] == s[:-k]
-        pairs = int(same.sum())
-        if pairs == 0:
-            return k
-        rho = float(np.sum(r[k:][same] * r[:-k][same]) / pairs) / (energy / r.size)
-        if rho <= 0.0:
-            return k
-    return cap
+        if not same.any():
+            break
+        out.append(float(np.mean(r[k:][same] * r[:-k][same])) / energy)
+    return np.asarray(out)
 
 
 def projection_inflation(residual, direction, sweep_ids) -> float:
@@ -73,7 +83,7 @@ def projection_inflation(residual, direction, sweep_ids) -> float:
 
     ``Var(d . e) = sigma^2 d^T R d`` for noise ``e`` of correlation matrix ``R``; white noise has
     ``d^T d``. Returns ``d^T R d / d^T d`` (at least 1), ``R`` from the residual's autocorrelation
-    ``rho_k`` within sweeps up to its :func:`correlation_length` (uncentred, as there). The nested
+    ``rho_k`` within sweeps (:func:`autocorrelation`) up to its :func:`correlation_length`. The nested
     F-test of a candidate whose fitted change is ``d`` divides its F by this: a slow rig oscillation
     projects onto a smooth effect far more than white noise of the same power.
     """
@@ -85,10 +95,8 @@ def projection_inflation(residual, direction, sweep_ids) -> float:
     if dd <= 0 or energy <= 0 or r.size < 4:
         return 1.0
     total = dd
-    for k in range(1, correlation_length(r, s)):
+    rho = autocorrelation(r, s)[: correlation_length(r, s) - 1]
+    for k, rho_k in enumerate(rho, start=1):
         same = s[k:] == s[:-k]
-        if not same.any():
-            break
-        rho = float(np.mean(r[k:][same] * r[:-k][same])) / energy
-        total += 2.0 * rho * float(np.sum(d[k:][same] * d[:-k][same]))
+        total += 2.0 * rho_k * float(np.sum(d[k:][same] * d[:-k][same]))
     return float(max(total / dd, 1.0))

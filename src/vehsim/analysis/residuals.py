@@ -10,10 +10,10 @@ The residual is measured minus predicted compared force (``Fx_N`` in longitudina
 * :func:`residual_structure`: for each variable, how much of the residual is a *systematic* bias
   along it. The residual is binned along the variable; the share of the residual sum of squares
   carried by the bin means, ``eta = sum_b n_b mean_b^2 / sum r^2``, and a one-way F-test of the bin
-  means against the within-bin scatter, its F divided by the bin means' variance inflation from the
-  residual's autocorrelation within sweeps (a slow rig oscillation correlates neighbouring samples,
-  which fall into the same bin: without it the test rejected far more often than ``alpha`` on pure
-  rig noise). Pure noise gives ``eta ~ bins / n``; a variable is called
+  means against the within-bin scatter, its F divided by the bin means' variance inflation and its
+  degrees of freedom reduced (Box 1954), both from the residual's autocorrelation within sweeps (a
+  slow rig oscillation correlates neighbouring samples, which fall into the same and neighbouring
+  bins: without this the test rejected far more often than ``alpha`` on pure rig noise). Pure noise gives ``eta ~ bins / n``; a variable is called
   structured when ``eta >= min_share`` (5 %) and ``p < alpha``. Noise that grows with load is not
   structure: it raises the RMSE at high load but not the bin means.
 """
@@ -29,7 +29,7 @@ from ..plots import save_figure
 from ..tires.brush import BrushEffect
 from ..tires.kinematics import theoretical_slip
 from ..tires.params import RUBBER_SNOW
-from .noise import correlation_length
+from .noise import autocorrelation
 from .verdict import combine, decide
 
 __all__ = ["residual_regions", "residual_structure", "sliding_mask", "plot_fit", "plot_residuals",
@@ -211,8 +211,8 @@ def residual_regions(data: TireMeasurements, residual, models=None) -> list[dict
 
 
 def _noise_autocorrelation(r, slip_cells, sweeps) -> np.ndarray:
-    """``rho_k`` for ``k = 1 .. L - 1`` of the residual's noise within sweeps (file order), ``L`` its
-    correlation length (:func:`vehsim.analysis.noise.correlation_length`).
+    """``rho_k`` for ``k = 1 .. K`` of the residual's noise within sweeps (file order), ``K`` half the
+    sweep length (:func:`vehsim.analysis.noise.autocorrelation`).
 
     The residual minus its means per slip bin and test (``slip_cells``, pooled over the sweeps) is
     the noise: a structure along slip common to the sweeps is removed, a rig oscillation (another
@@ -222,31 +222,47 @@ def _noise_autocorrelation(r, slip_cells, sweeps) -> np.ndarray:
     r = np.asarray(r, float)
     counts = np.bincount(slip_cells)
     dev = r - (np.bincount(slip_cells, weights=r) / np.maximum(counts, 1))[slip_cells]
-    energy = float(dev @ dev) / max(dev.size, 1)
-    if energy <= 0 or dev.size < 4:
-        return np.zeros(0)
-    rho = []
-    for k in range(1, correlation_length(dev, sweeps)):
-        same = sweeps[k:] == sweeps[:-k]
-        rho.append(float(np.mean(dev[k:][same] * dev[:-k][same])) / energy if same.any() else 0.0)
-    return np.asarray(rho)
+    # a cell's mean over J sweeps takes 1/J of a noise that is constant over the cell's run in each
+    # sweep (the oscillation) with it: its lagged products are (1 - 1/J) of the noise's
+    pairs = np.unique(np.stack([slip_cells, sweeps]), axis=1)[0]
+    J = float(np.median(np.bincount(pairs)[np.bincount(pairs) > 0]))
+    if J < 2:
+        dev = r
+    # all lags to half a sweep, not only the positive lobe: the bin means of an oscillation are
+    # correlated over its whole period (truncated at the lobe, p < 1e-3 came 13x too often on noise)
+    rho = autocorrelation(dev, sweeps)
+    return rho * (J / (J - 1.0) if J >= 2 else 1.0)
 
 
-def _mean_inflation(rho, ids, sweeps) -> float:
-    """Variance inflation of a bin mean by correlated noise, averaged over the bins:
-    ``n_b Var(mean_b) / sigma^2 = 1 + 2 sum_k rho_k c_b(k) / n_b``, ``c_b(k)`` the pairs of samples of
-    bin ``b`` that lie ``k`` apart in one sweep (:func:`_noise_autocorrelation` gives ``rho_k``).
-    White noise: 1; a slow rig oscillation over bins of consecutive samples: 1.5-3."""
-    if rho is None or len(rho) == 0 or ids.size < 4:
-        return 1.0
-    n_bins = int(ids.max()) + 1
+def _mean_inflation(rho, ids, sweeps) -> tuple[float, float]:
+    """How correlated noise changes the bin means' sum of squares: ``(inflation, df fraction)``.
+
+    ``z_b = sqrt(n_b) mean_b`` has covariance ``sigma^2 M``, ``M_bc = sum_{i in b, j in c} rho_|i-j| /
+    sqrt(n_b n_c)`` over pairs in one sweep (``rho`` from :func:`_noise_autocorrelation`; 1 on the
+    diagonal pairs ``i = j``). ``sum z_b^2`` is then about ``sigma^2 tr(M) / nu chi2_nu`` with
+    ``nu = tr(M)^2 / tr(M^2)`` (Box 1954; Satterthwaite): the inflation is ``tr(M) / k`` and the
+    degrees of freedom fall from ``k`` to ``nu``. White noise: ``M = I``, (1, 1); a slow rig oscillation
+    over bins of consecutive samples: inflation 1.3-3 and far fewer degrees of freedom (neighbouring
+    bins move together).
+    """
+    n_bins = int(ids.max()) + 1 if ids.size else 0
     counts = np.bincount(ids, minlength=n_bins).astype(float)
-    extra = np.zeros(n_bins)
-    for k, rho_k in enumerate(rho, start=1):
-        pair = (sweeps[k:] == sweeps[:-k]) & (ids[k:] == ids[:-k])
-        extra += 2.0 * rho_k * np.bincount(ids[k:][pair], minlength=n_bins)
     used = counts > 0
-    return float(max(np.mean(1.0 + extra[used] / counts[used]), 1.0))
+    k = int(used.sum())
+    if rho is None or len(rho) == 0 or ids.size < 4 or k < 1:
+        return 1.0, 1.0
+    M = np.diag(counts)
+    for lag, rho_k in enumerate(rho, start=1):
+        same = sweeps[lag:] == sweeps[:-lag]
+        np.add.at(M, (ids[lag:][same], ids[:-lag][same]), rho_k)
+        np.add.at(M, (ids[:-lag][same], ids[lag:][same]), rho_k)
+    scale = 1.0 / np.sqrt(np.where(used, counts, 1.0))
+    M = (M * scale[:, None] * scale[None, :])[np.ix_(used, used)]
+    trace, trace2 = float(np.trace(M)), float(np.sum(M * M))
+    if trace <= 0 or trace2 <= 0:
+        return 1.0, 1.0
+    inflation = max(trace / k, 1.0)
+    return inflation, float(min(trace**2 / trace2 / k, 1.0))
 
 
 def _bin_test(r, ids, sweeps=None, rho=None):
@@ -265,9 +281,11 @@ def _bin_test(r, ids, sweeps=None, rho=None):
     if k < 1 or r.size - k < 2 or ss_total <= 0:
         return 0.0, 1.0, means, counts
     F = (ss_between / k) / max(ss_within / (r.size - k), 1e-300)
+    df1 = float(k)
     if sweeps is not None:
-        F /= _mean_inflation(rho, ids, sweeps)
-    return ss_between / ss_total, float(stats.f.sf(F, k, r.size - k)), means, counts
+        inflation, fraction = _mean_inflation(rho, ids, sweeps)
+        F, df1 = F / inflation, df1 * fraction
+    return ss_between / ss_total, float(stats.f.sf(F, df1, r.size - k)), means, counts
 
 
 def _interaction_test(r, main_ids, cell_ids, sweeps=None, rho=None):
@@ -286,8 +304,9 @@ def _interaction_test(r, main_ids, cell_ids, sweeps=None, rho=None):
         return 0.0, 1.0, cell_means
     within = max(total - ss_cells, 1e-300)
     F = ((ss_cells - ss_main) / df1) / (within / df2)
-    if sweeps is not None:
-        F /= _mean_inflation(rho, cell_ids, sweeps)
+    if sweeps is not None:           # the cells' inflation and df fraction, applied to the increment
+        inflation, fraction = _mean_inflation(rho, cell_ids, sweeps)
+        F, df1 = F / inflation, df1 * fraction
     return (ss_cells - ss_main) / total, float(stats.f.sf(F, df1, df2)), cell_means
 
 

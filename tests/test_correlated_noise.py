@@ -1,0 +1,91 @@
+"""The rig diagnosis's tests keep their level under correlated rig noise (issue 14, item 6).
+
+Noise made here: white noise plus a slow oscillation of random phase and period 30-60 samples in
+every sweep of 60 (the rig of benchmarks/calibration). Under that noise the residual-structure
+F-test and the held-out test of a candidate must reject at about their nominal level, and a real
+effect must still be seen. Seeded replicates; each figure is checked with a wide margin.
+"""
+
+import numpy as np
+import pytest
+
+from vehsim.analysis.diagnosis import blocks_of_sweeps, held_out_score_t, paired_gain_t
+from vehsim.analysis.noise import correlation_length, projection_inflation
+from vehsim.analysis.residuals import residual_structure
+from vehsim.measurements.schema import validate_columns
+
+N, SWEEPS = 60, 6
+
+
+def rig_noise(rng, white=1.0, slow=0.5):
+    i = np.arange(N)
+    return np.concatenate([white * rng.standard_normal(N)
+                           + slow * np.sin(2 * np.pi * i / rng.uniform(30, 60) + rng.uniform(0, 2 * np.pi))
+                           for _ in range(SWEEPS)])
+
+
+SWEEP_IDS = np.repeat(np.arange(SWEEPS), N)
+
+
+@pytest.fixture(scope="module")
+def rig():
+    """Three longitudinal and three lateral sweeps (loads 2/4/6 kN), forces zero: only the layout."""
+    u = np.linspace(-1, 1, N)
+    cols = {k: [] for k in ("test", "tire", "snow", "snow_depth_m", "vx_mps", "Fz_N", "slip_ratio",
+                            "slip_angle_deg", "Fx_N", "Fy_N", "sweep")}
+    for k in range(SWEEPS):
+        test = "longitudinal" if k < 3 else "lateral"
+        for name, v in (("test", [test] * N), ("tire", ["nordic"] * N), ("snow", ["D7"] * N),
+                        ("snow_depth_m", np.full(N, 0.025)), ("vx_mps", np.full(N, 8.33)),
+                        ("Fz_N", np.full(N, 2000.0 * (1 + k % 3))),
+                        ("slip_ratio", 0.8 * np.sign(u) * u**2 if k < 3 else np.zeros(N)),
+                        ("slip_angle_deg", np.zeros(N) if k < 3 else 20.0 * u),
+                        ("Fx_N", np.zeros(N)), ("Fy_N", np.zeros(N)), ("sweep", np.full(N, k))):
+            cols[name].append(np.asarray(v))
+    return validate_columns({k: np.concatenate(v) for k, v in cols.items()}, "test rig")
+
+
+def test_correlation_length_of_white_noise_and_of_an_oscillation():
+    rng = np.random.default_rng(0)
+    white = rng.standard_normal(SWEEPS * N)
+    assert correlation_length(white, SWEEP_IDS) <= 31               # no lag stands out: any, up to half a sweep
+    i = np.arange(N)
+    wave = np.concatenate([np.sin(2 * np.pi * i / 40.0 + ph) for ph in rng.uniform(0, 6.3, SWEEPS)])
+    assert 7 <= correlation_length(wave, SWEEP_IDS) <= 14            # a quarter period, 10 samples
+    # a smooth direction gathers far more of an oscillation than of white noise
+    smooth = np.tile(np.linspace(-1, 1, N) ** 3, SWEEPS)
+    assert projection_inflation(wave + 0.1 * white, smooth, SWEEP_IDS) > 3.0
+    assert projection_inflation(white, smooth, SWEEP_IDS) < 1.5
+
+
+def test_structure_test_keeps_its_level_under_a_rig_oscillation(rig):
+    rng = np.random.default_rng(1)
+    p_min = np.array([min(v["p_value"] for v in residual_structure(rig, rig_noise(rng))["variables"])
+                      for _ in range(150)])
+    # 6 variables tested, alpha 1e-3: p below 1e-3 in a few % of the noise files at most (the iid
+    # F-test: 11 %; before, p < 3e-3 in 11 of 39 calibration controls)
+    assert np.mean(p_min < 1e-3) < 0.06
+    # and a real structure along slip (the same in every sweep, RMS 0.9 of the noise's) is found
+    bias = 3.0 * np.tile(np.linspace(-1, 1, N) ** 2 - 1 / 3, SWEEPS)
+    found = [residual_structure(rig, rig_noise(rng) + bias)["structured"] for _ in range(20)]
+    assert np.mean(found) > 0.8
+
+
+def test_held_out_score_test_has_its_level_and_more_power_than_the_squared_gain():
+    rng = np.random.default_rng(2)
+    shape = np.tile(np.sin(np.linspace(0, np.pi, N)), SWEEPS)
+    null_t, alt_t, gain_t = [], [], []
+    for _ in range(300):
+        e_b = rig_noise(rng)
+        # a candidate's held-out change comes from the other folds: independent of this noise
+        delta = rng.standard_normal() * 0.3 * shape + 0.1 * rig_noise(rng)
+        t, crit = held_out_score_t(e_b, e_b - delta, SWEEP_IDS)
+        null_t.append(t > crit)
+        e_b = rig_noise(rng) + 0.35 * shape                          # the base misses an effect
+        delta = 0.35 * shape + 0.1 * rig_noise(rng)                  # the candidate predicts it
+        t, crit = held_out_score_t(e_b, e_b - delta, SWEEP_IDS)
+        alt_t.append(t > crit)
+        blocks = blocks_of_sweeps(SWEEP_IDS, 10)
+        gain_t.append(paired_gain_t(e_b, e_b - delta, blocks) > 1.67)
+    assert np.mean(null_t) < 0.09                                    # nominal 5 %
+    assert np.mean(alt_t) > np.mean(gain_t) + 0.1
