@@ -15,13 +15,15 @@ Procedure (:func:`diagnose`):
 
    * nested-model F-test on the full-data fit, ``F = ((RSS0 - RSS1) / q) / (RSS1 / (n - p1))``
      (n and RSS of the fit samples when a large file is subsampled, :mod:`vehsim.analysis.reduction`),
+     divided by the noise's variance inflation along the fitted change (:func:`correlated_f_test`),
      ``p < alpha / m`` (Bonferroni over the m candidates); not applied to a replacing candidate,
      whose model does not nest the base (``f_test_p`` is ``None``);
-   * the held-out error falls beyond its scatter: the paired gain ``e_base^2 - e_cand^2`` of the
-     held-out residuals, averaged per block of ~10 consecutive samples (neighbours are correlated
-     by the rig oscillation), has ``t = mean / (sd / sqrt(B)) > t_0.95(B - 1)`` over the B blocks.
-     (A per-fold test has too few units: with five folds, folds of lateral sweeps show no gain
-     for a longitudinal effect and hide a 70 % improvement in the scatter.)
+   * the held-out score test (:func:`held_out_score_t`): the block means of ``e_base delta``,
+     ``delta = e_base - e_cand`` the candidate's change of the held-out prediction, have
+     ``t = mean / (sd / sqrt(B)) > t_0.95(B - 1)`` over B blocks as long as the candidate's held-out
+     residual stays correlated (:func:`vehsim.analysis.noise.correlation_length`; neighbours are
+     correlated by the rig oscillation). (A per-fold test has too few units: with five folds,
+     folds of lateral sweeps show no gain for a longitudinal effect.)
    * the cross-validated RMSE falls by at least ``min_improvement`` (2 %) and BIC falls.
 
    A significant candidate *explains* the residual when its CV RMSE is within ``noise_factor``
