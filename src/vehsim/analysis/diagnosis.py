@@ -69,7 +69,7 @@ from .fit import FitProblem, FitResult, fit_model, noise_floor, solve
 from .reduction import DEFAULT_MAX_FIT_SAMPLES, block_length, plan_reduction, reduced_problem, robust_scale
 from .residuals import residual_structure
 from .noise import correlation_length, projection_inflation
-from .verdict import EXPLAIN_FACTOR, candidate_loop, judge, paired_gain_t, plausible_bounds, t_stat
+from .verdict import EXPLAIN_FACTOR, candidate_loop, judge, paired_gain_t, plausible_bounds
 
 __all__ = ["diagnose", "Diagnosis", "sweep_folds", "cross_validate", "evaluate_model", "sample_blocks",
            "blocks_of_sweeps", "held_out_blocks", "held_out_score_t", "correlated_f_test",
@@ -194,21 +194,31 @@ def held_out_score_t(base_held, cand_held, sweeps) -> tuple[float, float]:
     """Held-out score test of a candidate against the base: ``(t, t_0.95(B - 1))``.
 
     With the held-out residuals ``e_b`` (base) and ``e_c`` (candidate), ``delta = e_b - e_c`` is the
-    candidate's change of the out-of-sample prediction. The score ``e_b delta`` has mean
-    ``delta^2 > 0`` when the candidate predicts what the base misses, and mean 0 when it does not:
-    ``delta`` comes from fits to the other folds, independent of the held-out noise (folds hold
-    whole sweeps). Its block means (blocks of the candidate's residual correlation length,
-    :func:`held_out_blocks`, so that block means are about independent under a slow rig
-    oscillation) give ``t = mean / (sd / sqrt(B))``. This is the held-out form of the F-test's
-    score; the squared-error gain ``e_b^2 - e_c^2 = 2 e_b delta - delta^2`` tested before had half
-    its signal-to-noise ratio (docs/diagnosis.md, "The held-out test").
+    candidate's change of the out-of-sample prediction. The score ``S = sum e_b delta`` has mean
+    ``sum delta^2 > 0`` when the candidate predicts what the base misses, and mean 0 when it does
+    not: ``delta`` comes from fits to the other folds, independent of the held-out noise (folds hold
+    whole sweeps). ``t = S / sqrt(sum_b (sum_{i in b} e_c delta)^2)``: the cluster-robust variance
+    of the score over blocks ``b`` as long as the candidate's residual stays correlated
+    (:func:`held_out_blocks`), with the candidate's residual as the noise (under no effect it is
+    the base's less ``delta``, which only makes the test conservative). This is the held-out form of
+    the F-test's score; it grows with the effect (the square root of the held-out non-centrality),
+    where a t of block means of ``e_b delta`` or of the squared-error gain ``e_b^2 - e_c^2`` is capped
+    by the scatter of the effect itself between blocks (a 78 % CV gain gave t = 2.1), and the
+    squared-error gain has half the signal-to-noise ratio besides (docs/diagnosis.md, "Correlated
+    rig noise").
     """
     e_b = np.asarray(base_held, float)
     e_c = np.asarray(cand_held, float)
+    delta = e_b - e_c
     blocks = held_out_blocks(e_c, sweeps)
     n_blocks = int(blocks.max()) + 1
-    per_block = np.bincount(blocks, weights=e_b * (e_b - e_c)) / np.maximum(np.bincount(blocks), 1)
-    return t_stat(per_block), float(stats.t.ppf(0.95, max(n_blocks - 1, 1)))
+    score = float(np.sum(e_b * delta))
+    noise = np.bincount(blocks, weights=e_c * delta, minlength=n_blocks)
+    var = float(noise @ noise)
+    crit = float(stats.t.ppf(0.95, max(n_blocks - 1, 1)))
+    if var <= 0:
+        return (np.inf if score > 0 else 0.0), crit
+    return score / np.sqrt(var), crit
 
 
 def blocks_of_sweeps(sweeps, length: int) -> np.ndarray:
