@@ -308,7 +308,11 @@ def plot(summary: dict, path):
         from matplotlib.ticker import NullFormatter, ScalarFormatter
         ax.xaxis.set_major_formatter(ScalarFormatter())
         ax.xaxis.set_minor_formatter(NullFormatter())
-        ax.set_xticks([0.3, 1, 3])
+        sizes = [p["size_noise_floors"] for e in ens for p in summary[e]["power"] if p["effect"] == eff]
+        if sizes:             # decade ticks over the sizes drawn (bulldozing 0.01-0.05, snow-snow 7-20)
+            lo, hi = min(sizes) / 1.5, max(sizes) * 1.5
+            ax.set_xlim(lo, hi)
+            ax.set_xticks([v for v in (0.01, 0.03, 0.1, 0.3, 1, 3, 10, 30) if lo <= v <= hi])
         ax.set_ylim(-0.03, 1.03)
         ax.set_title(eff, fontsize=9)
         ax.set_xlabel("effect RMS / noise floor")
