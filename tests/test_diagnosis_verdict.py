@@ -74,6 +74,13 @@ def test_plausibility_flags_values_outside_the_range_with_its_text():
     d, = plausibility("digging", {"digging.edge_density_per_m": 82.0}, {"digging.edge_density_per_m": 5.0},
                       {"edge_density_per_m": (20.0, 80.0)})
     assert d.outcome == "borderline"            # 2 SE = 10 per m of the edge
+    # inside the range an uncertain value is plausible: refused only when the data put it outside
+    d, = plausibility("digging", {"digging.edge_density_per_m": 36.0}, {"digging.edge_density_per_m": 9.0},
+                      {"edge_density_per_m": (20.0, 80.0)})
+    assert d.outcome == "yes"                   # 2 SE = 18 would reach the edge; 16 inside it
+    d, = plausibility("digging", {"digging.edge_density_per_m": 20.5}, {"digging.edge_density_per_m": 0.1},
+                      {"edge_density_per_m": (20.0, 80.0)})
+    assert d.outcome == "borderline"            # within 5 % of the edge (1 per m)
 
 
 def test_equal_cv_errors_are_a_tie_ordered_by_the_stated_rule():
