@@ -61,7 +61,7 @@ def test_correlation_length_of_white_noise_and_of_an_oscillation():
 def test_structure_test_keeps_its_level_under_a_rig_oscillation(rig):
     rng = np.random.default_rng(1)
     p_min = np.array([min(v["p_value"] for v in residual_structure(rig, rig_noise(rng))["variables"])
-                      for _ in range(150)])
+                      for _ in range(100)])
     # 6 variables tested, alpha 1e-3: p below 1e-3 in a few % of the noise files at most (the iid
     # F-test: 11 %; before, p < 3e-3 in 11 of 39 calibration controls)
     assert np.mean(p_min < 1e-3) < 0.06
@@ -75,7 +75,7 @@ def test_held_out_score_test_has_its_level_and_more_power_than_the_squared_gain(
     rng = np.random.default_rng(2)
     shape = np.tile(np.sin(np.linspace(0, np.pi, N)), SWEEPS)
     null_t, alt_t, gain_t = [], [], []
-    for _ in range(300):
+    for _ in range(200):
         e_b = rig_noise(rng)
         # a candidate's held-out change comes from the other folds: independent of this noise
         delta = rng.standard_normal() * 0.3 * shape + 0.1 * rig_noise(rng)

@@ -29,7 +29,7 @@ from ..plots import save_figure
 from ..tires.brush import BrushEffect
 from ..tires.kinematics import theoretical_slip
 from ..tires.params import RUBBER_SNOW
-from .noise import autocorrelation
+from .noise import autocorrelation, noise_floor
 from .verdict import combine, decide
 
 __all__ = ["residual_regions", "residual_structure", "sliding_mask", "plot_fit", "plot_residuals",
@@ -230,8 +230,16 @@ def _noise_autocorrelation(r, slip_cells, sweeps) -> np.ndarray:
         dev = r
     # all lags to half a sweep, not only the positive lobe: the bin means of an oscillation are
     # correlated over its whole period (truncated at the lobe, p < 1e-3 came 13x too often on noise)
-    rho = autocorrelation(dev, sweeps)
-    return rho * (J / (J - 1.0) if J >= 2 else 1.0)
+    rho = autocorrelation(dev, sweeps) * (J / (J - 1.0) if J >= 2 else 1.0)
+    # which share of the smooth (non-white) part is noise cannot be told from one sweep per load: an
+    # error shape that differs between loads looks like an oscillation. Assumed: a rig oscillation
+    # at most as strong as the white noise (noise_floor, second differences); a smooth part beyond
+    # that is structure, and rho is scaled to the assumed noise share of it
+    white = noise_floor(dev, sweeps) ** 2
+    smooth = float(np.mean(dev**2)) - white
+    if smooth > white > 0:
+        rho = rho * (white / smooth)
+    return rho
 
 
 def _mean_inflation(rho, ids, sweeps) -> tuple[float, float]:
