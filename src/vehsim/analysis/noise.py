@@ -35,6 +35,11 @@ def noise_floor(residual, sweep_ids) -> float:
     return float(np.sqrt(np.mean(kept**2) / 6.0))
 
 
+#: Lags at most: on a densely sampled sweep (thousands of rows) the partial sums of white noise's
+#: autocorrelation wander for thousands of lags, and their peak would make a few huge blocks.
+MAX_LAGS = 64
+
+
 def correlation_length(residual, sweep_ids, max_length: int | None = None) -> int:
     """Samples over which a residual stays correlated: one more than the lag at which its
     cumulated autocorrelation within sweeps peaks.
@@ -47,7 +52,7 @@ def correlation_length(residual, sweep_ids, max_length: int | None = None) -> in
     first lag with ``rho_k <= 0``, is not cut short when white noise makes each ``rho_k`` small and
     noisy (an oscillation with a tenth of the noise's power). A smooth model error in the residual
     lengthens it. Lags up to ``max_length`` (default half the median sweep length, so every sweep
-    keeps two blocks).
+    keeps two blocks; at most :data:`MAX_LAGS`).
     """
     rho = autocorrelation(residual, sweep_ids, max_length)
     if rho.size == 0:
@@ -59,13 +64,13 @@ def correlation_length(residual, sweep_ids, max_length: int | None = None) -> in
 
 def autocorrelation(residual, sweep_ids, max_length: int | None = None) -> np.ndarray:
     """``rho_k``, ``k = 1 .. K``, of a residual within sweeps (file order; uncentred, pooled over the
-    sweeps; ``K`` = ``max_length`` or half the median sweep length)."""
+    sweeps; ``K`` = ``max_length`` or half the median sweep length, at most :data:`MAX_LAGS`)."""
     r = np.asarray(residual, float)
     s = np.asarray(sweep_ids)
     if r.size < 4:
         return np.zeros(0)
     _, counts = np.unique(s, return_counts=True)
-    cap = int(max_length) if max_length is not None else max(1, int(np.median(counts)) // 2)
+    cap = int(max_length) if max_length is not None else max(1, min(int(np.median(counts)) // 2, MAX_LAGS))
     energy = float(r @ r) / r.size
     if energy <= 0:
         return np.zeros(0)
