@@ -9,7 +9,7 @@ gain beyond its block scatter, relative CV gain, BIC, each with its margin): ``s
 ``"yes"``, ``"no"`` or ``"borderline"`` (a statistic within 20 % of its threshold), and
 ``significant`` is ``significance == "yes"``. The block statistic is the scale-free
 :func:`~vehsim.analysis.verdict.log_ratio_t` (per-block log ratio of the held-out mean squared
-errors), not the diagnosis's :func:`~vehsim.analysis.verdict.paired_gain_t`: a ladder step is a
+errors), not the raw squared-error gain (:func:`~vehsim.analysis.verdict.paired_gain_t`): a ladder step is a
 large gain whose squared-error gain is concentrated in the few blocks where the previous step
 fails most (high slip, high load), so the raw gain's block scatter put true steps inside the
 margin (digging on the tests' multi set: raw t = 1.95 against 1.70, borderline band up to 2.04;

@@ -1,13 +1,14 @@
 """The noise floor of a residual: the error a perfect model would still have (a leaf module).
 
-Used by the fit (the robust loss's scale), the data reduction and both diagnoses (rig and vehicle).
+Used by the fit (the robust loss's scale), the data reduction and both diagnoses (rig and vehicle);
+:func:`correlation_length` sets the blocks of the rig diagnosis's held-out tests.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["noise_floor"]
+__all__ = ["noise_floor", "correlation_length", "autocorrelation", "projection_inflation"]
 
 
 def noise_floor(residual, sweep_ids) -> float:
@@ -32,3 +33,75 @@ def noise_floor(residual, sweep_ids) -> float:
     robust = 1.4826 * np.median(np.abs(d - np.median(d)))
     kept = d[np.abs(d) <= 5 * robust] if robust > 0 else d
     return float(np.sqrt(np.mean(kept**2) / 6.0))
+
+
+#: Lags at most: on a densely sampled sweep (thousands of rows) the partial sums of white noise's
+#: autocorrelation wander for thousands of lags, and their peak would make a few huge blocks.
+MAX_LAGS = 64
+
+
+def correlation_length(residual, sweep_ids, max_length: int | None = None) -> int:
+    """Samples over which a residual stays correlated: one more than the lag at which its
+    cumulated autocorrelation within sweeps peaks.
+
+    ``rho_k`` is pooled over sweeps (pairs of samples ``k`` apart in file order within one sweep),
+    uncentred (a per-sweep offset counts as correlation); ``L = 1 + argmax_k sum_{j <= k} rho_j``
+    (1 when no partial sum is positive). For a rig oscillation of period P samples this is about
+    P / 4, the end of the positive lobe (the negative lobe beyond only lowers the variance of a
+    block sum, so blocks of this length are conservative); the peak of the partial sums, unlike the
+    first lag with ``rho_k <= 0``, is not cut short when white noise makes each ``rho_k`` small and
+    noisy (an oscillation with a tenth of the noise's power). A smooth model error in the residual
+    lengthens it. Lags up to ``max_length`` (default half the median sweep length, so every sweep
+    keeps two blocks; at most :data:`MAX_LAGS`).
+    """
+    rho = autocorrelation(residual, sweep_ids, max_length)
+    if rho.size == 0:
+        return 1
+    partial = np.cumsum(rho)
+    k = int(np.argmax(partial))
+    return k + 2 if partial[k] > 0 else 1
+
+
+def autocorrelation(residual, sweep_ids, max_length: int | None = None) -> np.ndarray:
+    """``rho_k``, ``k = 1 .. K``, of a residual within sweeps (file order; uncentred, pooled over the
+    sweeps; ``K`` = ``max_length`` or half the median sweep length, at most :data:`MAX_LAGS`)."""
+    r = np.asarray(residual, float)
+    s = np.asarray(sweep_ids)
+    if r.size < 4:
+        return np.zeros(0)
+    _, counts = np.unique(s, return_counts=True)
+    cap = int(max_length) if max_length is not None else max(1, min(int(np.median(counts)) // 2, MAX_LAGS))
+    energy = float(r @ r) / r.size
+    if energy <= 0:
+        return np.zeros(0)
+    out = []
+    for k in range(1, min(cap, r.size - 1) + 1):
+        same = s[k:] == s[:-k]
+        if not same.any():
+            break
+        out.append(float(np.mean(r[k:][same] * r[:-k][same])) / energy)
+    return np.asarray(out)
+
+
+def projection_inflation(residual, direction, sweep_ids) -> float:
+    """Variance inflation of the noise's projection on ``direction`` by its correlation within sweeps.
+
+    ``Var(d . e) = sigma^2 d^T R d`` for noise ``e`` of correlation matrix ``R``; white noise has
+    ``d^T d``. Returns ``d^T R d / d^T d`` (at least 1), ``R`` from the residual's autocorrelation
+    ``rho_k`` within sweeps (:func:`autocorrelation`) up to its :func:`correlation_length`. The nested
+    F-test of a candidate whose fitted change is ``d`` divides its F by this: a slow rig oscillation
+    projects onto a smooth effect far more than white noise of the same power.
+    """
+    r = np.asarray(residual, float)
+    d = np.asarray(direction, float)
+    s = np.asarray(sweep_ids)
+    dd = float(d @ d)
+    energy = float(r @ r) / max(r.size, 1)
+    if dd <= 0 or energy <= 0 or r.size < 4:
+        return 1.0
+    total = dd
+    rho = autocorrelation(r, s)[: correlation_length(r, s) - 1]
+    for k, rho_k in enumerate(rho, start=1):
+        same = s[k:] == s[:-k]
+        total += 2.0 * rho_k * float(np.sum(d[k:][same] * d[:-k][same]))
+    return float(max(total / dd, 1.0))

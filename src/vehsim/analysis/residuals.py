@@ -10,7 +10,10 @@ The residual is measured minus predicted compared force (``Fx_N`` in longitudina
 * :func:`residual_structure`: for each variable, how much of the residual is a *systematic* bias
   along it. The residual is binned along the variable; the share of the residual sum of squares
   carried by the bin means, ``eta = sum_b n_b mean_b^2 / sum r^2``, and a one-way F-test of the bin
-  means against the within-bin scatter. Pure noise gives ``eta ~ bins / n``; a variable is called
+  means against the within-bin scatter, its F divided by the bin means' variance inflation and its
+  degrees of freedom reduced (Box 1954), both from the residual's autocorrelation within sweeps (a
+  slow rig oscillation correlates neighbouring samples, which fall into the same and neighbouring
+  bins: without this the test rejected far more often than ``alpha`` on pure rig noise). Pure noise gives ``eta ~ bins / n``; a variable is called
   structured when ``eta >= min_share`` (5 %) and ``p < alpha``. Noise that grows with load is not
   structure: it raises the RMSE at high load but not the bin means.
 """
@@ -26,6 +29,7 @@ from ..plots import save_figure
 from ..tires.brush import BrushEffect
 from ..tires.kinematics import theoretical_slip
 from ..tires.params import RUBBER_SNOW
+from .noise import autocorrelation, noise_floor
 from .verdict import combine, decide
 
 __all__ = ["residual_regions", "residual_structure", "sliding_mask", "plot_fit", "plot_residuals",
@@ -206,7 +210,73 @@ def residual_regions(data: TireMeasurements, residual, models=None) -> list[dict
     return rows
 
 
-def _bin_test(r, ids):
+def _noise_autocorrelation(r, slip_cells, sweeps) -> np.ndarray:
+    """``rho_k`` for ``k = 1 .. K`` of the residual's noise within sweeps (file order), ``K`` half the
+    sweep length (:func:`vehsim.analysis.noise.autocorrelation`).
+
+    The residual minus its means per slip bin and test (``slip_cells``, pooled over the sweeps) is
+    the noise: a structure along slip common to the sweeps is removed, a rig oscillation (another
+    phase in every sweep) is not. Removing means of consecutive runs instead would remove the
+    oscillation with them.
+    """
+    r = np.asarray(r, float)
+    counts = np.bincount(slip_cells)
+    dev = r - (np.bincount(slip_cells, weights=r) / np.maximum(counts, 1))[slip_cells]
+    # a cell's mean over J sweeps takes 1/J of a noise that is constant over the cell's run in each
+    # sweep (the oscillation) with it: its lagged products are (1 - 1/J) of the noise's
+    pairs = np.unique(np.stack([slip_cells, sweeps]), axis=1)[0]
+    J = float(np.median(np.bincount(pairs)[np.bincount(pairs) > 0]))
+    if J < 2:
+        dev = r
+    # all lags to half a sweep, not only the positive lobe: the bin means of an oscillation are
+    # correlated over its whole period (truncated at the lobe, p < 1e-3 came 13x too often on noise)
+    rho = autocorrelation(dev, sweeps) * (J / (J - 1.0) if J >= 2 else 1.0)
+    # which share of the smooth (non-white) part is noise cannot be told from one sweep per load: an
+    # error shape that differs between loads looks like an oscillation. Assumed: a rig oscillation
+    # at most as strong as the white noise (noise_floor, second differences); a smooth part beyond
+    # that is structure, and rho is scaled to the assumed noise share of it
+    white = noise_floor(dev, sweeps) ** 2
+    smooth = float(np.mean(dev**2)) - white
+    if smooth > white > 0:
+        rho = rho * (white / smooth)
+    return rho
+
+
+def _mean_inflation(rho, ids, sweeps) -> tuple[float, float]:
+    """How correlated noise changes the bin means' sum of squares: ``(inflation, df fraction)``.
+
+    ``z_b = sqrt(n_b) mean_b`` has covariance ``sigma^2 M``, ``M_bc = sum_{i in b, j in c} rho_|i-j| /
+    sqrt(n_b n_c)`` over pairs in one sweep (``rho`` from :func:`_noise_autocorrelation`; 1 on the
+    diagonal pairs ``i = j``). ``sum z_b^2`` is then about ``sigma^2 tr(M) / nu chi2_nu`` with
+    ``nu = tr(M)^2 / tr(M^2)`` (Box 1954; Satterthwaite): the inflation is ``tr(M) / k`` and the
+    degrees of freedom fall from ``k`` to ``nu``. White noise: ``M = I``, (1, 1); a slow rig oscillation
+    over bins of consecutive samples: inflation 1.3-3 and far fewer degrees of freedom (neighbouring
+    bins move together).
+    """
+    n_bins = int(ids.max()) + 1 if ids.size else 0
+    counts = np.bincount(ids, minlength=n_bins).astype(float)
+    used = counts > 0
+    k = int(used.sum())
+    if rho is None or len(rho) == 0 or ids.size < 4 or k < 1:
+        return 1.0, 1.0
+    M = np.diag(counts)
+    for lag, rho_k in enumerate(rho, start=1):
+        same = sweeps[lag:] == sweeps[:-lag]
+        np.add.at(M, (ids[lag:][same], ids[:-lag][same]), rho_k)
+        np.add.at(M, (ids[:-lag][same], ids[lag:][same]), rho_k)
+    scale = 1.0 / np.sqrt(np.where(used, counts, 1.0))
+    M = (M * scale[:, None] * scale[None, :])[np.ix_(used, used)]
+    trace, trace2 = float(np.trace(M)), float(np.sum(M * M))
+    if trace <= 0 or trace2 <= 0:
+        return 1.0, 1.0
+    inflation = max(trace / k, 1.0)
+    return inflation, float(min(trace**2 / trace2 / k, 1.0))
+
+
+def _bin_test(r, ids, sweeps=None, rho=None):
+    """Share of the residual's sum of squares carried by the bin means and the F-test p-value; with
+    ``sweeps`` and ``rho`` the F statistic is divided by the bins' variance inflation
+    (:func:`_mean_inflation`), so that the test keeps its level under a slow rig oscillation."""
     n_bins = int(ids.max()) + 1
     counts = np.bincount(ids, minlength=n_bins)
     sums = np.bincount(ids, weights=r, minlength=n_bins)
@@ -219,12 +289,17 @@ def _bin_test(r, ids):
     if k < 1 or r.size - k < 2 or ss_total <= 0:
         return 0.0, 1.0, means, counts
     F = (ss_between / k) / max(ss_within / (r.size - k), 1e-300)
-    return ss_between / ss_total, float(stats.f.sf(F, k, r.size - k)), means, counts
+    df1 = float(k)
+    if sweeps is not None:
+        inflation, fraction = _mean_inflation(rho, ids, sweeps)
+        F, df1 = F / inflation, df1 * fraction
+    return ss_between / ss_total, float(stats.f.sf(F, df1, r.size - k)), means, counts
 
 
-def _interaction_test(r, main_ids, cell_ids):
+def _interaction_test(r, main_ids, cell_ids, sweeps=None, rho=None):
     """Share of the residual sum of squares carried by cell means beyond the main-effect means,
-    and the F-test p-value of that increment; also the cell means (indexed by cell id)."""
+    and the F-test p-value of that increment (divided by the cells' variance inflation with
+    ``sweeps``, :func:`_mean_inflation`); also the cell means (indexed by cell id)."""
     def ss(ids):
         counts = np.bincount(ids)
         means = np.bincount(ids, weights=r) / np.maximum(counts, 1)
@@ -237,6 +312,9 @@ def _interaction_test(r, main_ids, cell_ids):
         return 0.0, 1.0, cell_means
     within = max(total - ss_cells, 1e-300)
     F = ((ss_cells - ss_main) / df1) / (within / df2)
+    if sweeps is not None:           # the cells' inflation and df fraction, applied to the increment
+        inflation, fraction = _mean_inflation(rho, cell_ids, sweeps)
+        F, df1 = F / inflation, df1 * fraction
     return (ss_cells - ss_main) / total, float(stats.f.sf(F, df1, df2)), cell_means
 
 
@@ -302,6 +380,7 @@ def residual_structure(data: TireMeasurements, residual, *, min_share: float = 0
     r = np.asarray(residual, float)
     lon = data.longitudinal
     measured = data.measured_force
+    sweeps = np.asarray(data.sweep_ids())
     out = []
 
     def outcome(share, p):
@@ -311,13 +390,18 @@ def residual_structure(data: TireMeasurements, residual, *, min_share: float = 0
     def add(name, ids, mask, description):
         if mask.sum() < 4 or ids[mask].max() < 1:
             return
-        share, p, means, counts = _bin_test(r[mask], ids[mask])
+        share, p, means, counts = _bin_test(r[mask], ids[mask], sweeps[mask], rho)
         decided = outcome(share, p)
         structured = decided == "yes"
         out.append({"variable": name, "share": float(share), "p_value": float(p), "structured": structured,
                     "outcome": decided, "n": int(mask.sum()), "description": description() if structured else None})
 
     s, a = data["slip_ratio"], data["slip_angle_deg"]
+    slip_cells = np.zeros(len(r), dtype=int)          # 12 slip bins per test: the noise's autocorrelation
+    for m, x, first in ((lon, s, 0), (~lon, a, 12)):
+        if m.any():
+            slip_cells[m] = first + _slip_bins(x[m], 12)[0]
+    rho = _noise_autocorrelation(r, slip_cells, sweeps)
     if lon.any():
         ids, _ = _slip_bins(s[lon], 12)
         full = np.zeros(len(r), dtype=int)
@@ -378,7 +462,7 @@ def residual_structure(data: TireMeasurements, residual, *, min_share: float = 0
             if np.unique(ids).size < 2:
                 continue
             cells = slip_ids * len(labels) + ids
-            share, p, cell_means = _interaction_test(r[test_mask], slip_ids, cells)
+            share, p, cell_means = _interaction_test(r[test_mask], slip_ids, cells, sweeps[test_mask], rho)
             decided = outcome(share, p)
             structured = decided == "yes"
             description = None

@@ -383,7 +383,7 @@ def diagnose_vehicle(tests, base="double", candidates=None, effects=(), *, base_
     judgement = judge(rows, base_cv=base_cv, floor=floor, cv_key="cv_rmse", unit=" x sensor noise",
                       data_word="the runs", t_crit=t_crit, min_improvement=min_improvement, structure=None,
                       structure_after=lambda row: None, settle_more="repeat the runs",
-                      separate=signature_separator(cands, condition, blocks, advise, log_ratio_t), within_factor=noise_factor,
+                      separate=signature_separator(cands, condition, blocks, advise, gain_t=log_ratio_t), within_factor=noise_factor,
                       fits_text="replays the runs")
     runs = [{"name": t.name, "kind": t.kind, "samples": len(t), "condition": list(t.condition),
              "transfer_fold": None if run_fold is None else int(run_fold[i]), "compared": t.compared,
