@@ -4,6 +4,8 @@ import dataclasses
 
 import numpy as np
 import pytest
+
+from vehsim.vehicle.integrate import DEFAULT_METHOD
 from numpy.testing import assert_allclose
 
 pytest.importorskip("numba")
@@ -204,7 +206,7 @@ def test_default_engines_agree_within_solver_tolerance(maneuver):
     ref = simulate(maneuver, tire="multi", engine="numpy")
     assert fast.success and ref.success
     assert fast.attrs["engine"] == "numba" and ref.attrs["engine"] == "numpy"
-    assert fast.attrs["method"] == ref.attrs["method"] == maneuver.default_method
+    assert fast.attrs["method"] == ref.attrs["method"] == DEFAULT_METHOD     # the engines' own loop (issue 19)
     rtol = maneuver.default_rtol
     assert set(fast.metrics) == set(ref.metrics)
     for name, value in ref.metrics.items():

@@ -18,7 +18,7 @@ damped at any step), written for the non-autonomous system by carrying time as a
     W k2 = f(t + h, y + h k1) - 2 k1 - gamma h f_t
     y(t + h) = y + h (3 k1 + k2) / 2
 
-with ``J`` the right-hand side's Jacobian (central differences, :data:`JAC_STEP`) and ``f_t`` the
+with ``J`` the right-hand side's Jacobian (forward differences, :data:`JAC_STEP`) and ``f_t`` the
 time derivative of the inputs over the step (a difference over half a step: the inputs are linear
 between their samples). The step is the input sample step divided by :data:`SUBSTEPS`; the
 integration error at the default (5 ms on 10 ms samples) is measured against LSODA at rtol
@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["replay_on_grid", "SUBSTEPS", "GAMMA"]
+__all__ = ["replay_on_grid", "replay_many_on_grid", "SUBSTEPS", "GAMMA"]
 
 #: Integration steps per input sample (5 ms on 10 ms samples).
 SUBSTEPS = 2
@@ -42,15 +42,26 @@ LOCKED_SUBSTEPS = 8
 GAMMA = 1.0 + 1.0 / np.sqrt(2.0)
 
 
-#: Relative step of the Jacobian's central differences, ``JAC_STEP * max(|y_j|, 1)``: its rounding
+#: Relative step of the Jacobian's forward differences, ``JAC_STEP * max(|y_j|, 1)``: its rounding
 #: error (~eps / JAC_STEP = 2e-11 relative) is far below the engines' forward-difference rule's
 #: (~sqrt(eps) = 1.5e-8), which reached the replay and its sensitivities; the truncation error
-#: (~JAC_STEP^2) is smooth in the parameters and only changes ROS2's error constant (a W-method).
+#: (~JAC_STEP) is smooth in the parameters and only changes ROS2's error constant: ROS2 is a
+#: W-method (order 2 for any matrix in place of ``J``). Until issue 19 these were central differences
+#: (2n evaluations per step instead of n; the replays and sensitivities agree to the rounding level,
+#: docs/performance.md).
 JAC_STEP = 1e-5
 
 
+def forward_jacobian(fun, t, y, f0):
+    """``d fun / d y`` by forward differences in one vectorised call (the numpy engine's), as the
+    compiled loop (:func:`vehsim.vehicle.ode_compiled.ros2_grid`)."""
+    h = (y + JAC_STEP * np.maximum(np.abs(y), 1.0)) - y
+    F = fun(t, y[:, None] + np.diag(h))
+    return (F - f0[:, None]) / h
+
+
 def central_jacobian(fun, t, y):
-    """``d fun / d y`` by central differences in one vectorised call (the numpy engine's)."""
+    """``d fun / d y`` by central differences in one vectorised call (kept for comparison)."""
     h = JAC_STEP * np.maximum(np.abs(y), 1.0)
     Y = np.concatenate([y[:, None] + np.diag(h), y[:, None] - np.diag(h)], axis=1)
     F = fun(t, Y)
@@ -70,12 +81,19 @@ def _system(test, tire, engine):
         def f(t, y):
             return system.evaluate(t, y)
 
-        def jac(t, y):
-            return central_jacobian(system.evaluate, t, y)
+        def jac(t, y, f0):
+            return forward_jacobian(system.evaluate, t, y, f0)
         name = "numpy"
     else:
         f, jac, name = compiled, compiled, "numba"
     return system, prepared, f, jac, name
+
+
+def jacobian_every(substeps) -> int:
+    """Steps between Jacobian updates: once per input sample on the default grid
+    (:data:`SUBSTEPS`), every step on the locked-wheel grid (:data:`LOCKED_SUBSTEPS`), whose stick
+    law switches within a sample. A fixed schedule, independent of the parameters."""
+    return substeps if substeps == SUBSTEPS else 1
 
 
 def _ros2_numpy(f, jac, y, step, n_out, substeps, gamma):
@@ -90,7 +108,8 @@ def _ros2_numpy(f, jac, y, step, n_out, substeps, gamma):
             t = (k - 1) * step + j * h
             f0 = f(t, y)
             ft = (f(t + 0.5 * h, y) - f0) / (0.5 * h)
-            W = eye - gamma * h * jac(t, y)
+            if j % jacobian_every(substeps) == 0:
+                W = eye - gamma * h * jac(t, y, f0)
             k1 = np.linalg.solve(W, f0 + gamma * h * ft)
             k2 = np.linalg.solve(W, f(t + h, y + h * k1) - 2.0 * k1 - gamma * h * ft)
             y = y + h * (1.5 * k1 + 0.5 * k2)
@@ -103,7 +122,7 @@ def _ros2_numpy(f, jac, y, step, n_out, substeps, gamma):
 _COMPILED_LOOP = []
 
 
-def _ros2_compiled():
+def _ros2_compiled():  # pragma: no cover - kept for comparison (benchmarks); the replays use the generated loop
     """The same loop compiled with numba, calling the compiled right-hand side and Jacobian."""
     if _COMPILED_LOOP:
         return _COMPILED_LOOP[0]
@@ -187,7 +206,10 @@ def replay_on_grid(test, tire, *, engine: str = "auto", substeps: int | None = N
     n_out = len(prepared.steer_rad)
     y0 = system.initial_state(prepared.initial_speed_mps)
     if name == "numba":
-        Y, good = _ros2_compiled()(f._rhs, f.arrays[0], y0, step, n_out, substeps, GAMMA, JAC_STEP)
+        # the loop compiled into the right-hand side's generated module (on-disk cached with it)
+        Y = np.zeros((y0.size, n_out))
+        good = f.loops["ros2_grid"](y0, f.arrays[0], step, n_out, substeps, jacobian_every(substeps), GAMMA, JAC_STEP,
+                                    Y)
     else:
         Y, good = _ros2_numpy(f, jac, y0, step, n_out, substeps, GAMMA)
     ok, message = good == n_out, "fixed grid: integrated to the end"
@@ -198,3 +220,57 @@ def replay_on_grid(test, tire, *, engine: str = "auto", substeps: int | None = N
     attrs = run_attrs(prepared, test.vehicle, tire, None, "ros2-grid", step / substeps, 0.0)
     attrs["engine"] = name
     return finish_result(system, prepared, t_out, Y, {}, ok, message, attrs, contributions=False)
+
+
+def replay_many_on_grid(test, tires, *, engine: str = "auto", substeps: int | None = None) -> list:
+    """:func:`replay_on_grid` of ``test`` for each tire of ``tires`` (e.g. the parameter copies of a
+    forward-difference sensitivity), on the compiled engine in one call across the cores when the
+    tires differ only in their numbers (one generated module, one parameter buffer per tire:
+    :func:`vehsim.vehicle.ode_compiled.ros2_grid_batch`). Each result is bit-identical to that
+    tire's own :func:`replay_on_grid` (same grid, same operations), so the sensitivities keep its
+    noise; otherwise (numpy, or tires of different structure) the replays run one by one."""
+    from ..vehicle.compiled import _pack  # lazy: the vehicle engines load only when a replay runs
+    from ..vehicle.simulate import finish_result, run_attrs  # lazy: the vehicle engines load only when a replay runs
+    tires = list(tires)
+    if len(tires) < 2 or engine == "numpy":
+        return [replay_on_grid(test, tire, engine=engine, substeps=substeps) for tire in tires]
+    first = _system(test, tires[0], engine)
+    system0, prepared0, f0, _, name = first
+    if name != "numba":
+        return [replay_on_grid(test, tire, engine=engine, substeps=substeps) for tire in tires]
+    setups, buffers = [first], [f0.arrays[0]]
+    for tire in tires[1:]:
+        setup = _system_parts(test, tire)
+        reason, packed = _pack(setup[0])
+        if reason or packed[0] != f0.source or packed[2][0].size != f0.arrays[0].size:
+            return [replay_on_grid(test, tire, engine=engine, substeps=substeps) for tire in tires]
+        setups.append(setup + (f0, None, name))
+        buffers.append(packed[2][0])
+    substeps = grid_substeps(test) if substeps is None else int(substeps)
+    step = float(prepared0.step_s)
+    n_out = len(prepared0.steer_rad)
+    Y0 = np.ascontiguousarray(np.stack([s[0].initial_state(s[1].initial_speed_mps) for s in setups]))
+    Y = np.zeros((len(tires), Y0.shape[1], n_out))
+    good = np.zeros(len(tires), np.int64)
+    f0.loops["ros2_grid_batch"](Y0, np.ascontiguousarray(np.stack(buffers)), step, n_out, substeps,
+                                jacobian_every(substeps), GAMMA, JAC_STEP, Y, good)
+    results = []
+    for (system, prepared, *_), tire, Yc, g in zip(setups, tires, Y, good):
+        g = int(g)
+        ok, message = g == n_out, "fixed grid: integrated to the end"
+        if not ok:
+            message = f"fixed grid: non-finite state at t = {g * step:.4g} s"
+        attrs = run_attrs(prepared, test.vehicle, tire, None, "ros2-grid", step / substeps, 0.0)
+        attrs["engine"] = name
+        results.append(finish_result(system, prepared, np.arange(g) * step, Yc[:, :g], {}, ok, message, attrs,
+                                     contributions=False))
+    return results
+
+
+def _system_parts(test, tire):
+    """``(system, prepared)`` of ``test`` with ``tire`` (numpy objects only, no compile)."""
+    from ..vehicle.road import resolve_road  # lazy: the vehicle engines load only when a replay runs
+    from ..vehicle.two_track import TwoTrackSystem  # lazy: the vehicle engines load only when a replay runs
+    resolved = resolve_road(None, tire)
+    prepared = test.maneuver.prepare(test.vehicle, resolved)
+    return TwoTrackSystem(test.vehicle, resolved, prepared), prepared

@@ -152,6 +152,10 @@ class VehicleFitProblem:
         else:
             result = replay(test, self.model(test.condition, values), engine=self.engine, rtol=self.rtol)
         self.replay_seconds += time.perf_counter() - start
+        return self._store(i, key, values, result)
+
+    def _store(self, i, key, values, result):
+        test = self.tests[i]
         self.replays += 1
         self.engines.add(result.attrs.get("engine"))
         if not result.success:
@@ -162,6 +166,30 @@ class VehicleFitProblem:
             self._cache.clear()
         self._cache[key] = out
         return out
+
+    def prefetch(self, values_list, runs=None):
+        """Replay every run (or ``runs``) for each parameter set of ``values_list`` (the columns of a
+        forward-difference Jacobian) in one compiled call per run across the cores
+        (:func:`vehsim.analysis.replay_grid.replay_many_on_grid`, each replay identical to its own
+        :meth:`predict_run`); :meth:`predict_run` then finds them cached."""
+        if self.integrator != "grid" or len(values_list) < 2:
+            return
+        from .replay_grid import replay_many_on_grid  # lazy: the grid integrator (and numba) only for a fit that replays
+        for i in (range(len(self.tests)) if runs is None else runs):
+            todo = {}
+            for values in values_list:
+                key = (i, tuple(sorted((k, float(v)) for k, v in (values or {}).items())))
+                if key not in self._cache:
+                    todo.setdefault(key, values)
+            if len(todo) < 2:
+                continue
+            test = self.tests[i]
+            start = time.perf_counter()
+            results = replay_many_on_grid(test, [self.model(test.condition, v) for v in todo.values()],
+                                          engine=self.engine)
+            self.replay_seconds += time.perf_counter() - start
+            for (key, values), result in zip(todo.items(), results):
+                self._store(i, key, values, result)
 
     def predict(self, values=None) -> np.ndarray:
         return np.concatenate([self.predict_run(i, values) for i in range(len(self.tests))])
@@ -198,9 +226,10 @@ def screen_parameters(problem: VehicleFitProblem, names, values, *, keep=(), min
     base = problem.predict(values)
     lo, hi = problem.bounds(names)
     J = np.empty((problem.n, len(names)))
+    steps = [0.2 if (values[k] - lo[j]) / (hi[j] - lo[j]) <= 0.8 else -0.2 for j, k in enumerate(names)]
+    problem.prefetch([values | {k: values[k] + steps[j] * (hi[j] - lo[j])} for j, k in enumerate(names)])
     for j, k in enumerate(names):
-        u = (values[k] - lo[j]) / (hi[j] - lo[j])
-        step = 0.2 if u <= 0.8 else -0.2
+        step = steps[j]
         J[:, j] = (problem.predict(values | {k: values[k] + step * (hi[j] - lo[j])}) - base) / step
     held = {}
     strength = np.sum(J**2, axis=0) * 0.2**2
@@ -225,14 +254,21 @@ def screen_parameters(problem: VehicleFitProblem, names, values, *, keep=(), min
     return [names[j] for j in sorted(kept)], held
 
 
-def forward_jacobian(fun, u, r, columns=None):
-    """``d fun / d u`` by forward differences of :data:`DIFF_STEP` (backwards at the upper bound)."""
+def forward_jacobian(fun, u, r, columns=None, prefetch=None):
+    """``d fun / d u`` by forward differences of :data:`DIFF_STEP` (backwards at the upper bound);
+    ``prefetch(points)``, if given, is called first with every column's point (to replay them in one
+    call, :meth:`VehicleFitProblem.prefetch`)."""
     columns = range(u.size) if columns is None else columns
     J = np.zeros((r.size, u.size))
+    points = []
     for j in columns:
         h = DIFF_STEP if u[j] + DIFF_STEP <= 1.0 else -DIFF_STEP
         up = u.copy()
         up[j] = u[j] + h
+        points.append((j, up))
+    if prefetch is not None:
+        prefetch([up for _, up in points])
+    for j, up in points:
         J[:, j] = (fun(up) - r) / (up[j] - u[j])
     return J
 
@@ -319,7 +355,7 @@ def solve_vehicle(problem: VehicleFitProblem, names, start: dict, *, extra_start
         return problem.y - problem.predict(values_of(u))
 
     def jac(u, r):
-        return forward_jacobian(fun, u, r)
+        return forward_jacobian(fun, u, r, prefetch=lambda points: problem.prefetch([values_of(p) for p in points]))
 
     best = None
     for s in [values0, *extra_starts]:
@@ -399,7 +435,7 @@ def refit_chord(problem: VehicleFitProblem, names, values: dict, sensitivity, ru
         if first[0]:              # the chord: the full fit's Jacobian, exact for these rows at its optimum
             first[0] = False
             return -A
-        return forward_jacobian(fun, u, r, seen)
+        return forward_jacobian(fun, u, r, seen, prefetch=lambda points: problem.prefetch([at(p) for p in points], used))
 
     res = levenberg_marquardt(fun, jac, u, tol=tol, max_iterations=max_iterations, free=seen)
     u, iterations, converged = res.x, res.nit, bool(res.success)

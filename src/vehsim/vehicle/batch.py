@@ -61,7 +61,7 @@ import time
 import numpy as np
 from scipy.sparse import csr_matrix, identity, kron
 
-from .integrate import RightHandSide, integrate
+from .integrate import LOOP_METHODS, RightHandSide, integrate
 from .params import VehicleParams
 from .road import resolve_road
 from .simulate import SimulationResult, _resolve_tire, finish_result, run_attrs, solver_settings
@@ -296,9 +296,121 @@ def _check_batch_rhs(rhs: _BatchRhs, systems, Y0, times):
                                  "with simulate")
 
 
+def _compiled_cars(systems, prefix="bdf"):
+    """``(<prefix>_batch, P)`` when every car's system compiles to one generated module (the cars differ
+    only in numbers: one source, one buffer per car, ``P`` of shape (n_cars, size)), else None."""
+    from . import compiled as engine  # lazy: numba only when the compiled batch runs
+
+    if not engine.ctire.numba_available():
+        return None
+    reason, first = engine._pack(systems[0])
+    if reason:
+        return None
+    source, bindings, (buffer,) = first
+    if "EVENTS_UNSUPPORTED" in source:
+        return None
+    # the cars share road and tires: their buffers differ in the leading vehicle/steer/torque records
+    # only (compiled._input_values); every _CHECK_CARS-th car and the last are packed in full to check
+    kernels, head = engine._input_values(systems[0])
+    tail = buffer[head.size:]
+    buffers = [buffer]
+    last = len(systems) - 1
+    for i, system in enumerate(systems[1:], 1):
+        own = engine._input_values(system)
+        if own is None or own[1].size != head.size or any(a is not b for a, b in zip(own[0][:2], kernels[:2])) \
+                or own[0][2] != kernels[2]:
+            return None
+        car = np.concatenate((own[1], tail))
+        if i % _CHECK_CARS == 0 or i == last:
+            reason, packed = engine._pack(system)
+            if reason or packed[0] != source or packed[1].keys() != bindings.keys() or \
+                    any(packed[1][k] is not v for k, v in bindings.items()) or not np.array_equal(packed[2][0], car):
+                return None
+        buffers.append(car)
+    try:
+        jac = engine._compile(source, bindings)[1]
+    except engine.CompileError:
+        return None
+    return jac.loops[f"{prefix}_batch"], np.ascontiguousarray(np.stack(buffers)), getattr(jac, "samples", None)
+
+
+class _CarSamples:
+    """``derivatives_at`` of one car of a compiled batch (its parameter row in the shared module), as
+    :meth:`vehsim.vehicle.compiled.CompiledRhs.derivatives_at`: the body signals of
+    :func:`~vehsim.vehicle.simulate.finish_result` from the compiled right-hand side."""
+
+    def __init__(self, samples, P):
+        self.samples, self.P = samples, P
+
+    def derivatives_at(self, t, Y):
+        ys = np.ascontiguousarray(np.asarray(Y, np.float64).T)
+        out = np.empty_like(ys)
+        ok = self.samples(np.ascontiguousarray(t, np.float64), ys, self.P, out)
+        return out.T, bool(ok)
+
+
+def _run_compiled_batch(loop, P, prepared, systems, events, rtol, atol, dt_out):
+    """Every car with its own step control in one compiled call across the cores
+    (:func:`vehsim.vehicle.ode_compiled.bdf_batch`): per car ``(t, Y, event times, success,
+    message, nfev)``, exactly what :func:`~vehsim.vehicle.simulate` gives that car alone."""
+    from .integrate import loop_result
+
+    n = len(prepared)
+    t_end = np.array([float(p.duration_s) for p in prepared])
+    grid = np.arange(0.0, t_end.max() + 0.5 * dt_out, dt_out)
+    Y0 = np.ascontiguousarray(np.stack([s.initial_state(p.initial_speed_mps) for s, p in zip(systems, prepared)]))
+    ns = Y0.shape[1]
+    max_step = np.array([float(getattr(p, "max_step_s", np.inf)) for p in prepared])
+    max_step = np.ascontiguousarray(np.where(np.isfinite(max_step), max_step, t_end))
+    Yout = np.zeros((n, ns, grid.size))
+    Y_event = np.zeros((n, ns))
+    info = np.zeros((n, 8))
+    directions = np.array([float(e.direction) for e in events], np.float64)
+    with np.errstate(all="ignore"):
+        loop(0.0, t_end, Y0, P, grid, float(rtol), float(atol), max_step, directions, Yout, Y_event, info)
+    out = []
+    for i in range(n):
+        keep = grid <= t_end[i]
+        sol = loop_result(info[i], grid[keep], Yout[i][:, keep], Y_event[i], len(events))
+        t, Y = sol.t, sol.y
+        times = {}
+        for e, te, ye in zip(events, sol.t_events, sol.y_events):
+            times[e.name] = np.asarray(te, float)
+            if e.terminal and len(te) and (len(t) == 0 or te[-1] > t[-1]):
+                t = np.append(t, te[-1])
+                Y = np.column_stack((Y, ye[-1]))
+        message = f"{sol.message} (one of {n} cars integrated in one compiled call by simulate_batch)"
+        out.append((t, Y, times, bool(sol.success), message, int(info[i, 2])))
+    return out
+
+
+def _simulate_compiled_batch(maneuvers, tire, vehicle, road, method, rtol, atol, dt_out, contributions):
+    """:func:`simulate_batch` on the compiled loop, or None when the cars do not share one module."""
+    resolved = resolve_road(road, tire)
+    prepared = [m.prepare(vehicle, resolved) for m in maneuvers]
+    BatchManeuver(prepared)                 # the same contract (and errors) as the numpy batch
+    systems = [TwoTrackSystem(vehicle, resolved, p) for p in prepared]
+    found = _compiled_cars(systems, LOOP_METHODS[method])
+    if found is None:
+        return None
+    loop, P, samples = found
+    events = tuple(prepared[0].events())
+    start = time.perf_counter()
+    runs = _run_compiled_batch(loop, P, prepared, systems, events, rtol, atol, dt_out)
+    wall = time.perf_counter() - start
+    results = []
+    for i, (t, Y, times, success, message, nfev) in enumerate(runs):
+        attrs = run_attrs(prepared[i], vehicle, tire, road, method, rtol, atol)
+        attrs["engine"] = "numba"
+        results.append(finish_result(systems[i], prepared[i], t, Y, times, success, message, attrs, contributions,
+                                     nfev=nfev, wall_time_s=wall / len(prepared),
+                                     rhs=None if samples is None else _CarSamples(samples, P[i])))
+    return results
+
+
 def simulate_batch(maneuvers, tire=None, vehicle: VehicleParams | None = None, road=None, method: str | None = None,
                    rtol: float | None = None, atol: float | None = None, *, output_step_s: float | None = None,
-                   contributions: bool = True) -> list[SimulationResult]:
+                   contributions: bool = True, engine: str = "auto") -> list[SimulationResult]:
     """Run many variants of one manoeuvre as one ODE system; one result per manoeuvre.
 
     Each result is what :func:`~vehsim.vehicle.simulate` returns for that manoeuvre alone (same
@@ -362,8 +474,22 @@ def simulate_batch(maneuvers, tire=None, vehicle: VehicleParams | None = None, r
     if method == "odeint":
         raise BatchError("simulate_batch integrates with solve_ivp (per-car stops are events): method='odeint' is "
                          "not available here; use 'BDF', 'Radau' or 'LSODA'")
+    if engine not in ("auto", "numpy", "numba"):
+        raise ValueError(f"engine must be one of auto, numpy, numba, got {engine!r}")
     given_rtol, given_atol = rtol, atol
     method, rtol, atol, dt_out = solver_settings(first, method, rtol, atol, output_step_s)
+    if method in LOOP_METHODS and engine != "numpy":
+        compiled = _simulate_compiled_batch(maneuvers, tire, vehicle, road, method, rtol, atol, dt_out, contributions)
+        if compiled is not None:
+            return compiled
+        if engine == "numba":
+            raise BatchError("simulate_batch(engine='numba'): these cars do not compile to one module (different "
+                             "structure, an event without a compiled form, or different step bounds); use "
+                             "engine='auto'")
+    if method in LOOP_METHODS:      # the numpy batch: one stacked system under scipy's BDF
+        method = BATCH_DEFAULT_METHOD
+        rtol = BATCH_DEFAULT_RTOL if given_rtol is None else given_rtol
+        atol = BATCH_DEFAULT_ATOL if given_atol is None else given_atol
     if method == "odeint":      # the manoeuvre's default for single runs: the batch keeps BDF
         method = BATCH_DEFAULT_METHOD
         # and its own tolerances (measured: BATCH_DEFAULT_RTOL's comment), unless the user set them

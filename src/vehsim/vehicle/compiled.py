@@ -54,6 +54,7 @@ from ..maneuvers.base import Maneuver
 from . import laws as vehicle_laws
 from .road import BlendedRoad, ResolvedRoad, resolve_road
 from .integrate import RightHandSide, fd_jacobian  # noqa: F401 - fd_jacobian: public here too
+from .ode_compiled import loop_source
 from .params import VehicleParams
 from .two_track import BODY_STATES, TwoTrackSystem, VehicleRecord
 
@@ -80,6 +81,7 @@ _TEMPLATE = """\
 # No formula of its own: every quantity is a law of vehsim.vehicle.laws (the numpy path calls the same
 # ones on arrays), a manoeuvre's or road's kernel, or a tire effect's kernel; offsets come from StateLayout.
 import numpy as np
+from numba import prange
 from vehsim.tires.kinematics import point_kinematics
 from vehsim.vehicle.laws import (body_law, contact_shear_law, fd_quotient_law, fd_step_law, load_filter_law,
                                  road_force_law, slip_lag_law, slip_law, surface_blend_law, tire_speed_law,
@@ -162,6 +164,15 @@ def jac(t, y, f0, P, J):
             J[k, j] = fd_quotient_law(fp[k], f0[k], h)
         yp[j] = y[j]
     return ok
+
+
+def events(t, y, P, g):
+{events_body}
+    return True
+
+
+# -- the integration loop (vehsim.vehicle.ode_compiled, verbatim) --
+{loop_source}
 """
 
 
@@ -314,7 +325,8 @@ def _load(path: Path, name: str, bindings: dict):
 
 
 def _compile(source: str, bindings: dict):
-    """``(rhs, jac)`` njit functions of a generated source (in-process and on-disk cached).
+    """``(rhs, jac)`` njit functions of a generated source (in-process and on-disk cached);
+    ``jac.loops`` the integration loops of :mod:`.ode_compiled` (``bdf_solve``, ``bdf_batch``, ...).
 
     Raises
     ------
@@ -350,15 +362,15 @@ def _compile(source: str, bindings: dict):
     name = f"vehsim_rhs_{key}"
     try:
         try:
-            rhs, jac = _jit(numba, _load(path, name, bindings), cache=True)
+            compiled = _jit(numba, _load(path, name, bindings), cache=True)
         except numba.core.errors.NumbaError:
             raise
         except Exception:  # noqa: BLE001 - an unloadable cache entry: compile again, from a fresh module
-            rhs, jac = _jit(numba, _load(path, name, bindings), cache=False)
+            compiled = _jit(numba, _load(path, name, bindings), cache=False)
     except numba.core.errors.NumbaError as exc:
         raise CompileError(f"numba cannot compile it: {_numba_reason(exc)}") from exc
-    _COMPILED[key] = (rhs, jac)
-    return rhs, jac
+    _COMPILED[key] = compiled
+    return compiled
 
 
 _NUMBA_FRAMES = ("Failed in", "During:", "File ", "<source elided>", "raised from", "No implementation", "There are",
@@ -392,6 +404,18 @@ def _jit(numba, module, cache):
     samples = jit(module.rhs_samples)      # the derivatives at the output samples (simulate's signals)
     samples.compile(types.boolean(vector, types.float64[:, ::1], vector, types.float64[:, ::1]))
     jac.samples = samples
+    # the loop (compiled on first use, from numba's cache when there): its callees are dispatchers
+    module.jac_jit = jac
+    module.events_jit = jit(module.events)
+    for name in ("_lu_factor", "_lu_solve", "_dense", "_rms", "_bdf_R", "_bdf_change_D", "_bdf_dense"):
+        setattr(module, name, jit(getattr(module, name)))
+    module.rodas_solve = jit(module.rodas_solve)
+    module.bdf_solve = jit(module.bdf_solve)
+    module.ros2_grid = jit(module.ros2_grid)
+    parallel = numba.njit(cache=cache, error_model="numpy", parallel=True)
+    jac.loops = {"rodas_solve": module.rodas_solve, "rodas_batch": parallel(module.rodas_batch),
+                 "bdf_solve": module.bdf_solve, "bdf_batch": parallel(module.bdf_batch),
+                 "ros2_grid": module.ros2_grid, "ros2_grid_batch": parallel(module.ros2_grid_batch)}
     return rhs, jac
 
 
@@ -501,13 +525,44 @@ def _pack(system: TwoTrackSystem):
                        f"y[{controller} + i], Q)")
     else:
         torque_call = "        drive, brake = TORQUE(t, i, state, Q)"
-    source = _TEMPLATE.format(tire_source=tire_src, relaxation=bool(layout.relaxation),
+    events_body = _events_body(system)
+    source = _TEMPLATE.format(tire_source=tire_src, loop_source=loop_source(), events_body=events_body, relaxation=bool(layout.relaxation),
                               load_transfer=bool(layout.load_transfer), vehicle=vehicle, steer=steer_expr,
                               torque=torque_expr, steer_call=steer_call, torque_call=torque_call, tire_call=tire_call,
                               omega=layout.omega_start, lag=layout.relaxation_start, load=layout.load_start,
                               **{name: layout.index(name) for name in BODY_STATES})
     bindings = dict(bindings, **packer.bindings, STEER=steer, TORQUE=torque, BodyState=BodyState)
     return None, (source, bindings, (packer.buffer(),))
+
+
+def _input_values(system):
+    """``(kernels, values)``: the manoeuvre's input kernels and the flat values of the records that
+    :func:`_pack` lays out first (vehicle, steer, torque), or None if the manoeuvre does not compile.
+    Cars of a batch that share the road and tires differ only in these (``vehsim.vehicle.batch``)."""
+    inputs = _maneuver_kernels(system.maneuver)
+    if isinstance(inputs, str):
+        return None
+    steer, steer_record, torque, torque_record, steer_controlled = inputs
+    packer = ctire.RecordPacker()
+    for record in (system.record(1), steer_record, torque_record):
+        packer.expression(record)
+    return (steer, torque, steer_controlled), packer.buffer()
+
+
+def _events_body(system) -> str:
+    """The body of the generated ``events(t, y, P, g)``: each manoeuvre event's value into ``g``, or
+    a body that says (in ``EVENTS_UNSUPPORTED``) which event has no compiled form. Compiled: the
+    standstill event (``vx - stop_speed``, :class:`~vehsim.maneuvers.base.Standstill`)."""
+    from ..maneuvers.base import Standstill  # lazy: vehsim.maneuvers loads vehsim.vehicle
+    lines = []
+    vx = system.layout.index("vx")
+    for k, event in enumerate(system.maneuver.events()):
+        function = event.function
+        if type(function) is Standstill and event.terminal:
+            lines.append(f"    g[{k}] = y[{vx}] - {float(function.stop_speed_mps)!r}")
+        else:
+            return f"    # EVENTS_UNSUPPORTED: {event.name} ({type(function).__name__})\n    g[0] = 0.0"
+    return "\n".join(lines) or "    pass"
 
 
 def _road_blend(road: ResolvedRoad):
@@ -536,7 +591,10 @@ class CompiledRhs(RightHandSide):
         self.system = system
         self.arrays = arrays
         self.n = system.layout.size
+        self.source = source
         self._rhs, self._jac = _compile(source, bindings)
+        self.loops = self._jac.loops
+        self.events_supported = "EVENTS_UNSUPPORTED" not in source
 
     def evaluate(self, t, y):
         if y.ndim == 2:
@@ -554,6 +612,15 @@ class CompiledRhs(RightHandSide):
         out = np.empty_like(ys)
         ok = self._jac.samples(np.ascontiguousarray(t, np.float64), ys, *self.arrays, out)
         return out.T, bool(ok)
+
+    def own_loop(self, events, method="rodas"):
+        """``(rodas_solve, P)`` (or ``bdf_solve``): the compiled loop of this right-hand side and its parameter buffer
+        (:func:`vehsim.vehicle.integrate.integrate`, ``method="rodas4"``); ValueError if the
+        manoeuvre has an event without a compiled form."""
+        if not self.events_supported:
+            raise ValueError("method='rodas4' on the compiled engine: the manoeuvre has an event without a compiled "
+                             "form (compiled: standstill); use engine='numpy' or a scipy method")
+        return self.loops[f"{method}_solve"], self.arrays[0]
 
     def jacobian(self, t, y):
         y = np.ascontiguousarray(y, np.float64)

@@ -1,6 +1,11 @@
 r"""The integration step of :func:`~vehsim.vehicle.simulate`, the same for both engines.
 
-``method`` is one of scipy's ``solve_ivp`` methods or ``"odeint"``:
+``method`` is one of the engines' own loop methods, one of scipy's ``solve_ivp`` methods or ``"odeint"``:
+
+* ``"bdf"`` (:data:`DEFAULT_METHOD`) and ``"rodas4"``: :mod:`vehsim.vehicle.ode_compiled`, the
+  integration loop compiled into the generated module of the compiled right-hand side (no Python
+  per step or evaluation), or run as Python around the numpy right-hand side (the same source);
+  output samples on the method's dense output, terminal events located on it;
 
 * ``solve_ivp`` methods run as scipy documents them. BDF and Radau are called with
   ``vectorized=True`` and form their Jacobian with scipy's own adaptive finite differences
@@ -29,10 +34,14 @@ from scipy.optimize import OptimizeResult
 
 from .laws import fd_quotient_law, fd_step_law
 
-__all__ = ["METHODS", "JAC_METHODS", "VECTORIZED_METHODS", "integrate", "RightHandSide", "fd_jacobian"]
+__all__ = ["METHODS", "DEFAULT_METHOD", "JAC_METHODS", "VECTORIZED_METHODS", "integrate", "RightHandSide", "fd_jacobian"]
 
 #: Accepted ``method`` values.
-METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA", "odeint")
+METHODS = ("rodas4", "bdf", "RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA", "odeint")
+#: Methods of the engine's own loop (:mod:`vehsim.vehicle.ode_compiled`) -> its function prefix.
+LOOP_METHODS = {"rodas4": "rodas", "bdf": "bdf"}
+#: The method :func:`~vehsim.vehicle.simulate` uses unless told otherwise (both engines).
+DEFAULT_METHOD = "bdf"
 #: Methods given the right-hand side's ``jac``.
 JAC_METHODS = ("LSODA", "odeint")
 #: Methods that build their Jacobian from vectorised calls (scipy's ``num_jac``).
@@ -81,6 +90,26 @@ class RightHandSide:
         raise NotImplementedError
 
     jacobian = None
+
+    def own_loop(self, events, method="rodas"):
+        """``(rodas_solve, P)``: :func:`vehsim.vehicle.ode_compiled.rodas_solve` run as Python on this
+        right-hand side and its Jacobian (the numpy engine; the compiled one overrides this), the
+        events ``events`` (callables ``e(t, y)``) as its ``events_jit``."""
+        from .ode_compiled import python_loop  # lazy: only for method="rodas4"
+
+        def rhs(t, y, P, dy):
+            dy[:] = self(t, y)
+            return self.problem is None
+
+        def jac(t, y, f0, P, J):
+            J[:] = self.jac(t, y)
+            return self.problem is None
+
+        def values(t, y, P, g):
+            for k, event in enumerate(events):
+                g[k] = event(t, y)
+            return True
+        return python_loop(rhs, jac, values)[f"{method}_solve"], np.zeros(0)
 
     def _record(self, t, y, text, rows=None):
         if self.problem is None:
@@ -140,6 +169,8 @@ def integrate(rhs, t_span, y0, method, t_eval, events=None, rtol=1e-3, atol=1e-6
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    if method in LOOP_METHODS:
+        return _rodas(rhs, t_span, y0, t_eval, events or (), rtol, atol, max_step, LOOP_METHODS[method])
     if method == "odeint":
         if events:
             raise ValueError("method='odeint' cannot locate the manoeuvre's events (e.g. standstill); use "
@@ -174,3 +205,46 @@ def _odeint(rhs, t_span, y0, t_eval, rtol, atol, max_step=np.inf):
                               message="The solver successfully reached the end of the integration interval.")
     rhs.problem, rhs.nfev = None, 0
     return None
+
+
+def _rodas(rhs, t_span, y0, t_eval, events, rtol, atol, max_step, prefix="rodas"):
+    """RODAS4 (:mod:`vehsim.vehicle.ode_compiled`) in the right-hand side's own loop, the result
+    shaped as ``solve_ivp``'s (terminal events only, as the manoeuvres have)."""
+    if any(not getattr(e, "terminal", False) for e in events):
+        raise ValueError("method='rodas4' locates terminal events only; use a solve_ivp method for this manoeuvre")
+    if t_eval is None:
+        raise ValueError(f"method={prefix!r}: give the output times t_eval (the loop samples its dense output there)")
+    solve, P = rhs.own_loop(events, prefix)
+    t_eval = np.ascontiguousarray(t_eval, np.float64)
+    y0 = np.ascontiguousarray(y0, np.float64)
+    n = y0.size
+    Y = np.zeros((n, t_eval.size))
+    y_event = np.zeros(n)
+    info = np.zeros(8)
+    directions = np.array([float(getattr(e, "direction", 0.0)) for e in events], np.float64)
+    with np.errstate(all="ignore"):
+        solve(float(t_span[0]), float(t_span[1]), y0, P, t_eval, float(rtol), float(atol),
+              float(max_step) if np.isfinite(max_step) else float(t_span[1] - t_span[0]), directions, Y, y_event, info)
+    return loop_result(info, t_eval, Y, y_event, len(events), rhs)
+
+
+def loop_result(info, t_eval, Y, y_event, n_events, rhs=None):
+    """``solve_ivp``-shaped result of one :func:`~vehsim.vehicle.ode_compiled.rodas_solve` run."""
+    status, count, event = int(info[0]), int(info[1]), int(info[7])
+    t_events = [np.zeros(0) for _ in range(n_events)]
+    y_events = [np.zeros((0, Y.shape[0])) for _ in range(n_events)]
+    if status == 1:
+        t_events[event] = np.array([info[6]])
+        y_events[event] = y_event[None, :].copy()
+        message = "A termination event occurred."
+    elif status == 0:
+        message = "The solver successfully reached the end of the integration interval."
+    else:
+        message = f"Required step size is less than spacing between numbers (at t = {info[6]:.6g} s)."
+    if rhs is not None:
+        rhs.nfev = int(info[2])
+        rhs.njev = int(info[3])
+    return OptimizeResult(t=t_eval[:count].copy(), y=Y[:, :count].copy(), sol=None, t_events=t_events,
+                          y_events=y_events, nfev=int(info[2]), njev=int(info[3]), nlu=int(info[4] + info[5]),
+                          status=status if status >= 0 else -1, success=status >= 0, message=message,
+                          steps=int(info[4]), rejected=int(info[5]))

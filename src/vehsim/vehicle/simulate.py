@@ -14,7 +14,7 @@ from ..tires.kinematics import kinematics_unchecked
 from .params import WHEELS, VehicleParams
 from .road import resolve_road, road_from_attrs, tire_from_spec, tire_spec
 from .compiled import select_engine
-from .integrate import METHODS, RightHandSide, integrate
+from .integrate import DEFAULT_METHOD, LOOP_METHODS, METHODS, RightHandSide, integrate
 from .laws import sideslip_law, surface_blend_law
 from .two_track import State, TwoTrackSystem
 
@@ -117,7 +117,7 @@ class SimulationResult:
 
 def solver_settings(maneuver, method, rtol, atol, output_step_s):
     """``(method, rtol, atol, output step)``: the given values or the manoeuvre's defaults, checked."""
-    method = method or maneuver.default_method
+    method = method or DEFAULT_METHOD
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     rtol = maneuver.default_rtol if rtol is None else float(rtol)
@@ -207,8 +207,9 @@ def simulate(maneuver, tire=None, vehicle: VehicleParams | None = None, road=Non
     road : UniformRoad, SnowPatchRoad, SplitMuRoad, optional
         Surfaces per wheel and along the road (:mod:`vehsim.vehicle.road`).
     method, rtol, atol : optional
-        Integration settings; default per manoeuvre (``maneuver.default_method``). ``method`` is a
-        ``solve_ivp`` method or ``"odeint"`` (LSODA run by :func:`scipy.integrate.odeint`, the
+        Integration settings; default ``"bdf"``, the engines' own loop (issue 19,
+        :mod:`vehsim.vehicle.ode_compiled`), and the manoeuvre's tolerances. ``method`` is that,
+        ``"rodas4"``, a ``solve_ivp`` method or ``"odeint"`` (LSODA run by :func:`scipy.integrate.odeint`, the
         integration loop in Fortran; no events), see :mod:`vehsim.vehicle.integrate`. Every method
         steps at most ``maneuver.max_step_s`` (the input's time scale; docs/vehicle.md, "Accuracy
         of the defaults").
@@ -250,6 +251,8 @@ def simulate(maneuver, tire=None, vehicle: VehicleParams | None = None, road=Non
     events = [_EventAdapter(e, system.layout) for e in manoeuvre_events]
     engine_start = clock()
     compiled, engine_note = select_engine(engine, system)
+    if method in LOOP_METHODS and compiled is not None and not compiled.events_supported:
+        method = prepared.default_method     # an event without a compiled form: scipy's loop around the compiled RHS
     # the engine picks the right-hand side only: same method, tolerances and Jacobian rule either way
     rhs = RightHandSide(lambda t, y: (system.evaluate(t, y), None)) if compiled is None else compiled
     start = clock()

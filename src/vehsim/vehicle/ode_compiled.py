@@ -1,0 +1,935 @@
+r"""The integration loop of the compiled engine: RODAS4 with step control, dense output and events.
+
+Method
+------
+RODAS4 (Hairer & Wanner, *Solving Ordinary Differential Equations II*, 2nd ed., 1996, Sec. IV.7,
+Table 7.2 and the code ``rodas.f``): a 6-stage Rosenbrock method of order 4 with an embedded
+order-3 solution, L-stable and stiffly accurate, with a continuous (order-3) extension. Per step,
+with ``J = df/dy`` and ``f_t = df/dt`` at ``(t, y)`` and ``E = I / (gamma h) - J``::
+
+    E k_i = f(t + c_i h, y + sum_j a_ij k_j) + sum_j (C_ij / h) k_j + d_i h f_t,   i = 1..6
+    y(t + h) = y + sum_j a_6j k_j + k_6,   error estimate k_6,
+    y(t + theta h) = (1 - theta) y + theta (y(t + h) + (1 - theta) (q_1 + theta q_2)),  q = H k.
+
+Step control as ``rodas.f``: the RMS of ``k_6 / (atol + rtol max(|y|, |y_new|))``, new step
+``h / max(1/6, min(5, err^(1/4) / 0.9))`` with Gustafsson's predictive controller after an accepted
+step, never above ``max_step`` (the manoeuvre's input time scale). ``J`` is the forward difference
+of the generated module's ``jac`` (the engines' rule, :func:`~vehsim.vehicle.laws.fd_step_law`),
+``f_t`` a forward difference in time over ``sqrt(eps) max(|t|, 1)`` (one evaluation).
+
+Why this method (measured on the 10 s multi sine steer and the slip-controlled stop from 50 km/h,
+``docs/performance.md``): the wheel-spin modes make the model stiff (Jacobian eigenvalues down to
+-350 1/s while rolling, -1.2e4 1/s near standstill), so an explicit method is stability bound:
+Dormand-Prince 5(4) needs ~6,300 evaluations for the sine steer whatever the tolerance and
+730,000 for the stop; RODAS4 takes a few hundred steps on both, has a dense output for the
+output samples and event location, and needs no Newton iteration (no convergence test that flips
+with the last bit of a parameter).
+
+Compilation
+-----------
+The functions here are plain Python over scalars and 1-D/2-D float arrays calling three globals,
+``rhs_jit(t, y, P, dy) -> finite``, ``jac_jit(t, y, f0, P, J) -> finite`` and
+``events_jit(t, y, P, g)``. :func:`loop_source` gives their source text, which
+:mod:`vehsim.vehicle.compiled` writes into the same generated module as the right-hand side, so
+numba's on-disk cache (``cache=True``) stores the loop together with the model it integrates (no
+function passed as an argument). The numpy engine runs the very same functions as Python with
+those globals bound to :class:`~vehsim.vehicle.two_track.TwoTrackSystem` (:func:`python_loop`), so
+both engines take the same steps up to rounding.
+
+Results (``info`` of :func:`rodas_solve`): ``[status, samples written, nfev, njev, steps, rejected,
+t reached, event index or -1]``; status 0 reached the end, 1 stopped at a terminal event (its state
+in ``y_event``), -1 step size underflow (a non-finite derivative that smaller steps do not cure).
+"""
+
+from __future__ import annotations
+
+import inspect
+
+import numpy as np
+
+__all__ = ["rodas_solve", "rodas_batch", "loop_source", "python_loop", "INFO_FIELDS", "GAMMA"]
+
+#: Meaning of the entries of ``info``.
+INFO_FIELDS = ("status", "samples", "nfev", "njev", "steps", "rejected", "t_reached", "event")
+#: RODAS4's gamma.
+GAMMA = 0.25
+
+
+def _lu_factor(A, piv):
+    """In-place LU with partial pivoting of the small dense ``A``; False if singular."""
+    n = A.shape[0]
+    for k in range(n):
+        p = k
+        best = abs(A[k, k])
+        for i in range(k + 1, n):
+            if abs(A[i, k]) > best:
+                best = abs(A[i, k])
+                p = i
+        piv[k] = p
+        if best == 0.0 or not np.isfinite(best):
+            return False
+        if p != k:
+            for j in range(n):
+                tmp = A[k, j]
+                A[k, j] = A[p, j]
+                A[p, j] = tmp
+        inv = 1.0 / A[k, k]
+        for i in range(k + 1, n):
+            A[i, k] *= inv
+            m = A[i, k]
+            if m != 0.0:
+                for j in range(k + 1, n):
+                    A[i, j] -= m * A[k, j]
+    return True
+
+
+def _lu_solve(A, piv, b):
+    """Solve in place with the factors of :func:`_lu_factor`."""
+    n = A.shape[0]
+    for k in range(n):
+        p = piv[k]
+        if p != k:
+            tmp = b[k]
+            b[k] = b[p]
+            b[p] = tmp
+    for i in range(1, n):
+        s = b[i]
+        for j in range(i):
+            s -= A[i, j] * b[j]
+        b[i] = s
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for j in range(i + 1, n):
+            s -= A[i, j] * b[j]
+        b[i] = s / A[i, i]
+
+
+def _dense(y0, y1, q1, q2, theta, out):
+    """RODAS4's continuous extension at ``t + theta h`` into ``out``."""
+    s1 = 1.0 - theta
+    for i in range(y0.shape[0]):
+        out[i] = y0[i] * s1 + theta * (y1[i] + s1 * (q1[i] + theta * q2[i]))
+
+
+def rodas_solve(t0, t1, y0, P, t_out, rtol, atol, max_step, directions, Yout, y_event, info):
+    """Integrate ``rhs_jit`` from ``t0`` to ``t1`` with RODAS4 (module docstring).
+
+    Parameters
+    ----------
+    t0, t1 : float
+        Start and end time [s].
+    y0 : ndarray (n,)
+        Initial state.
+    P : ndarray
+        The right-hand side's parameter buffer.
+    t_out : ndarray (m,)
+        Increasing output times within ``[t0, t1]``; ``Yout[:, k]`` receives the state there.
+    rtol, atol, max_step : float
+    directions : ndarray (n_events,)
+        Direction of each terminal event of ``events_jit`` (-1: falling through zero, +1 rising,
+        0 either); the run stops at the first one found.
+    Yout : ndarray (n, m)
+    y_event : ndarray (n,)
+        The state at the terminal event, if one fired.
+    info : ndarray (8,)
+        Filled as :data:`INFO_FIELDS`.
+    """
+    # RODAS4 (Hairer & Wanner 1996, rodas.f)
+    a21 = 1.544
+    a31 = 0.9466785280815826
+    a32 = 0.2557011698983284
+    a41 = 3.314825187068521
+    a42 = 2.896124015972201
+    a43 = 0.9986419139977817
+    a51 = 1.221224509226641
+    a52 = 6.019134481288629
+    a53 = 12.53708332932087
+    a54 = -0.687886036105895
+    c21 = -5.6688
+    c31 = -2.430093356833875
+    c32 = -0.2063599157091915
+    c41 = -0.1073529058151375
+    c42 = -9.594562251023355
+    c43 = -20.47028614809616
+    c51 = 7.496443313967647
+    c52 = -10.24680431464352
+    c53 = -33.99990352819905
+    c54 = 11.7089089320616
+    c61 = 8.083246795921522
+    c62 = -7.981132988064893
+    c63 = -31.52159432874371
+    c64 = 16.31930543123136
+    c65 = -6.058818238834054
+    cc2 = 0.386
+    cc3 = 0.21
+    cc4 = 0.63
+    d1 = 0.25
+    d2 = -0.1043
+    d3 = 0.1035
+    d4 = -0.0362
+    h11 = 10.12623508344586
+    h12 = -7.487995877610167
+    h13 = -34.80091861555747
+    h14 = -7.992771707568823
+    h15 = 1.025137723295662
+    h21 = -0.6762803392801253
+    h22 = 6.087714651680015
+    h23 = 16.43084320892478
+    h24 = 24.76722511418386
+    h25 = -6.594389125716872
+    gamma = 0.25
+
+    n = y0.shape[0]
+    m = t_out.shape[0]
+    ne = directions.shape[0]
+    y = y0.copy()
+    ynew = np.empty(n)
+    u = np.empty(n)
+    f0 = np.empty(n)
+    fu = np.empty(n)
+    ft = np.empty(n)
+    k1 = np.empty(n)
+    k2 = np.empty(n)
+    k3 = np.empty(n)
+    k4 = np.empty(n)
+    k5 = np.empty(n)
+    k6 = np.empty(n)
+    q1 = np.empty(n)
+    q2 = np.empty(n)
+    J = np.empty((n, n))
+    E = np.empty((n, n))
+    piv = np.zeros(n, np.int64)
+    g0 = np.zeros(ne)
+    g1 = np.zeros(ne)
+    gm = np.zeros(ne)
+    ym = np.empty(n)
+    nfev = 0
+    njev = 0
+    steps = 0
+    rejected = 0
+    status = 0
+    event = -1
+    t = t0
+    # output samples at t0
+    k_out = 0
+    while k_out < m and t_out[k_out] <= t0:
+        for i in range(n):
+            Yout[i, k_out] = y[i]
+        k_out += 1
+    if ne > 0:
+        events_jit(t, y, P, g0)
+    ok = rhs_jit(t, y, P, f0)
+    nfev += 1
+    if not ok:
+        info[0] = -1.0
+        info[1] = k_out
+        info[2] = nfev
+        info[6] = t
+        info[7] = -1.0
+        return
+    # initial step (Hairer & Wanner I, II.4): h = 0.01 |y|/|f| in the error norm, bounded
+    d0 = 0.0
+    df = 0.0
+    for i in range(n):
+        sk = atol + rtol * abs(y[i])
+        d0 += (y[i] / sk) ** 2
+        df += (f0[i] / sk) ** 2
+    d0 = np.sqrt(d0 / n)
+    df = np.sqrt(df / n)
+    h = 1e-6 if (d0 < 1e-5 or df < 1e-5) else 0.01 * d0 / df
+    h = min(h, max_step, t1 - t0)
+    h = max(h, 1e-10)
+    hacc = h
+    erracc = 1e-2
+    first = True
+    reject = False
+    eps_t = 1.4901161193847656e-08           # sqrt(eps)
+    while t < t1:
+        if t + h >= t1 - 1e-12 * max(abs(t1), 1.0):
+            h = t1 - t
+        if h < 1e-14 * max(abs(t), 1.0):
+            status = -1
+            break
+        if not reject or first:
+            # Jacobian and time derivative at (t, y) (kept through rejected steps: Rosenbrock
+            # methods need the exact Jacobian of the step's start for their order; measured:
+            # keeping it over 3 accepted steps doubled the evaluations of the sine steer)
+            okj = jac_jit(t, y, f0, P, J)
+            nfev += n
+            njev += 1
+            dt = eps_t * max(abs(t), 1.0)
+            okt = rhs_jit(t + dt, y, P, ft)
+            nfev += 1
+            for i in range(n):
+                ft[i] = (ft[i] - f0[i]) / dt
+            if not (okj and okt):
+                status = -1
+                break
+            first = False
+        fac = 1.0 / (h * gamma)
+        for i in range(n):
+            for j in range(n):
+                E[i, j] = -J[i, j]
+            E[i, i] += fac
+        good = _lu_factor(E, piv)
+        if good:
+            # stage 1
+            for i in range(n):
+                k1[i] = f0[i] + h * d1 * ft[i]
+            _lu_solve(E, piv, k1)
+            # stage 2
+            for i in range(n):
+                u[i] = y[i] + a21 * k1[i]
+            good = rhs_jit(t + cc2 * h, u, P, fu) and good
+            for i in range(n):
+                k2[i] = fu[i] + h * d2 * ft[i] + c21 * k1[i] / h
+            _lu_solve(E, piv, k2)
+            # stage 3
+            for i in range(n):
+                u[i] = y[i] + a31 * k1[i] + a32 * k2[i]
+            good = rhs_jit(t + cc3 * h, u, P, fu) and good
+            for i in range(n):
+                k3[i] = fu[i] + h * d3 * ft[i] + (c31 * k1[i] + c32 * k2[i]) / h
+            _lu_solve(E, piv, k3)
+            # stage 4
+            for i in range(n):
+                u[i] = y[i] + a41 * k1[i] + a42 * k2[i] + a43 * k3[i]
+            good = rhs_jit(t + cc4 * h, u, P, fu) and good
+            for i in range(n):
+                k4[i] = fu[i] + h * d4 * ft[i] + (c41 * k1[i] + c42 * k2[i] + c43 * k3[i]) / h
+            _lu_solve(E, piv, k4)
+            # stage 5
+            for i in range(n):
+                u[i] = y[i] + a51 * k1[i] + a52 * k2[i] + a53 * k3[i] + a54 * k4[i]
+            good = rhs_jit(t + h, u, P, fu) and good
+            for i in range(n):
+                k5[i] = fu[i] + (c51 * k1[i] + c52 * k2[i] + c53 * k3[i] + c54 * k4[i]) / h
+            _lu_solve(E, piv, k5)
+            # stage 6 (embedded solution u + k5 -> solution + k6)
+            for i in range(n):
+                u[i] += k5[i]
+            good = rhs_jit(t + h, u, P, fu) and good
+            for i in range(n):
+                k6[i] = fu[i] + (c61 * k1[i] + c62 * k2[i] + c63 * k3[i] + c64 * k4[i] + c65 * k5[i]) / h
+            _lu_solve(E, piv, k6)
+            nfev += 5
+        err = 0.0
+        if good:
+            for i in range(n):
+                ynew[i] = u[i] + k6[i]
+                sk = atol + rtol * max(abs(y[i]), abs(ynew[i]))
+                err += (k6[i] / sk) ** 2
+            err = np.sqrt(err / n)
+        if not good or not np.isfinite(err):
+            # a non-finite stage: retry with a much smaller step
+            h *= 0.2
+            reject = True
+            rejected += 1
+            continue
+        fac = max(1.0 / 6.0, min(5.0, err ** 0.25 / 0.9))
+        hnew = h / fac
+        if err > 1.0:
+            reject = True
+            rejected += 1
+            h = hnew
+            continue
+        # accepted: Gustafsson's predictive controller
+        steps += 1
+        if steps > 1:
+            facgus = (hacc / h) * (err * err / erracc) ** 0.25 / 0.9
+            facgus = max(1.0 / 6.0, min(5.0, facgus))
+            fac = max(fac, facgus)
+            hnew = h / fac
+        hacc = h
+        erracc = max(1e-2, err)
+        for i in range(n):
+            q1[i] = h11 * k1[i] + h12 * k2[i] + h13 * k3[i] + h14 * k4[i] + h15 * k5[i]
+            q2[i] = h21 * k1[i] + h22 * k2[i] + h23 * k3[i] + h24 * k4[i] + h25 * k5[i]
+        t_new = t + h
+        # terminal events: a sign change in the event's direction over the step, located on the
+        # dense output by the Illinois method
+        t_stop = t_new
+        if ne > 0:
+            events_jit(t_new, ynew, P, g1)
+            for e in range(ne):
+                up = g0[e] < 0.0 and g1[e] >= 0.0
+                down = g0[e] > 0.0 and g1[e] <= 0.0
+                if (directions[e] > 0.0 and up) or (directions[e] < 0.0 and down) or (directions[e] == 0.0 and (up or down)):
+                    a = 0.0
+                    b = 1.0
+                    ga = g0[e]
+                    gb = g1[e]
+                    side = 0
+                    for it in range(100):
+                        theta = b - gb * (b - a) / (gb - ga)
+                        if not (theta > a and theta < b):
+                            theta = 0.5 * (a + b)
+                        _dense(y, ynew, q1, q2, theta, ym)
+                        events_jit(t + theta * h, ym, P, gm)
+                        gt = gm[e]
+                        if (gt > 0.0) == (ga > 0.0):
+                            a = theta
+                            ga = gt
+                            if side == -1:
+                                gb *= 0.5
+                            side = -1
+                        else:
+                            b = theta
+                            gb = gt
+                            if side == 1:
+                                ga *= 0.5
+                            side = 1
+                        if (b - a) * h <= 8.9e-16 * max(abs(t_new), 1.0) or gt == 0.0:
+                            break
+                    if t + b * h < t_stop:
+                        t_stop = t + b * h
+                        event = e
+        # output samples in (t, t_stop]
+        while k_out < m and t_out[k_out] <= t_stop:
+            theta = (t_out[k_out] - t) / h
+            if theta >= 1.0:
+                for i in range(n):
+                    Yout[i, k_out] = ynew[i]
+            else:
+                _dense(y, ynew, q1, q2, theta, ym)
+                for i in range(n):
+                    Yout[i, k_out] = ym[i]
+            k_out += 1
+        if event >= 0:
+            _dense(y, ynew, q1, q2, (t_stop - t) / h, y_event)
+            t = t_stop
+            status = 1
+            break
+        t = t_new
+        for i in range(n):
+            y[i] = ynew[i]
+        for e in range(ne):
+            g0[e] = g1[e]
+        ok = rhs_jit(t, y, P, f0)
+        nfev += 1
+        if not ok:
+            status = -1
+            break
+        h = min(hnew, max_step)
+        reject = False
+    info[0] = status
+    info[1] = k_out
+    info[2] = nfev
+    info[3] = njev
+    info[4] = steps
+    info[5] = rejected
+    info[6] = t
+    info[7] = event
+
+
+def _rms(x, scale):
+    s = 0.0
+    for i in range(x.shape[0]):
+        s += (x[i] / scale[i]) ** 2
+    return np.sqrt(s / x.shape[0])
+
+
+def _bdf_R(order, factor, R):
+    """scipy's ``compute_R``: the matrix that rescales the difference array by ``factor``."""
+    for i in range(order + 1):
+        for j in range(order + 1):
+            R[i, j] = 1.0 if i == 0 else 0.0
+    for i in range(1, order + 1):
+        for j in range(1, order + 1):
+            R[i, j] = (i - 1 - factor * j) / i
+    for i in range(1, order + 1):
+        for j in range(order + 1):
+            R[i, j] *= R[i - 1, j]
+
+
+def _bdf_change_D(D, order, factor, R, U, RU, tmp):
+    """``D[:order + 1] = (R U)^T D[:order + 1]`` (scipy's ``change_D``): a new step size."""
+    _bdf_R(order, factor, R)
+    _bdf_R(order, 1.0, U)
+    n = D.shape[1]
+    for i in range(order + 1):
+        for j in range(order + 1):
+            s = 0.0
+            for k in range(order + 1):
+                s += R[i, k] * U[k, j]
+            RU[i, j] = s
+    for j in range(order + 1):
+        for c in range(n):
+            s = 0.0
+            for i in range(order + 1):
+                s += RU[i, j] * D[i, c]
+            tmp[j, c] = s
+    for j in range(order + 1):
+        for c in range(n):
+            D[j, c] = tmp[j, c]
+
+
+def _bdf_dense(t, t_now, h, order, D, out):
+    """scipy's ``BdfDenseOutput`` at ``t``: the interpolating polynomial through the last
+    ``order + 1`` points in the difference array ``D`` of step ``h`` ending at ``t_now``."""
+    n = D.shape[1]
+    for c in range(n):
+        out[c] = D[0, c]
+    p = 1.0
+    for j in range(order):
+        p *= (t - (t_now - h * j)) / (h * (1 + j))
+        for c in range(n):
+            out[c] += D[j + 1, c] * p
+
+
+def bdf_solve(t0, t1, y0, P, t_out, rtol, atol, max_step, directions, Yout, y_event, info):
+    """Integrate ``rhs_jit`` from ``t0`` to ``t1`` with the variable-order BDF/NDF method of
+    :class:`scipy.integrate.BDF` (Shampine & Reichelt, SIAM J. Sci. Comput. 18, 1997: orders 1-5,
+    quasi-constant step, simplified Newton with the Jacobian kept while it converges), compiled;
+    arguments and ``info`` as :func:`rodas_solve` (same step choices as scipy's up to rounding)."""
+    max_order = 5
+    newton_maxiter = 4
+    n = y0.shape[0]
+    m = t_out.shape[0]
+    ne = directions.shape[0]
+    kappa = np.array([0.0, -0.1850, -1.0 / 9.0, -0.0823, -0.0415, 0.0])
+    gam = np.zeros(max_order + 1)
+    for k in range(1, max_order + 1):
+        gam[k] = gam[k - 1] + 1.0 / k
+    alpha = (1.0 - kappa) * gam
+    error_const = np.empty(max_order + 1)
+    for k in range(max_order + 1):
+        error_const[k] = kappa[k] * gam[k] + 1.0 / (k + 1)
+    newton_tol = max(10.0 * 2.220446049250313e-16 / rtol, min(0.03, np.sqrt(rtol)))
+    D = np.zeros((max_order + 3, n))
+    R = np.zeros((max_order + 1, max_order + 1))
+    U = np.zeros((max_order + 1, max_order + 1))
+    RU = np.zeros((max_order + 1, max_order + 1))
+    tmp = np.zeros((max_order + 1, n))
+    J = np.empty((n, n))
+    E = np.empty((n, n))
+    piv = np.zeros(n, np.int64)
+    y = y0.copy()
+    f = np.empty(n)
+    y_new = np.empty(n)
+    y_pred = np.empty(n)
+    psi = np.empty(n)
+    d = np.empty(n)
+    dy = np.empty(n)
+    scale = np.empty(n)
+    err = np.empty(n)
+    ym = np.empty(n)
+    g0 = np.zeros(ne)
+    g1 = np.zeros(ne)
+    gm = np.zeros(ne)
+    nfev = 0
+    njev = 0
+    steps = 0
+    rejected = 0
+    status = 0
+    event = -1
+    t = t0
+    k_out = 0
+    while k_out < m and t_out[k_out] <= t0:
+        for i in range(n):
+            Yout[i, k_out] = y[i]
+        k_out += 1
+    if ne > 0:
+        events_jit(t, y, P, g0)
+    ok = rhs_jit(t, y, P, f)
+    nfev += 1
+    if not ok:
+        info[0] = -1.0
+        info[1] = k_out
+        info[2] = nfev
+        info[6] = t
+        info[7] = -1.0
+        return
+    # initial step: scipy's select_initial_step (order 1)
+    for i in range(n):
+        scale[i] = atol + rtol * abs(y[i])
+    d0 = _rms(y, scale)
+    d1 = _rms(f, scale)
+    h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+    h0 = min(h0, t1 - t0)
+    for i in range(n):
+        ym[i] = y[i] + h0 * f[i]
+    rhs_jit(t + h0, ym, P, dy)
+    nfev += 1
+    for i in range(n):
+        err[i] = dy[i] - f[i]
+    d2 = _rms(err, scale) / h0
+    if d1 <= 1e-15 and d2 <= 1e-15:
+        h1 = max(1e-6, h0 * 1e-3)
+    else:
+        h1 = np.sqrt(0.01 / max(d1, d2))
+    h_abs = min(100.0 * h0, h1, t1 - t0, max_step)
+    okj = jac_jit(t, y, f, P, J)
+    nfev += n
+    njev += 1
+    for i in range(n):
+        D[0, i] = y[i]
+        D[1, i] = f[i] * h_abs
+    order = 1
+    n_equal = 0
+    lu_ok = False
+    while t < t1:
+        min_step = 10.0 * 2.220446049250313e-16 * max(abs(t), 1e-300)   # scipy: 10 ulp(t)
+        if h_abs > max_step:
+            _bdf_change_D(D, order, max_step / h_abs, R, U, RU, tmp)
+            h_abs = max_step
+            n_equal = 0
+            lu_ok = False
+        elif h_abs < min_step:
+            _bdf_change_D(D, order, min_step / h_abs, R, U, RU, tmp)
+            h_abs = min_step
+            n_equal = 0
+            lu_ok = False
+        current_jac = False
+        accepted = False
+        failed = False
+        n_iter = 0
+        error_norm = 0.0
+        t_new = t
+        while not accepted:
+            if h_abs < min_step:
+                failed = True
+                break
+            t_new = t + h_abs
+            if t_new > t1:
+                t_new = t1
+                _bdf_change_D(D, order, (t_new - t) / h_abs, R, U, RU, tmp)
+                n_equal = 0
+                lu_ok = False
+            h = t_new - t
+            h_abs = h
+            for i in range(n):
+                s = 0.0
+                for j in range(order + 1):
+                    s += D[j, i]
+                y_pred[i] = s
+                scale[i] = atol + rtol * abs(s)
+                s = 0.0
+                for j in range(1, order + 1):
+                    s += D[j, i] * gam[j]
+                psi[i] = s / alpha[order]
+            c = h / alpha[order]
+            converged = False
+            while not converged:
+                if not lu_ok:
+                    for i in range(n):
+                        for j in range(n):
+                            E[i, j] = -c * J[i, j]
+                        E[i, i] += 1.0
+                    lu_ok = _lu_factor(E, piv)
+                # the simplified Newton iteration (scipy's solve_bdf_system)
+                for i in range(n):
+                    y_new[i] = y_pred[i]
+                    d[i] = 0.0
+                dy_norm_old = -1.0
+                n_iter = 0
+                if lu_ok:
+                    for k in range(newton_maxiter):
+                        n_iter = k + 1
+                        good = rhs_jit(t_new, y_new, P, f)
+                        nfev += 1
+                        if not good:
+                            break
+                        for i in range(n):
+                            dy[i] = c * f[i] - psi[i] - d[i]
+                        _lu_solve(E, piv, dy)
+                        dy_norm = _rms(dy, scale)
+                        rate = -1.0
+                        if dy_norm_old >= 0.0:
+                            rate = dy_norm / dy_norm_old
+                        if rate >= 0.0 and (rate >= 1.0 or rate ** (newton_maxiter - k) / (1.0 - rate) * dy_norm > newton_tol):
+                            break
+                        for i in range(n):
+                            y_new[i] += dy[i]
+                            d[i] += dy[i]
+                        if dy_norm == 0.0 or (rate >= 0.0 and rate / (1.0 - rate) * dy_norm < newton_tol):
+                            converged = True
+                            break
+                        dy_norm_old = dy_norm
+                if not converged:
+                    if current_jac:
+                        break
+                    rhs_jit(t_new, y_pred, P, f)
+                    jac_jit(t_new, y_pred, f, P, J)
+                    nfev += n + 1
+                    njev += 1
+                    lu_ok = False
+                    current_jac = True
+            if not converged:
+                _bdf_change_D(D, order, 0.5, R, U, RU, tmp)
+                h_abs *= 0.5
+                n_equal = 0
+                lu_ok = False
+                rejected += 1
+                continue
+            safety = 0.9 * (2 * newton_maxiter + 1) / (2 * newton_maxiter + n_iter)
+            for i in range(n):
+                scale[i] = atol + rtol * abs(y_new[i])
+                err[i] = error_const[order] * d[i]
+            error_norm = _rms(err, scale)
+            if not np.isfinite(error_norm) or error_norm > 1.0:
+                factor = 0.2
+                if np.isfinite(error_norm):
+                    factor = max(0.2, safety * error_norm ** (-1.0 / (order + 1)))
+                _bdf_change_D(D, order, factor, R, U, RU, tmp)
+                h_abs *= factor
+                n_equal = 0
+                rejected += 1
+            else:
+                accepted = True
+        if failed:
+            status = -1
+            break
+        steps += 1
+        n_equal += 1
+        t_old = t
+        t = t_new
+        for i in range(n):
+            y[i] = y_new[i]
+            D[order + 2, i] = d[i] - D[order + 1, i]
+            D[order + 1, i] = d[i]
+        for j in range(order, -1, -1):
+            for i in range(n):
+                D[j, i] += D[j + 1, i]
+        # events and output on the interpolant through this step (before any step/order change)
+        t_stop = t
+        if ne > 0:
+            events_jit(t, y, P, g1)
+            for e in range(ne):
+                up = g0[e] < 0.0 and g1[e] >= 0.0
+                down = g0[e] > 0.0 and g1[e] <= 0.0
+                if (directions[e] > 0.0 and up) or (directions[e] < 0.0 and down) or (directions[e] == 0.0 and (up or down)):
+                    a = t_old
+                    b = t
+                    ga = g0[e]
+                    gb = g1[e]
+                    side = 0
+                    for it in range(100):
+                        tm = b - gb * (b - a) / (gb - ga)
+                        if not (tm > a and tm < b):
+                            tm = 0.5 * (a + b)
+                        _bdf_dense(tm, t, h_abs, order, D, ym)
+                        events_jit(tm, ym, P, gm)
+                        gt = gm[e]
+                        if (gt > 0.0) == (ga > 0.0):
+                            a = tm
+                            ga = gt
+                            if side == -1:
+                                gb *= 0.5
+                            side = -1
+                        else:
+                            b = tm
+                            gb = gt
+                            if side == 1:
+                                ga *= 0.5
+                            side = 1
+                        if (b - a) <= 8.9e-16 * max(abs(t), 1.0) or gt == 0.0:
+                            break
+                    if b < t_stop:
+                        t_stop = b
+                        event = e
+        while k_out < m and t_out[k_out] <= t_stop:
+            if t_out[k_out] >= t:
+                for i in range(n):
+                    Yout[i, k_out] = y[i]
+            else:
+                _bdf_dense(t_out[k_out], t, h_abs, order, D, ym)
+                for i in range(n):
+                    Yout[i, k_out] = ym[i]
+            k_out += 1
+        if event >= 0:
+            _bdf_dense(t_stop, t, h_abs, order, D, y_event)
+            t = t_stop
+            status = 1
+            break
+        for e in range(ne):
+            g0[e] = g1[e]
+        if n_equal < order + 1:
+            continue
+        # order and step selection (scipy's)
+        error_m_norm = np.inf
+        error_p_norm = np.inf
+        if order > 1:
+            for i in range(n):
+                err[i] = error_const[order - 1] * D[order, i]
+            error_m_norm = _rms(err, scale)
+        if order < max_order:
+            for i in range(n):
+                err[i] = error_const[order + 1] * D[order + 2, i]
+            error_p_norm = _rms(err, scale)
+        fm = error_m_norm ** (-1.0 / order) if error_m_norm > 0.0 else np.inf
+        f0_ = error_norm ** (-1.0 / (order + 1)) if error_norm > 0.0 else np.inf
+        fp = error_p_norm ** (-1.0 / (order + 2)) if error_p_norm > 0.0 else np.inf
+        delta = 0
+        best = fm
+        if f0_ > best:
+            best = f0_
+            delta = 1
+        if fp > best:
+            best = fp
+            delta = 2
+        order += delta - 1
+        factor = min(10.0, safety * best)
+        h_abs *= factor
+        _bdf_change_D(D, order, factor, R, U, RU, tmp)
+        n_equal = 0
+        lu_ok = False
+    info[0] = status
+    info[1] = k_out
+    info[2] = nfev
+    info[3] = njev
+    info[4] = steps
+    info[5] = rejected
+    info[6] = t
+    info[7] = event
+
+
+def bdf_batch(t0, t1, Y0, P, t_out, rtol, atol, max_step, directions, Yout, Y_event, info):
+    """:func:`bdf_solve` for many cases across the cores, as :func:`rodas_batch`."""
+    for c in prange(Y0.shape[0]):
+        bdf_solve(t0, t1[c], Y0[c], P[c], t_out, rtol, atol, max_step[c], directions, Yout[c], Y_event[c], info[c])
+
+
+def rodas_batch(t0, t1, Y0, P, t_out, rtol, atol, max_step, directions, Yout, Y_event, info):
+    """:func:`rodas_solve` for many cases, each with its own step control, across the cores
+    (``prange`` when compiled with ``parallel=True``): case ``c`` is ``t1[c]``, ``Y0[c]``, ``P[c]``, ``max_step[c]``,
+    ``Yout[c]``, ``Y_event[c]``, ``info[c]`` (its samples are those of ``t_out`` up to ``t1[c]``)."""
+    for c in prange(Y0.shape[0]):
+        rodas_solve(t0, t1[c], Y0[c], P[c], t_out, rtol, atol, max_step[c], directions, Yout[c], Y_event[c], info[c])
+
+
+def ros2_grid(y0, P, step, n_out, substeps, jac_every, gamma, jac_step, Y):
+    """The fixed-grid ROS2 replay of :mod:`vehsim.analysis.replay_grid` (its docstring gives the
+    method), compiled next to the right-hand side: ``Y[:, k]`` the state at ``k * step``,
+    ``substeps`` steps per sample, the Jacobian by forward differences of ``jac_step *
+    max(|y_j|, 1)`` every ``jac_every`` steps (at the first step of a sample when it divides
+    ``substeps``). Returns the number of good samples (``n_out`` unless a state
+    became non-finite)."""
+    n = y0.shape[0]
+    h = step / substeps
+    y = y0.copy()
+    for i in range(n):
+        Y[i, 0] = y[i]
+    f0 = np.empty(n)
+    fh = np.empty(n)
+    f1 = np.empty(n)
+    ft = np.empty(n)
+    yp = np.empty(n)
+    fp = np.empty(n)
+    k1 = np.empty(n)
+    k2 = np.empty(n)
+    W = np.empty((n, n))
+    piv = np.zeros(n, np.int64)
+    for k in range(1, n_out):
+        for j in range(substeps):
+            t = (k - 1) * step + j * h
+            rhs_jit(t, y, P, f0)
+            rhs_jit(t + 0.5 * h, y, P, fh)
+            if j % jac_every == 0:              # W = I - gamma h J on a fixed schedule (a W-method)
+                for i in range(n):
+                    yp[i] = y[i]
+                for c in range(n):              # forward differences, as replay_grid.forward_jacobian
+                    hc = (y[c] + jac_step * max(abs(y[c]), 1.0)) - y[c]
+                    yp[c] = y[c] + hc
+                    rhs_jit(t, yp, P, fp)
+                    yp[c] = y[c]
+                    for r in range(n):
+                        W[r, c] = -gamma * h * ((fp[r] - f0[r]) / hc)
+                    W[c, c] += 1.0
+                _lu_factor(W, piv)
+            for i in range(n):
+                ft[i] = (fh[i] - f0[i]) / (0.5 * h)
+                k1[i] = f0[i] + gamma * h * ft[i]
+            _lu_solve(W, piv, k1)
+            for i in range(n):
+                yp[i] = y[i] + h * k1[i]
+            rhs_jit(t + h, yp, P, f1)
+            for i in range(n):
+                k2[i] = f1[i] - 2.0 * k1[i] - gamma * h * ft[i]
+            _lu_solve(W, piv, k2)
+            for i in range(n):
+                y[i] = y[i] + h * (1.5 * k1[i] + 0.5 * k2[i])
+        for i in range(n):
+            if not np.isfinite(y[i]):
+                return k
+        for i in range(n):
+            Y[i, k] = y[i]
+    return n_out
+
+
+def ros2_grid_batch(Y0, P, step, n_out, substeps, jac_every, gamma, jac_step, Y, good):
+    """:func:`ros2_grid` for parameter copies ``P[c]`` (and starts ``Y0[c]``) on the same grid,
+    across the cores: ``Y[c]``, ``good[c]`` as one replay each (each copy bit-identical to its
+    own :func:`ros2_grid` call)."""
+    for c in prange(Y0.shape[0]):
+        good[c] = ros2_grid(Y0[c], P[c], step, n_out, substeps, jac_every, gamma, jac_step, Y[c])
+
+
+#: Functions of this module that go into a generated module, in order.
+_LOOP_FUNCTIONS = (_lu_factor, _lu_solve, _dense, rodas_solve, _rms, _bdf_R, _bdf_change_D, _bdf_dense, bdf_solve,
+                   bdf_batch, rodas_batch, ros2_grid, ros2_grid_batch)
+
+
+def loop_source() -> str:
+    """Source text of the loop functions, for the generated module of :mod:`vehsim.vehicle.compiled`
+    (it must bind ``rhs_jit``, ``jac_jit``, ``events_jit``, ``np`` and ``prange``); read once."""
+    if not _SOURCE:
+        _SOURCE.append("\n\n".join(inspect.getsource(f) for f in _LOOP_FUNCTIONS))
+    return _SOURCE[0]
+
+
+_SOURCE = []
+
+
+def python_loop(rhs, jac, events):
+    """The loop functions as plain Python with ``rhs_jit``, ``jac_jit``, ``events_jit`` bound to the
+    given callables (the numpy engine): a dict of name -> function. The small linear-algebra
+    helpers are replaced by their numpy/LAPACK equivalents (:data:`_NUMPY_HELPERS`: the same
+    operations, vectorised; element loops in Python cost ~1 ms per step)."""
+    scope = {"np": np, "prange": range, "rhs_jit": rhs, "jac_jit": jac, "events_jit": events}
+    exec(compile(loop_source(), __file__, "exec"), scope)   # noqa: S102 - this module's own source
+    scope.update(_numpy_helpers())
+    return {f.__name__: scope[f.__name__] for f in _LOOP_FUNCTIONS}
+
+
+def _numpy_helpers():
+    """numpy versions of :func:`_lu_factor`, :func:`_lu_solve`, :func:`_rms`, :func:`_bdf_change_D`,
+    :func:`_bdf_dense` and :func:`_dense` for :func:`python_loop`."""
+    from scipy.linalg import lu_factor, lu_solve  # lazy: the numpy engine's loop only
+
+    def lu_factor_(A, piv):
+        if not np.all(np.isfinite(A)):
+            return False
+        lu, p = lu_factor(A, check_finite=False)
+        A[:] = lu
+        piv[:] = p
+        return bool(np.all(np.diag(lu) != 0.0))
+
+    def lu_solve_(A, piv, b):
+        b[:] = lu_solve((A, piv), b, check_finite=False)
+
+    def rms(x, scale):
+        return float(np.sqrt(np.mean((x / scale) ** 2)))
+
+    def R_of(order, factor):
+        i = np.arange(1, order + 1)[:, None]
+        j = np.arange(1, order + 1)
+        M = np.zeros((order + 1, order + 1))
+        M[1:, 1:] = (i - 1 - factor * j) / i
+        M[0] = 1.0
+        return np.cumprod(M, axis=0)
+
+    def change_D(D, order, factor, R, U, RU, tmp):
+        RU_ = R_of(order, factor) @ R_of(order, 1.0)
+        D[:order + 1] = RU_.T @ D[:order + 1]
+
+    def bdf_dense(t, t_now, h, order, D, out):
+        x = (t - (t_now - h * np.arange(order))) / (h * (1 + np.arange(order)))
+        out[:] = D[0] + np.cumprod(x) @ D[1:order + 1]
+
+    def dense(y0, y1, q1, q2, theta, out):
+        s1 = 1.0 - theta
+        out[:] = y0 * s1 + theta * (y1 + s1 * (q1 + theta * q2))
+
+    return {"_lu_factor": lu_factor_, "_lu_solve": lu_solve_, "_rms": rms, "_bdf_change_D": change_D,
+            "_bdf_dense": bdf_dense, "_dense": dense}
