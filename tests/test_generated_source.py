@@ -13,6 +13,7 @@ from vehsim.maneuvers import make_maneuver
 from vehsim.tires import make_tire
 from vehsim.vehicle import VehicleParams, laws
 from vehsim.vehicle import compiled as cveh
+from vehsim.vehicle import ode_compiled
 from vehsim.vehicle.road import SnowPatchRoad, Snow, resolve_road
 from vehsim.vehicle.two_track import TwoTrackSystem
 
@@ -70,10 +71,16 @@ def formulas(source, bindings) -> list[str]:
             visit(child, in_index)
 
     for function in tree.body:
-        if isinstance(function, ast.FunctionDef):
+        if isinstance(function, ast.FunctionDef) and function.name not in NUMERICS:
             for statement in function.body:
                 visit(statement)
     return found
+
+
+#: Functions of the generated module that are numerics, not the model: the integration loop
+#: (vehsim.vehicle.ode_compiled, pasted verbatim so numba caches it with the model) and the event
+#: values it locates (the manoeuvre's standstill, vx - threshold; issue 19).
+NUMERICS = {f.__name__ for f in ode_compiled._LOOP_FUNCTIONS} | {"events"}
 
 
 @pytest.mark.parametrize("case", list(CASES))

@@ -57,9 +57,10 @@ def test_batched_sweep_stores_the_same_metrics_as_the_unbatched_one(tmp_path):
     batched = run_sweep(spec, tmp_path / "batched.h5", workers=1, progress=False, batch_size=4)
     assert (plain.done, batched.done, batched.failed) == (6, 6, 0)
     assert_same_results(stored(tmp_path / "batched.h5"), stored(tmp_path / "plain.h5"))
-    # two tasks of three cars, each integrated as one system: its cars share one evaluation count
-    counts = {c.metrics["rhs_evaluations_count"] for c in read_results(tmp_path / "batched.h5")}
-    assert len(counts) == 2
+    # two tasks of three cars, each in one compiled call with its own step control (issue 19): every car
+    # takes the evaluations of its own unbatched run
+    counts = {c.key: c.metrics["rhs_evaluations_count"] for c in read_results(tmp_path / "batched.h5")}
+    assert counts == {c.key: c.metrics["rhs_evaluations_count"] for c in read_results(tmp_path / "plain.h5")}
     assert stored(tmp_path / "batched.h5")[spec.cases[0].key].units["peak_yaw_rate_radps"] == "rad/s"
     again = run_sweep(spec, tmp_path / "batched.h5", workers=1, progress=False, batch_size=4)
     assert (again.ran, again.skipped) == (0, 6)               # resume unchanged

@@ -51,7 +51,8 @@ def test_trajectories_agree_within_solver_tolerance(name, kwargs):
     maneuver = make_maneuver(name, **kwargs)
     tire = make_tire("single")
     t, y, _ = simulate_plain(maneuver, tire)
-    result = simulate(maneuver, tire=tire, contributions=False)
+    # the same solver as the reference (the manoeuvre's scipy method): the model is compared, not the loop
+    result = simulate(maneuver, tire=tire, contributions=False, method=maneuver.default_method)
     assert result.success
     n = min(len(t), len(result.t))
     assert abs(len(t) - len(result.t)) <= 1

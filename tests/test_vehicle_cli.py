@@ -39,15 +39,15 @@ def test_compare_writes_h5_csv_and_figures(tmp_path, capsys):
     assert "stopping_distance_m" in text and "peak_yaw_rate_radps" in text
     # which engine ran, and with which method, per row
     blocks = dict(block.split(":\n", 1) for block in text.strip().split("\n\n") if ":\n" in block)
-    assert blocks["sine-steer"].count("numba/odeint") == 2 and "numpy" not in blocks["sine-steer"]
-    assert blocks["brake"].count("numba/LSODA") == 2 and "numpy" not in blocks["brake"]
+    assert blocks["sine-steer"].count("numba/bdf") == 2 and "numpy" not in blocks["sine-steer"]   # issue 19's loop
+    assert blocks["brake"].count("numba/bdf") == 2 and "numpy" not in blocks["brake"]
     with h5py.File(out / "results.h5") as f:
         assert set(f["runs"]) == {"sine-steer", "brake"}
         assert set(f["runs/brake"]) == {"D7", "-"}
     rows = list(csv.DictReader(open(out / "metrics.csv")))
     assert len(rows) == 4
-    assert {(r["maneuver"], r["engine"], r["method"]) for r in rows} == {("sine-steer", "numba", "odeint"),
-                                                                       ("brake", "numba", "LSODA")}
+    assert {(r["maneuver"], r["engine"], r["method"]) for r in rows} == {("sine-steer", "numba", "bdf"),
+                                                                       ("brake", "numba", "bdf")}
     brake = {r["model"]: float(r["stopping_distance_m"]) for r in rows if r["maneuver"] == "brake"}
     assert brake["double"] > brake["asphalt"]
     for name in ("sine-steer.png", "brake.png", "brake-stopping-distance.png"):

@@ -61,7 +61,7 @@ import time
 import numpy as np
 from scipy.sparse import csr_matrix, identity, kron
 
-from .integrate import LOOP_METHODS, RightHandSide, integrate
+from .integrate import LOOP_METHODS, RightHandSide, integrate, loop_result
 from .params import VehicleParams
 from .road import resolve_road
 from .simulate import SimulationResult, _resolve_tire, finish_result, run_attrs, solver_settings
@@ -353,8 +353,6 @@ def _run_compiled_batch(loop, P, prepared, systems, events, rtol, atol, dt_out):
     """Every car with its own step control in one compiled call across the cores
     (:func:`vehsim.vehicle.ode_compiled.bdf_batch`): per car ``(t, Y, event times, success,
     message, nfev)``, exactly what :func:`~vehsim.vehicle.simulate` gives that car alone."""
-    from .integrate import loop_result
-
     n = len(prepared)
     t_end = np.array([float(p.duration_s) for p in prepared])
     grid = np.arange(0.0, t_end.max() + 0.5 * dt_out, dt_out)

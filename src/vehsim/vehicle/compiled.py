@@ -549,6 +549,13 @@ def _input_values(system):
     return (steer, torque, steer_controlled), packer.buffer()
 
 
+def loop_events_supported(maneuver) -> bool:
+    """Whether every event of ``maneuver`` (prepared) has the loop's compiled form (the terminal
+    standstill); otherwise :func:`~vehsim.vehicle.simulate` keeps the manoeuvre's ``default_method``."""
+    from ..maneuvers.base import Standstill  # lazy: vehsim.maneuvers loads vehsim.vehicle
+    return all(type(e.function) is Standstill and e.terminal for e in maneuver.events())
+
+
 def _events_body(system) -> str:
     """The body of the generated ``events(t, y, P, g)``: each manoeuvre event's value into ``g``, or
     a body that says (in ``EVENTS_UNSUPPORTED``) which event has no compiled form. Compiled: the

@@ -13,7 +13,7 @@ from ..tires import TireModel, make_tire
 from ..tires.kinematics import kinematics_unchecked
 from .params import WHEELS, VehicleParams
 from .road import resolve_road, road_from_attrs, tire_from_spec, tire_spec
-from .compiled import select_engine
+from .compiled import loop_events_supported, select_engine
 from .integrate import DEFAULT_METHOD, LOOP_METHODS, METHODS, RightHandSide, integrate
 from .laws import sideslip_law, surface_blend_law
 from .two_track import State, TwoTrackSystem
@@ -239,6 +239,7 @@ def simulate(maneuver, tire=None, vehicle: VehicleParams | None = None, road=Non
     clock = PHASE_CLOCK
     phase_start = clock()
     tire = _resolve_tire(tire)
+    given_method = method
     method, rtol, atol, dt_out = solver_settings(maneuver, method, rtol, atol, output_step_s)
 
     resolved = resolve_road(road, tire)
@@ -251,8 +252,8 @@ def simulate(maneuver, tire=None, vehicle: VehicleParams | None = None, road=Non
     events = [_EventAdapter(e, system.layout) for e in manoeuvre_events]
     engine_start = clock()
     compiled, engine_note = select_engine(engine, system)
-    if method in LOOP_METHODS and compiled is not None and not compiled.events_supported:
-        method = prepared.default_method     # an event without a compiled form: scipy's loop around the compiled RHS
+    if method in LOOP_METHODS and not loop_events_supported(prepared) and (given_method is None or compiled is not None):
+        method = prepared.default_method     # an event without the loop's form (the circle's): the manoeuvre's method
     # the engine picks the right-hand side only: same method, tolerances and Jacobian rule either way
     rhs = RightHandSide(lambda t, y: (system.evaluate(t, y), None)) if compiled is None else compiled
     start = clock()
