@@ -108,6 +108,22 @@ def _header(doc: str) -> str:
             "from vehsim.kernels import maximum, minimum  # noqa: F401 (kernel shims: numpy here, scalars compiled)\n"
             "from vehsim.tires.base import KernelEffect\n")
 
+def _class_head(class_name: str, doc: str) -> str:
+    """The class line and docstring of a written effect (both writers)."""
+    return (f"\n\n@dataclass(frozen=True)\nclass {class_name}(KernelEffect):\n"
+            f'    """{doc.splitlines()[0]}\n\n    Edit the kernel to change the law; keep it to numpy ufuncs, arithmetic and the\n'
+            '    vehsim.kernels shims so that it also compiles (docs/tires.md, "Write your own effect")."""\n\n')
+
+
+def _field_lines(fields: dict) -> str:
+    return "".join(f"    {k}: float = {_number(v)}\n" for k, v in fields.items())
+
+
+def _bounds_lines(fit_bounds: dict, plausible: dict) -> str:
+    return (f"\n    fit_bounds: ClassVar[dict] = {_bounds_text(fit_bounds)}\n"
+            f"    plausible_bounds: ClassVar[dict] = {_bounds_text(plausible)}\n")
+
+
 
 def brush_law_source(class_name: str, name: str, brush: str, terms, values: dict, fit_bounds: dict,
                      plausible: dict, doc: str, contact_length_ratio: float = 1.0) -> str:
@@ -144,16 +160,12 @@ def brush_law_source(class_name: str, name: str, brush: str, terms, values: dict
     text += "from vehsim.tires.kinematics import rolling_speed_law  # noqa: F401\n"
     if needs_snow:
         text += "from vehsim.snow import get_snow\n"
-    text += f"\n\n@dataclass(frozen=True)\nclass {class_name}(KernelEffect):\n"
-    text += f'    """{doc.splitlines()[0]}\n\n    Edit the kernel to change the law; keep it to numpy ufuncs, arithmetic and the\n' \
-            '    vehsim.kernels shims so that it also compiles (docs/tires.md, "Write your own effect")."""\n\n'
+    text += _class_head(class_name, doc)
     text += f"    name: str = {name!r}\n    replaces: str = {brush!r}\n"
-    for k, v in fields.items():
-        text += f"    {k}: float = {_number(v)}\n"
+    text += _field_lines(fields)
     if needs_snow:
         text += "    snow: str = 'D7'\n"
-    text += f"\n    fit_bounds: ClassVar[dict] = {_bounds_text(fit_bounds)}\n"
-    text += f"    plausible_bounds: ClassVar[dict] = {_bounds_text(plausible)}\n"
+    text += _bounds_lines(fit_bounds, plausible)
     if needs_snow:
         text += "\n    def derived(self):\n        return {'density_kg_m3': float(get_snow(self.snow).density_kg_m3)}\n"
     text += "\n    def kernel(kin, p):\n        shrink = p.contact_length_ratio * p.contact_length_ratio\n"
@@ -183,17 +195,13 @@ def force_law_source(class_name: str, name: str, shape: str, scale: str, values:
     if sinkage:
         text += ("from vehsim.snow import get_snow\nfrom vehsim.tires.params import DEFAULT_GEOMETRY\n"
                  "from vehsim.tires.penetration import penetration_table, uniform_lookup\n")
-    text += f"\n\n@dataclass(frozen=True)\nclass {class_name}(KernelEffect):\n"
-    text += f'    """{doc.splitlines()[0]}\n\n    Edit the kernel to change the law; keep it to numpy ufuncs, arithmetic and the\n' \
-            '    vehsim.kernels shims so that it also compiles (docs/tires.md, "Write your own effect")."""\n\n'
+    text += _class_head(class_name, doc)
     text += f"    name: str = {name!r}\n"
-    for k, v in fields.items():
-        text += f"    {k}: float = {_number(v)}\n"
+    text += _field_lines(fields)
     text += f"    brush: str = {values.get('brush', 'rubber_snow')!r}  # the limit slips follow this brush of the tire\n"
     if sinkage:
         text += "    snow: str = 'D7'\n"
-    text += f"\n    fit_bounds: ClassVar[dict] = {_bounds_text(fit_bounds)}\n"
-    text += f"    plausible_bounds: ClassVar[dict] = {_bounds_text(plausible)}\n"
+    text += _bounds_lines(fit_bounds, plausible)
     if sinkage:
         text += ("\n    def derived(self):\n"
                  "        table = penetration_table(get_snow(self.snow), DEFAULT_GEOMETRY, self.depth_m)\n"
