@@ -183,17 +183,28 @@ ENGINE_CASES = [make_maneuver("sine-steer", duration_s=4.0),
                 make_maneuver("brake", mode="open_loop"),
                 make_maneuver("brake", initial_speed_mps=10.0),
                 make_maneuver("swept-sine"),
-                make_maneuver("sine-with-dwell")]
+                make_maneuver("sine-with-dwell"),
+                make_maneuver("steady-state-circle", duration_s=8.0)]
+
+
+@dataclasses.dataclass(frozen=True)
+class _OwnSteer(type(make_maneuver("sine-steer"))):
+    """A sine steer whose steer() is overridden without a kernel next to it: no compiled input law."""
+
+    def steer(self, t, state):
+        return 0.01 * np.sin(t)
 
 
 def test_every_shipped_manoeuvre_is_compared_on_both_engines():
-    """Every manoeuvre but the steady-state circle compiles and is compared below (the double lane
-    change in its own test); the circle stays on numpy and says why."""
+    """Every manoeuvre compiles, events included, and is compared below (the double lane change in
+    its own test), so each runs on the compiled loop (issue 19)."""
     from vehsim.maneuvers import MANEUVERS
     compared = {m.name for m in ENGINE_CASES} | {"double-lane-change"}
-    assert compared == set(MANEUVERS) - {"steady-state-circle"}
-    circle = build(make_maneuver("steady-state-circle"), VehicleParams(), None, "multi")
-    assert "steady-state-circle" in cveh.compile_system(circle)
+    assert compared == set(MANEUVERS)
+    for name in MANEUVERS:
+        compiled = cveh.compile_system(build(make_maneuver(name), VehicleParams(), None, "multi"))
+        assert not isinstance(compiled, str), compiled
+        assert compiled.events_supported, name
 
 
 @pytest.mark.parametrize("maneuver", ENGINE_CASES, ids=lambda m: m.name)
@@ -226,8 +237,8 @@ def test_auto_falls_back_for_effects_roads_and_manoeuvres_without_kernels():
     short = make_maneuver("sine-steer", duration_s=0.5)
     assert simulate(short, tire=make_tire("single").with_effect(drag)).attrs["engine"] == "numpy"
     assert simulate(short, tire="single").attrs["engine"] == "numba"
-    circle = make_maneuver("steady-state-circle", duration_s=0.5)
-    assert simulate(circle, tire="single", contributions=False).attrs["engine"] == "numpy"
+    own = _OwnSteer(duration_s=0.5)
+    assert simulate(own, tire="single", contributions=False).attrs["engine"] == "numpy"
 
 
 def test_numba_engine_on_an_uncompilable_case_says_why():
@@ -235,8 +246,8 @@ def test_numba_engine_on_an_uncompilable_case_says_why():
     with pytest.raises(ValueError, match=r"drag \(FunctionEffect\)"):
         simulate(make_maneuver("sine-steer", duration_s=0.5), tire=make_tire("single").with_effect(drag),
                  engine="numba")
-    with pytest.raises(ValueError, match="SteadyStateCircle"):
-        simulate(make_maneuver("steady-state-circle", duration_s=0.5), tire="single", engine="numba")
+    with pytest.raises(ValueError, match="_OwnSteer .* defines steer"):
+        simulate(_OwnSteer(duration_s=0.5), tire="single", engine="numba")
     with pytest.raises(ValueError, match="engine must be one of"):
         simulate(make_maneuver("sine-steer", duration_s=0.5), engine="fortran")
 
@@ -247,6 +258,20 @@ def test_without_numba_auto_uses_numpy(monkeypatch):
     assert simulate(short, tire="single", contributions=False).attrs["engine"] == "numpy"
     with pytest.raises(ImportError, match="numba"):
         simulate(short, tire="single", engine="numba")
+
+
+def test_one_compiled_loop_serves_every_model_structure():
+    """The integration loops are compiled once for all model structures (issue 19): the model's
+    functions are first-class arguments, so two structures run one dispatcher with one signature."""
+    from vehsim.vehicle.ode_compiled import compiled_loop
+    a = cveh.compile_system(build(make_maneuver("sine-steer"), VehicleParams(), None, "single"))
+    b = cveh.compile_system(build(make_maneuver("brake"), VehicleParams(), None, "multi"))
+    assert a.source != b.source
+    for rhs, maneuver in ((a, make_maneuver("sine-steer", duration_s=0.3)), (b, make_maneuver("brake"))):
+        assert simulate(maneuver, tire="single" if rhs is a else "multi", engine="numba",
+                        contributions=False).success
+    loop = compiled_loop("bdf_solve")
+    assert len(loop.signatures) == 1 and len(loop.overloads) == 1
 
 
 def test_user_effect_with_a_kernel_runs_compiled_and_agrees():

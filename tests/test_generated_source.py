@@ -13,7 +13,6 @@ from vehsim.maneuvers import make_maneuver
 from vehsim.tires import make_tire
 from vehsim.vehicle import VehicleParams, laws
 from vehsim.vehicle import compiled as cveh
-from vehsim.vehicle import ode_compiled
 from vehsim.vehicle.road import SnowPatchRoad, Snow, resolve_road
 from vehsim.vehicle.two_track import TwoTrackSystem
 
@@ -77,10 +76,10 @@ def formulas(source, bindings) -> list[str]:
     return found
 
 
-#: Functions of the generated module that are numerics, not the model: the integration loop
-#: (vehsim.vehicle.ode_compiled, pasted verbatim so numba caches it with the model) and the event
-#: values it locates (the manoeuvre's standstill, vx - threshold; issue 19).
-NUMERICS = {f.__name__ for f in ode_compiled._LOOP_FUNCTIONS} | {"events"}
+#: Functions of the generated module that are numerics, not the model: none since the integration
+#: loop is compiled once for all models (vehsim.vehicle.ode_compiled, the model's functions its
+#: arguments) and the events call the manoeuvres' own event laws (issue 19).
+NUMERICS = set()
 
 
 @pytest.mark.parametrize("case", list(CASES))

@@ -28,7 +28,8 @@ from ..kernels import law, where
 from .controllers import speed_hold_torque
 
 __all__ = ["Maneuver", "Event", "Standstill", "kmh", "steering_metrics", "check_positive", "SpeedHold",
-           "NoParams", "SpeedHoldParams", "no_steer_law", "no_torque_law", "speed_hold_law"]
+           "NoParams", "SpeedHoldParams", "no_steer_law", "no_torque_law", "speed_hold_law",
+           "StandstillParams", "standstill_law"]
 
 law(speed_hold_torque)   # m (a_ff + k (v* - v)) R / 4, written once in controllers.py
 
@@ -100,14 +101,34 @@ MAX_OUTPUT_SAMPLES = 600_000
 BYTES_PER_SAMPLE = 1700
 
 
+class StandstillParams(NamedTuple):
+    """Parameters of :func:`standstill_law`."""
+
+    stop_speed_mps: float
+
+
+def standstill_law(t, state, p: StandstillParams):
+    """Event law of :class:`Standstill`: ``vx - stop_speed_mps`` [m/s], falling through zero as the car stops."""
+    return state.vx - p.stop_speed_mps
+
+
 class Standstill:
-    """Event function ``vx - stop_speed_mps``: the car's forward speed falls to a threshold (picklable)."""
+    """Event function ``vx - stop_speed_mps``: the car's forward speed falls to a threshold (picklable).
+
+    An event function with a compiled form has a ``kernel(t, state, p)`` (a law) and its parameters
+    ``record()``: the numpy path calls the kernel on arrays, the compiled loop's ``events`` on scalars.
+    """
+
+    kernel = staticmethod(standstill_law)
 
     def __init__(self, stop_speed_mps):
         self.stop_speed_mps = stop_speed_mps
 
+    def record(self) -> StandstillParams:
+        return StandstillParams(self.stop_speed_mps)
+
     def __call__(self, t, state):
-        return state.vx - self.stop_speed_mps
+        return standstill_law(t, state, self.record())
 
 
 @dataclass(frozen=True)

@@ -3,22 +3,85 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 
+from ..kernels import law, maximum, where
 from .base import Event, Maneuver, SpeedHold, check_positive, steering_metrics
-from .controllers import pure_pursuit_steer
+from .controllers import pure_pursuit_steer, speed_hold_torque
 
-__all__ = ["SteadyStateCircle"]
+__all__ = ["SteadyStateCircle", "CircleSteerParams", "circle_steer_law", "RisingSpeedParams", "rising_speed_law",
+           "LeftCircleParams", "left_circle_law"]
+
+law(pure_pursuit_steer)   # written once in controllers.py
+law(speed_hold_torque)
+
+
+class CircleSteerParams(NamedTuple):
+    """Parameters of :func:`circle_steer_law`."""
+
+    radius_m: float
+    preview_time_s: float
+    min_preview_m: float
+    wheelbase_m: float
+
+
+def circle_steer_law(t, state, p: CircleSteerParams):
+    """Steer kernel of :class:`SteadyStateCircle` (it reads the state): pure pursuit of the point
+    ``max(preview_time vx, min_preview)`` ahead on the circle of centre ``(0, R)``."""
+    R = p.radius_m
+    preview = maximum(p.preview_time_s * np.abs(state.vx), p.min_preview_m)
+    angle = np.arctan2(state.X, R - state.Y) + preview / R        # polar angle of the target point
+    return pure_pursuit_steer(state, R * np.sin(angle), R - R * np.cos(angle), p.wheelbase_m)
+
+
+class RisingSpeedParams(NamedTuple):
+    """Parameters of :func:`rising_speed_law`."""
+
+    hold: float                  # 1.0 holds the rising speed, 0.0 coasts
+    initial_speed_mps: float
+    acceleration_mps2: float
+    gain_per_s: float
+    mass_kg: float
+    radius_m: float
+
+
+def rising_speed_law(t, wheel, state, p: RisingSpeedParams):
+    """Torque kernel of :class:`SteadyStateCircle`: the speed hold towards ``v0 + a t`` with the
+    feed-forward ``a``, no brake."""
+    target = p.initial_speed_mps + p.acceleration_mps2 * t
+    drive = speed_hold_torque(state, target, p.gain_per_s, p.mass_kg, p.radius_m, p.acceleration_mps2)
+    return where(p.hold > 0, drive, 0.0 * drive), 0.0
+
+
+class LeftCircleParams(NamedTuple):
+    """Parameters of :func:`left_circle_law`."""
+
+    radius_m: float
+    limit_m: float
+
+
+def left_circle_law(t, state, p: LeftCircleParams):
+    """Event law: ``limit - |distance from the centre - R|`` [m], falling through zero as the car
+    leaves the circle by ``limit``."""
+    return p.limit_m - abs(np.hypot(state.X, state.Y - p.radius_m) - p.radius_m)
 
 
 class _LeftCircle:
+    """The event function of :func:`left_circle_law` (``kernel`` and ``record()``, as
+    :class:`~vehsim.maneuvers.base.Standstill`)."""
+
+    kernel = staticmethod(left_circle_law)
+
     def __init__(self, radius_m, limit_m):
         self.radius_m, self.limit_m = radius_m, limit_m
 
+    def record(self) -> LeftCircleParams:
+        return LeftCircleParams(self.radius_m, self.limit_m)
+
     def __call__(self, t, state):
-        return self.limit_m - abs(np.hypot(state.X, state.Y - self.radius_m) - self.radius_m)
+        return left_circle_law(t, state, self.record())
 
 
 @dataclass(frozen=True)
@@ -61,17 +124,23 @@ class SteadyStateCircle(SpeedHold, Maneuver):
             check_positive("SteadyStateCircle", name, getattr(self, name))
         check_positive("SteadyStateCircle", "acceleration_mps2", self.acceleration_mps2, allow_zero=True)
 
+    #: The steer reads the state (``steer_kernel(t, state, p)``, compiled as such).
+    state_steer_kernel: ClassVar = staticmethod(circle_steer_law)
+    torque_kernel: ClassVar = staticmethod(rising_speed_law)
+
+    def steer_params(self) -> CircleSteerParams:
+        return CircleSteerParams(self.radius_m, self.preview_time_s, self.min_preview_m, self._vehicle.wheelbase_m)
+
     def steer(self, t, state):
-        R = self.radius_m
-        preview = np.maximum(self.preview_time_s * np.abs(state.vx), self.min_preview_m)
-        angle = np.arctan2(state.X, R - state.Y) + preview / R        # polar angle of the target point
-        return pure_pursuit_steer(state, R * np.sin(angle), R - R * np.cos(angle), self._vehicle.wheelbase_m)
+        return circle_steer_law(t, state, self.steer_params())
+
+    def torque_params(self) -> RisingSpeedParams:
+        v = self._vehicle
+        return RisingSpeedParams(1.0 if self.hold_speed else 0.0, self.initial_speed_mps, self.acceleration_mps2,
+                                 self.speed_gain_per_s, v.mass_kg, v.wheel_radius_m)
 
     def torques(self, t, state, wheels):
-        if not self.hold_speed:
-            return 0.0, 0.0
-        target = self.initial_speed_mps + self.acceleration_mps2 * t
-        return self._drive_torque(t, state, target, self.acceleration_mps2), 0.0
+        return rising_speed_law(t, None, state, self.torque_params())
 
     def events(self):
         return (Event("left_circle", _LeftCircle(self.radius_m, self.max_path_error_m), terminal=True, direction=-1.0),)

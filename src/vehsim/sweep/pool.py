@@ -25,6 +25,8 @@ import threading
 import time
 import ctypes
 
+from ..vehicle.threads import limit_loop_threads, share_of_cores
+
 __all__ = ["WorkerPool", "WorkerDied", "PoolBroken"]
 
 
@@ -60,8 +62,10 @@ def _die_with_parent(parent_pid: int) -> None:
     threading.Thread(target=watch, daemon=True).start()
 
 
-def _worker_main(conn, parent_pid: int) -> None:
-    """Loop of a :class:`WorkerPool` process: receive ``(id, fn, arg)``, send ``(id, ok, value)``."""
+def _worker_main(conn, parent_pid: int, loop_threads: int = 1) -> None:
+    """Loop of a :class:`WorkerPool` process: receive ``(id, fn, arg)``, send ``(id, ok, value)``;
+    the compiled batch loops use ``loop_threads`` threads (:mod:`vehsim.vehicle.threads`)."""
+    limit_loop_threads(loop_threads)
     signal.signal(signal.SIGINT, signal.SIG_IGN)     # Ctrl-C is the parent's to handle, once
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     _die_with_parent(parent_pid)
@@ -125,7 +129,7 @@ class WorkerPool(cf.Executor):
 
     def _spawn(self):
         parent, child = self._ctx.Pipe()
-        proc = self._ctx.Process(target=_worker_main, args=(child, os.getpid()), daemon=True)
+        proc = self._ctx.Process(target=_worker_main, args=(child, os.getpid(), share_of_cores(self._n)), daemon=True)
         proc.start()
         child.close()
         return [proc, parent, None, False]          # process, pipe, (task id, future), started

@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 
 from ..options import check_count
 from .cases import CaseResult, batch_key, run_case, run_cases
+from ..vehicle.threads import share_of_cores, with_loop_threads
 from .pool import PoolBroken, WorkerDied, WorkerPool
 from .spec import SweepSpec
 from .store import StoreError, SweepStore
@@ -407,10 +408,16 @@ def _run_tasks(spec, cases, todo, batch_size, executor, n_workers, backend, stor
     ran = failed_now = 0
     pending: dict[cf.Future, list] = {}
     try:
+        # a Dask worker's compiled batch loops: its share of the cores, assuming the workers share
+        # this machine's (a worker's own VEHSIM_LOOP_THREADS wins; local workers: WorkerPool)
+        threads = share_of_cores(n_workers)
+
         def fill():
             while queue and len(pending) < window:
                 batch = queue.popleft()
-                fut = executor.submit(run_cases, batch) if len(batch) > 1 else executor.submit(run_case, batch[0])
+                fn, arg = (run_cases, batch) if len(batch) > 1 else (run_case, batch[0])
+                fut = executor.submit(with_loop_threads, threads, fn, arg) if backend == "dask" else \
+                    executor.submit(fn, arg)
                 pending[fut] = batch
 
         fill()

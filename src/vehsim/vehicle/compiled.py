@@ -21,7 +21,10 @@ What compiles (anything else returns a reason and ``simulate(engine="auto")`` ke
   to their kernels: sine steer, step steer (with its speed hold), sine with dwell, swept sine,
   braking open loop and with the slip controller (one controller state per wheel), and the double
   lane change, whose driver is a *steer controller* (``steer_controller_kernel``: one controller
-  state, the steer angle, and its rate). Not the steady-state circle (docs/vehicle.md says why).
+  state, the steer angle, and its rate), and the steady-state circle, whose pure-pursuit steer reads
+  the state (``state_steer_kernel(t, state, p)``);
+* events: terminal ones whose function has a ``kernel(t, state, p)`` law and its ``record()`` (the
+  standstill, the circle's left-circle event), generated into ``events`` from that one law.
 
 Cache: the generated source is written to ``<cache>/vehsim_rhs_<key>.py`` (``<cache>`` is
 ``$VEHSIM_CACHE_DIR`` or ``~/.cache/vehsim``) and compiled with numba's on-disk cache. The key
@@ -54,7 +57,7 @@ from ..maneuvers.base import Maneuver
 from . import laws as vehicle_laws
 from .road import BlendedRoad, ResolvedRoad, resolve_road
 from .integrate import RightHandSide, fd_jacobian  # noqa: F401 - fd_jacobian: public here too
-from .ode_compiled import loop_source
+from .ode_compiled import CompiledLoops
 from .params import VehicleParams
 from .two_track import BODY_STATES, TwoTrackSystem, VehicleRecord
 
@@ -81,7 +84,6 @@ _TEMPLATE = """\
 # No formula of its own: every quantity is a law of vehsim.vehicle.laws (the numpy path calls the same
 # ones on arrays), a manoeuvre's or road's kernel, or a tire effect's kernel; offsets come from StateLayout.
 import numpy as np
-from numba import prange
 from vehsim.tires.kinematics import point_kinematics
 from vehsim.vehicle.laws import (body_law, contact_shear_law, fd_quotient_law, fd_step_law, load_filter_law,
                                  road_force_law, slip_lag_law, slip_law, surface_blend_law, tire_speed_law,
@@ -169,10 +171,6 @@ def jac(t, y, f0, P, J):
 def events(t, y, P, g):
 {events_body}
     return True
-
-
-# -- the integration loop (vehsim.vehicle.ode_compiled, verbatim) --
-{loop_source}
 """
 
 
@@ -404,25 +402,19 @@ def _jit(numba, module, cache):
     samples = jit(module.rhs_samples)      # the derivatives at the output samples (simulate's signals)
     samples.compile(types.boolean(vector, types.float64[:, ::1], vector, types.float64[:, ::1]))
     jac.samples = samples
-    # the loop (compiled on first use, from numba's cache when there): its callees are dispatchers
-    module.jac_jit = jac
-    module.events_jit = jit(module.events)
-    for name in ("_lu_factor", "_lu_solve", "_dense", "_rms", "_bdf_R", "_bdf_change_D", "_bdf_dense"):
-        setattr(module, name, jit(getattr(module, name)))
-    module.rodas_solve = jit(module.rodas_solve)
-    module.bdf_solve = jit(module.bdf_solve)
-    module.ros2_grid = jit(module.ros2_grid)
-    parallel = numba.njit(cache=cache, error_model="numpy", parallel=True)
-    jac.loops = {"rodas_solve": module.rodas_solve, "rodas_batch": parallel(module.rodas_batch),
-                 "bdf_solve": module.bdf_solve, "bdf_batch": parallel(module.bdf_batch),
-                 "ros2_grid": module.ros2_grid, "ros2_grid_batch": parallel(module.ros2_grid_batch)}
+    events = jit(module.events)
+    events.compile(types.boolean(types.float64, vector, vector, vector))
+    # the integration loops: compiled once for every model, taking these three as first-class functions
+    jac.loops = CompiledLoops(rhs, jac, events)
     return rhs, jac
 
 
 # -- which cases compile -----------------------------------------------------------------------------
 def _maneuver_kernels(m):
-    """``(steer kernel, its record, torque or controller kernel, its record, steer-controlled)`` or a
-    reason string.
+    """``(steer kernel, its record, torque or controller kernel, its record, steer mode)`` or a
+    reason string; the steer mode says what the steer kernel reads: ``"time"`` (``steer_kernel(t,
+    p)``), ``"state"`` (``state_steer_kernel(t, state, p)``, the steady-state circle's pure pursuit) or
+    ``"controller"`` (below).
 
     A manoeuvre with controller states compiles if either
 
@@ -439,6 +431,10 @@ def _maneuver_kernels(m):
     torques = ("torques", "torque_kernel", "torque_params")
     n_states = len(tuple(m.controller_states))
     steer_controlled = n_states > 0 and ctire.defining_class(cls, "steer_controller_kernel") is not None
+    mode = "controller" if steer_controlled else "time"
+    if not steer_controlled and ctire.defining_class(cls, "state_steer_kernel") is not None:
+        steer = ("steer", "state_steer_kernel", "steer_params")
+        mode = "state"
     if steer_controlled:
         owner = ctire.defining_class(cls, "steer_controller_kernel")
         if n_states != 1:
@@ -467,7 +463,7 @@ def _maneuver_kernels(m):
         except (TypeError, ValueError) as exc:
             return f"manoeuvre {cls.__name__}: {params}(): {exc}"
         out += [getattr(m, kernel), record]
-    return tuple(out) + (steer_controlled,)
+    return tuple(out) + (mode,)
 
 
 def _pack(system: TwoTrackSystem):
@@ -488,11 +484,12 @@ def _pack(system: TwoTrackSystem):
     inputs = _maneuver_kernels(system.maneuver)
     if isinstance(inputs, str):
         return inputs, None
-    steer, steer_record, torque, torque_record, steer_controlled = inputs
+    steer, steer_record, torque, torque_record, mode = inputs
     packer = ctire.RecordPacker()
     vehicle = packer.expression(system.record(1))
     steer_expr = packer.expression(steer_record)
     torque_expr = packer.expression(torque_record)
+    events_body, event_kernels = _events_body(system, packer)     # the event records: with the inputs, per car
     tire_src, bindings = "", {}
     for k, tires in enumerate(road.surfaces):
         src, found = ctire.tire_source(tires, packer, name=f"tire_point_{k}", prefix=f"K{k}")
@@ -516,60 +513,70 @@ def _pack(system: TwoTrackSystem):
             "        Fr = surface_blend_law(weight, fr0, fr1)"))
     layout = system.layout
     controller = layout.controller_start
-    if steer_controlled:
+    if mode == "controller":
         steer_call = f"    steer, dy[{controller}] = STEER(t, state, y[{controller}], S)"
+    elif mode == "state":
+        steer_call = "    steer = STEER(t, state, S)"
     else:
         steer_call = "    steer = STEER(t, S)"
-    if layout.controller and not steer_controlled:
+    if layout.controller and mode != "controller":
         torque_call = (f"        drive, brake, dy[{controller} + i] = TORQUE(t, i, state, slip_ratio, vxw, "
                        f"y[{controller} + i], Q)")
     else:
         torque_call = "        drive, brake = TORQUE(t, i, state, Q)"
-    events_body = _events_body(system)
-    source = _TEMPLATE.format(tire_source=tire_src, loop_source=loop_source(), events_body=events_body, relaxation=bool(layout.relaxation),
+    source = _TEMPLATE.format(tire_source=tire_src, events_body=events_body, relaxation=bool(layout.relaxation),
                               load_transfer=bool(layout.load_transfer), vehicle=vehicle, steer=steer_expr,
                               torque=torque_expr, steer_call=steer_call, torque_call=torque_call, tire_call=tire_call,
                               omega=layout.omega_start, lag=layout.relaxation_start, load=layout.load_start,
                               **{name: layout.index(name) for name in BODY_STATES})
-    bindings = dict(bindings, **packer.bindings, STEER=steer, TORQUE=torque, BodyState=BodyState)
+    bindings = dict(bindings, **packer.bindings, **event_kernels, STEER=steer, TORQUE=torque, BodyState=BodyState)
     return None, (source, bindings, (packer.buffer(),))
 
 
 def _input_values(system):
     """``(kernels, values)``: the manoeuvre's input kernels and the flat values of the records that
-    :func:`_pack` lays out first (vehicle, steer, torque), or None if the manoeuvre does not compile.
+    :func:`_pack` lays out first (vehicle, steer, torque, events), or None if the manoeuvre does not compile.
     Cars of a batch that share the road and tires differ only in these (``vehsim.vehicle.batch``)."""
     inputs = _maneuver_kernels(system.maneuver)
     if isinstance(inputs, str):
         return None
-    steer, steer_record, torque, torque_record, steer_controlled = inputs
+    steer, steer_record, torque, torque_record, mode = inputs
     packer = ctire.RecordPacker()
     for record in (system.record(1), steer_record, torque_record):
         packer.expression(record)
-    return (steer, torque, steer_controlled), packer.buffer()
+    _events_body(system, packer)
+    return (steer, torque, mode), packer.buffer()
+
+
+def _compiled_event(event) -> bool:
+    """Whether the loop has the compiled form of ``event``: terminal, its function a ``kernel(t,
+    state, p)`` law with a ``record()`` (:class:`~vehsim.maneuvers.base.Standstill`, the circle's)."""
+    function = event.function
+    return bool(event.terminal) and callable(getattr(function, "kernel", None)) and \
+        callable(getattr(function, "record", None))
 
 
 def loop_events_supported(maneuver) -> bool:
-    """Whether every event of ``maneuver`` (prepared) has the loop's compiled form (the terminal
-    standstill); otherwise :func:`~vehsim.vehicle.simulate` keeps the manoeuvre's ``default_method``."""
-    from ..maneuvers.base import Standstill  # lazy: vehsim.maneuvers loads vehsim.vehicle
-    return all(type(e.function) is Standstill and e.terminal for e in maneuver.events())
+    """Whether every event of ``maneuver`` (prepared) has the loop's compiled form
+    (:func:`_compiled_event`); otherwise :func:`~vehsim.vehicle.simulate` keeps the manoeuvre's
+    ``default_method``."""
+    return all(_compiled_event(e) for e in maneuver.events())
 
 
-def _events_body(system) -> str:
-    """The body of the generated ``events(t, y, P, g)``: each manoeuvre event's value into ``g``, or
-    a body that says (in ``EVENTS_UNSUPPORTED``) which event has no compiled form. Compiled: the
-    standstill event (``vx - stop_speed``, :class:`~vehsim.maneuvers.base.Standstill`)."""
-    from ..maneuvers.base import Standstill  # lazy: vehsim.maneuvers loads vehsim.vehicle
-    lines = []
-    vx = system.layout.index("vx")
+def _events_body(system, packer) -> tuple:
+    """``(body, kernels)``: the body of the generated ``events(t, y, P, g)``, each manoeuvre event's
+    own law ``kernel(t, state, record)`` into ``g`` (its record laid out by ``packer``; the kernels
+    bound as ``EVENT_<k>``), or a body that says (in ``EVENTS_UNSUPPORTED``) which event has no
+    compiled form (:func:`_compiled_event`)."""
+    layout = system.layout
+    state = ", ".join(f"y[{layout.index(name)}]" for name in BODY_STATES)
+    lines, kernels = [f"    state = BodyState({state})"], {}
     for k, event in enumerate(system.maneuver.events()):
-        function = event.function
-        if type(function) is Standstill and event.terminal:
-            lines.append(f"    g[{k}] = y[{vx}] - {float(function.stop_speed_mps)!r}")
-        else:
-            return f"    # EVENTS_UNSUPPORTED: {event.name} ({type(function).__name__})\n    g[0] = 0.0"
-    return "\n".join(lines) or "    pass"
+        if not _compiled_event(event):
+            return (f"    # EVENTS_UNSUPPORTED: {event.name} ({type(event.function).__name__})\n    g[0] = 0.0"), {}
+        kernels[f"EVENT_{k}"] = event.function.kernel
+        lines.append(f"    g[{k}] = EVENT_{k}(t, state, {packer.expression(event.function.record())})")
+    return ("\n".join(lines) if kernels else "    pass"), kernels
 
 
 def _road_blend(road: ResolvedRoad):
@@ -625,8 +632,9 @@ class CompiledRhs(RightHandSide):
         (:func:`vehsim.vehicle.integrate.integrate`, ``method="rodas4"``); ValueError if the
         manoeuvre has an event without a compiled form."""
         if not self.events_supported:
-            raise ValueError("method='rodas4' on the compiled engine: the manoeuvre has an event without a compiled "
-                             "form (compiled: standstill); use engine='numpy' or a scipy method")
+            raise ValueError(f"method={method!r} on the compiled engine: the manoeuvre has an event without a compiled "
+                             "form (an event function with kernel(t, state, p) and record()); use engine='numpy' or a "
+                             "scipy method")
         return self.loops[f"{method}_solve"], self.arrays[0]
 
     def jacobian(self, t, y):

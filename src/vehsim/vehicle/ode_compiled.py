@@ -27,14 +27,19 @@ with the last bit of a parameter).
 
 Compilation
 -----------
-The functions here are plain Python over scalars and 1-D/2-D float arrays calling three globals,
-``rhs_jit(t, y, P, dy) -> finite``, ``jac_jit(t, y, f0, P, J) -> finite`` and
-``events_jit(t, y, P, g)``. :func:`loop_source` gives their source text, which
-:mod:`vehsim.vehicle.compiled` writes into the same generated module as the right-hand side, so
-numba's on-disk cache (``cache=True``) stores the loop together with the model it integrates (no
-function passed as an argument). The numpy engine runs the very same functions as Python with
-those globals bound to :class:`~vehsim.vehicle.two_track.TwoTrackSystem` (:func:`python_loop`), so
-both engines take the same steps up to rounding.
+The functions here are plain Python over scalars and 1-D/2-D float arrays. Each loop takes the
+model's three functions as its first arguments: ``rhs_jit(t, y, P, dy) -> finite``,
+``jac_jit(t, y, f0, P, J) -> finite`` and ``events_jit(t, y, P, g) -> True`` (the ``ros2_grid``
+loops only ``rhs_jit``). :func:`compiled_loop` compiles a loop once for every model, those three
+typed as numba first-class functions (:func:`function_types`), into numba's on-disk cache: a new
+model structure (another tire effect, manoeuvre or road) compiles only its generated right-hand
+side (:mod:`vehsim.vehicle.compiled`), and a run compiles (or loads) only the loop it calls.
+Measured (``benchmarks/compile_cost.py``, CPU seconds, cold caches): before, each structure
+compiled every loop it used again (BDF 8-10 s, RODAS4 4.7 s, their batches 9.1 and 6.4 s, ROS2
+1.8 s and its batch 4.4 s); now a second structure's first BDF run costs 1 ms on top of its
+right-hand side. The numpy engine runs the very same functions as Python on
+:class:`~vehsim.vehicle.two_track.TwoTrackSystem` (:func:`python_loop`), so both engines take the
+same steps up to rounding.
 
 Results (``info`` of :func:`rodas_solve`): ``[status, samples written, nfev, njev, steps, rejected,
 t reached, event index or -1]``; status 0 reached the end, 1 stopped at a terminal event (its state
@@ -43,7 +48,9 @@ in ``y_event``), -1 step size underflow (a non-finite derivative that smaller st
 
 from __future__ import annotations
 
+import functools
 import inspect
+from types import FunctionType as _PythonFunction
 
 import numpy as np
 
@@ -53,6 +60,9 @@ __all__ = ["rodas_solve", "rodas_batch", "loop_source", "python_loop", "INFO_FIE
 INFO_FIELDS = ("status", "samples", "nfev", "njev", "steps", "rejected", "t_reached", "event")
 #: RODAS4's gamma.
 GAMMA = 0.25
+#: The batch loops' parallel range: ``numba.prange`` once :func:`compiled_loop` compiles (numba is
+#: imported only then), ``range`` for Python.
+prange = range
 
 
 def _lu_factor(A, piv):
@@ -111,7 +121,89 @@ def _dense(y0, y1, q1, q2, theta, out):
         out[i] = y0[i] * s1 + theta * (y1[i] + s1 * (q1[i] + theta * q2[i]))
 
 
-def rodas_solve(t0, t1, y0, P, t_out, rtol, atol, max_step, directions, Yout, y_event, info):
+def _event_arrays(ne, n):
+    """Work arrays of the event location: the values at the step's start, end and a trial point,
+    the Illinois bracket (:func:`_bracket`) and the state at the trial point."""
+    return np.zeros(ne), np.zeros(ne), np.zeros(ne), np.zeros(5), np.empty(n)
+
+
+def _start(rhs_jit, events_jit, t0, y, P, t_out, Yout, f, g):
+    """The start of a run: the output samples at ``t0`` (``Yout[:, k] = y`` for ``t_out[k] <= t0``),
+    the events' values there into ``g`` and the first derivative into ``f``; returns
+    ``(samples written, derivative finite)``."""
+    n = y.shape[0]
+    k_out = 0
+    while k_out < t_out.shape[0] and t_out[k_out] <= t0:
+        for i in range(n):
+            Yout[i, k_out] = y[i]
+        k_out += 1
+    if g.shape[0] > 0:
+        events_jit(t0, y, P, g)
+    return k_out, rhs_jit(t0, y, P, f)
+
+
+def _finish(info, status, k_out, nfev, njev, steps, rejected, t, event):
+    """Fill ``info`` as :data:`INFO_FIELDS`."""
+    info[0] = status
+    info[1] = k_out
+    info[2] = nfev
+    info[3] = njev
+    info[4] = steps
+    info[5] = rejected
+    info[6] = t
+    info[7] = event
+
+
+def _crossed(ga, gb, direction):
+    """Whether an event's value went from ``ga`` to ``gb`` through zero in its ``direction``
+    (-1 falling, +1 rising, 0 either)."""
+    up = ga < 0.0 and gb >= 0.0
+    down = ga > 0.0 and gb <= 0.0
+    return (direction > 0.0 and up) or (direction < 0.0 and down) or (direction == 0.0 and (up or down))
+
+
+def _bracket(bracket, a, b, ga, gb):
+    """Start the Illinois iteration on ``[a, b]`` with event values ``ga``, ``gb`` of opposite sign:
+    ``bracket = [a, b, g(a), g(b), side of the last update (0, -1: a, +1: b)]``."""
+    bracket[0] = a
+    bracket[1] = b
+    bracket[2] = ga
+    bracket[3] = gb
+    bracket[4] = 0.0
+
+
+def _illinois_point(bracket):
+    """The next trial point: the secant through the bracket's ends, its middle if outside it."""
+    a = bracket[0]
+    b = bracket[1]
+    ga = bracket[2]
+    gb = bracket[3]
+    x = b - gb * (b - a) / (gb - ga)
+    if not (x > a and x < b):
+        x = 0.5 * (a + b)
+    return x
+
+
+def _illinois_update(bracket, x, gx, scale, tol):
+    """Replace the bracket's end on ``gx``'s side by ``x`` (halving the other end's value when the
+    same side moves twice: the Illinois method); True when the bracket is shorter than ``tol`` (in
+    units of ``scale`` times the bracket variable) or ``gx`` is zero."""
+    if (gx > 0.0) == (bracket[2] > 0.0):
+        bracket[0] = x
+        bracket[2] = gx
+        if bracket[4] == -1.0:
+            bracket[3] *= 0.5
+        bracket[4] = -1.0
+    else:
+        bracket[1] = x
+        bracket[3] = gx
+        if bracket[4] == 1.0:
+            bracket[2] *= 0.5
+        bracket[4] = 1.0
+    return (bracket[1] - bracket[0]) * scale <= tol or gx == 0.0
+
+
+def rodas_solve(rhs_jit, jac_jit, events_jit, t0, t1, y0, P, t_out, rtol, atol, max_step, directions, Yout, y_event, info):
     """Integrate ``rhs_jit`` from ``t0`` to ``t1`` with RODAS4 (module docstring).
 
     Parameters
@@ -199,34 +291,18 @@ def rodas_solve(t0, t1, y0, P, t_out, rtol, atol, max_step, directions, Yout, y_
     J = np.empty((n, n))
     E = np.empty((n, n))
     piv = np.zeros(n, np.int64)
-    g0 = np.zeros(ne)
-    g1 = np.zeros(ne)
-    gm = np.zeros(ne)
-    ym = np.empty(n)
-    nfev = 0
+    g0, g1, gm, bracket, ym = _event_arrays(ne, n)
+    k_out, ok = _start(rhs_jit, events_jit, t0, y, P, t_out, Yout, f0, g0)
+    nfev = 1
+    if not ok:
+        _finish(info, -1, k_out, nfev, 0, 0, 0, t0, -1)
+        return
     njev = 0
     steps = 0
     rejected = 0
     status = 0
     event = -1
     t = t0
-    # output samples at t0
-    k_out = 0
-    while k_out < m and t_out[k_out] <= t0:
-        for i in range(n):
-            Yout[i, k_out] = y[i]
-        k_out += 1
-    if ne > 0:
-        events_jit(t, y, P, g0)
-    ok = rhs_jit(t, y, P, f0)
-    nfev += 1
-    if not ok:
-        info[0] = -1.0
-        info[1] = k_out
-        info[2] = nfev
-        info[6] = t
-        info[7] = -1.0
-        return
     # initial step (Hairer & Wanner I, II.4): h = 0.01 |y|/|f| in the error norm, bounded
     d0 = 0.0
     df = 0.0
@@ -352,37 +428,17 @@ def rodas_solve(t0, t1, y0, P, t_out, rtol, atol, max_step, directions, Yout, y_
         if ne > 0:
             events_jit(t_new, ynew, P, g1)
             for e in range(ne):
-                up = g0[e] < 0.0 and g1[e] >= 0.0
-                down = g0[e] > 0.0 and g1[e] <= 0.0
-                if (directions[e] > 0.0 and up) or (directions[e] < 0.0 and down) or (directions[e] == 0.0 and (up or down)):
-                    a = 0.0
-                    b = 1.0
-                    ga = g0[e]
-                    gb = g1[e]
-                    side = 0
+                if _crossed(g0[e], g1[e], directions[e]):
+                    # theta in [0, 1] along the step
+                    _bracket(bracket, 0.0, 1.0, g0[e], g1[e])
                     for it in range(100):
-                        theta = b - gb * (b - a) / (gb - ga)
-                        if not (theta > a and theta < b):
-                            theta = 0.5 * (a + b)
+                        theta = _illinois_point(bracket)
                         _dense(y, ynew, q1, q2, theta, ym)
                         events_jit(t + theta * h, ym, P, gm)
-                        gt = gm[e]
-                        if (gt > 0.0) == (ga > 0.0):
-                            a = theta
-                            ga = gt
-                            if side == -1:
-                                gb *= 0.5
-                            side = -1
-                        else:
-                            b = theta
-                            gb = gt
-                            if side == 1:
-                                ga *= 0.5
-                            side = 1
-                        if (b - a) * h <= 8.9e-16 * max(abs(t_new), 1.0) or gt == 0.0:
+                        if _illinois_update(bracket, theta, gm[e], h, 8.9e-16 * max(abs(t_new), 1.0)):
                             break
-                    if t + b * h < t_stop:
-                        t_stop = t + b * h
+                    if t + bracket[1] * h < t_stop:
+                        t_stop = t + bracket[1] * h
                         event = e
         # output samples in (t, t_stop]
         while k_out < m and t_out[k_out] <= t_stop:
@@ -412,14 +468,7 @@ def rodas_solve(t0, t1, y0, P, t_out, rtol, atol, max_step, directions, Yout, y_
             break
         h = min(hnew, max_step)
         reject = False
-    info[0] = status
-    info[1] = k_out
-    info[2] = nfev
-    info[3] = njev
-    info[4] = steps
-    info[5] = rejected
-    info[6] = t
-    info[7] = event
+    _finish(info, status, k_out, nfev, njev, steps, rejected, t, event)
 
 
 def _rms(x, scale):
@@ -477,7 +526,7 @@ def _bdf_dense(t, t_now, h, order, D, out):
             out[c] += D[j + 1, c] * p
 
 
-def bdf_solve(t0, t1, y0, P, t_out, rtol, atol, max_step, directions, Yout, y_event, info):
+def bdf_solve(rhs_jit, jac_jit, events_jit, t0, t1, y0, P, t_out, rtol, atol, max_step, directions, Yout, y_event, info):
     """Integrate ``rhs_jit`` from ``t0`` to ``t1`` with the variable-order BDF/NDF method of
     :class:`scipy.integrate.BDF` (Shampine & Reichelt, SIAM J. Sci. Comput. 18, 1997: orders 1-5,
     quasi-constant step, simplified Newton with the Jacobian kept while it converges), compiled;
@@ -513,33 +562,18 @@ def bdf_solve(t0, t1, y0, P, t_out, rtol, atol, max_step, directions, Yout, y_ev
     dy = np.empty(n)
     scale = np.empty(n)
     err = np.empty(n)
-    ym = np.empty(n)
-    g0 = np.zeros(ne)
-    g1 = np.zeros(ne)
-    gm = np.zeros(ne)
-    nfev = 0
+    g0, g1, gm, bracket, ym = _event_arrays(ne, n)
+    k_out, ok = _start(rhs_jit, events_jit, t0, y, P, t_out, Yout, f, g0)
+    nfev = 1
+    if not ok:
+        _finish(info, -1, k_out, nfev, 0, 0, 0, t0, -1)
+        return
     njev = 0
     steps = 0
     rejected = 0
     status = 0
     event = -1
     t = t0
-    k_out = 0
-    while k_out < m and t_out[k_out] <= t0:
-        for i in range(n):
-            Yout[i, k_out] = y[i]
-        k_out += 1
-    if ne > 0:
-        events_jit(t, y, P, g0)
-    ok = rhs_jit(t, y, P, f)
-    nfev += 1
-    if not ok:
-        info[0] = -1.0
-        info[1] = k_out
-        info[2] = nfev
-        info[6] = t
-        info[7] = -1.0
-        return
     # initial step: scipy's select_initial_step (order 1)
     for i in range(n):
         scale[i] = atol + rtol * abs(y[i])
@@ -696,37 +730,17 @@ def bdf_solve(t0, t1, y0, P, t_out, rtol, atol, max_step, directions, Yout, y_ev
         if ne > 0:
             events_jit(t, y, P, g1)
             for e in range(ne):
-                up = g0[e] < 0.0 and g1[e] >= 0.0
-                down = g0[e] > 0.0 and g1[e] <= 0.0
-                if (directions[e] > 0.0 and up) or (directions[e] < 0.0 and down) or (directions[e] == 0.0 and (up or down)):
-                    a = t_old
-                    b = t
-                    ga = g0[e]
-                    gb = g1[e]
-                    side = 0
+                if _crossed(g0[e], g1[e], directions[e]):
+                    # the time itself in [t_old, t]
+                    _bracket(bracket, t_old, t, g0[e], g1[e])
                     for it in range(100):
-                        tm = b - gb * (b - a) / (gb - ga)
-                        if not (tm > a and tm < b):
-                            tm = 0.5 * (a + b)
+                        tm = _illinois_point(bracket)
                         _bdf_dense(tm, t, h_abs, order, D, ym)
                         events_jit(tm, ym, P, gm)
-                        gt = gm[e]
-                        if (gt > 0.0) == (ga > 0.0):
-                            a = tm
-                            ga = gt
-                            if side == -1:
-                                gb *= 0.5
-                            side = -1
-                        else:
-                            b = tm
-                            gb = gt
-                            if side == 1:
-                                ga *= 0.5
-                            side = 1
-                        if (b - a) <= 8.9e-16 * max(abs(t), 1.0) or gt == 0.0:
+                        if _illinois_update(bracket, tm, gm[e], 1.0, 8.9e-16 * max(abs(t), 1.0)):
                             break
-                    if b < t_stop:
-                        t_stop = b
+                    if bracket[1] < t_stop:
+                        t_stop = bracket[1]
                         event = e
         while k_out < m and t_out[k_out] <= t_stop:
             if t_out[k_out] >= t:
@@ -774,31 +788,24 @@ def bdf_solve(t0, t1, y0, P, t_out, rtol, atol, max_step, directions, Yout, y_ev
         _bdf_change_D(D, order, factor, R, U, RU, tmp)
         n_equal = 0
         lu_ok = False
-    info[0] = status
-    info[1] = k_out
-    info[2] = nfev
-    info[3] = njev
-    info[4] = steps
-    info[5] = rejected
-    info[6] = t
-    info[7] = event
+    _finish(info, status, k_out, nfev, njev, steps, rejected, t, event)
 
 
-def bdf_batch(t0, t1, Y0, P, t_out, rtol, atol, max_step, directions, Yout, Y_event, info):
+def bdf_batch(rhs_jit, jac_jit, events_jit, t0, t1, Y0, P, t_out, rtol, atol, max_step, directions, Yout, Y_event, info):
     """:func:`bdf_solve` for many cases across the cores, as :func:`rodas_batch`."""
     for c in prange(Y0.shape[0]):
-        bdf_solve(t0, t1[c], Y0[c], P[c], t_out, rtol, atol, max_step[c], directions, Yout[c], Y_event[c], info[c])
+        bdf_solve(rhs_jit, jac_jit, events_jit, t0, t1[c], Y0[c], P[c], t_out, rtol, atol, max_step[c], directions, Yout[c], Y_event[c], info[c])
 
 
-def rodas_batch(t0, t1, Y0, P, t_out, rtol, atol, max_step, directions, Yout, Y_event, info):
+def rodas_batch(rhs_jit, jac_jit, events_jit, t0, t1, Y0, P, t_out, rtol, atol, max_step, directions, Yout, Y_event, info):
     """:func:`rodas_solve` for many cases, each with its own step control, across the cores
     (``prange`` when compiled with ``parallel=True``): case ``c`` is ``t1[c]``, ``Y0[c]``, ``P[c]``, ``max_step[c]``,
     ``Yout[c]``, ``Y_event[c]``, ``info[c]`` (its samples are those of ``t_out`` up to ``t1[c]``)."""
     for c in prange(Y0.shape[0]):
-        rodas_solve(t0, t1[c], Y0[c], P[c], t_out, rtol, atol, max_step[c], directions, Yout[c], Y_event[c], info[c])
+        rodas_solve(rhs_jit, jac_jit, events_jit, t0, t1[c], Y0[c], P[c], t_out, rtol, atol, max_step[c], directions, Yout[c], Y_event[c], info[c])
 
 
-def ros2_grid(y0, P, step, n_out, substeps, jac_every, gamma, jac_step, Y):
+def ros2_grid(rhs_jit, y0, P, step, n_out, substeps, jac_every, gamma, jac_step, Y):
     """The fixed-grid ROS2 replay of :mod:`vehsim.analysis.replay_grid` (its docstring gives the
     method), compiled next to the right-hand side: ``Y[:, k]`` the state at ``k * step``,
     ``substeps`` steps per sample, the Jacobian by forward differences of ``jac_step *
@@ -857,22 +864,27 @@ def ros2_grid(y0, P, step, n_out, substeps, jac_every, gamma, jac_step, Y):
     return n_out
 
 
-def ros2_grid_batch(Y0, P, step, n_out, substeps, jac_every, gamma, jac_step, Y, good):
+def ros2_grid_batch(rhs_jit, Y0, P, step, n_out, substeps, jac_every, gamma, jac_step, Y, good):
     """:func:`ros2_grid` for parameter copies ``P[c]`` (and starts ``Y0[c]``) on the same grid,
     across the cores: ``Y[c]``, ``good[c]`` as one replay each (each copy bit-identical to its
     own :func:`ros2_grid` call)."""
     for c in prange(Y0.shape[0]):
-        good[c] = ros2_grid(Y0[c], P[c], step, n_out, substeps, jac_every, gamma, jac_step, Y[c])
+        good[c] = ros2_grid(rhs_jit, Y0[c], P[c], step, n_out, substeps, jac_every, gamma, jac_step, Y[c])
 
 
-#: Functions of this module that go into a generated module, in order.
-_LOOP_FUNCTIONS = (_lu_factor, _lu_solve, _dense, rodas_solve, _rms, _bdf_R, _bdf_change_D, _bdf_dense, bdf_solve,
+#: The loops, in the order of their source (:func:`loop_source`), and the helpers they call.
+_LOOP_FUNCTIONS = (_lu_factor, _lu_solve, _dense, _event_arrays, _start, _finish, _crossed, _bracket,
+                   _illinois_point, _illinois_update, rodas_solve, _rms, _bdf_R, _bdf_change_D, _bdf_dense, bdf_solve,
                    bdf_batch, rodas_batch, ros2_grid, ros2_grid_batch)
+#: The entry points (:func:`bind`); the ``ros2_grid`` ones take the right-hand side only.
+LOOPS = ("rodas_solve", "bdf_solve", "rodas_batch", "bdf_batch", "ros2_grid", "ros2_grid_batch")
+#: Called from other loop functions: registered with ``numba.extending.register_jitable``.
+_CALLEES = (_lu_factor, _lu_solve, _dense, _event_arrays, _start, _finish, _crossed, _bracket, _illinois_point,
+            _illinois_update, _rms, _bdf_R, _bdf_change_D, _bdf_dense)
 
 
 def loop_source() -> str:
-    """Source text of the loop functions, for the generated module of :mod:`vehsim.vehicle.compiled`
-    (it must bind ``rhs_jit``, ``jac_jit``, ``events_jit``, ``np`` and ``prange``); read once."""
+    """Source text of the loop functions (read once); :func:`python_loop` runs it as Python."""
     if not _SOURCE:
         _SOURCE.append("\n\n".join(inspect.getsource(f) for f in _LOOP_FUNCTIONS))
     return _SOURCE[0]
@@ -882,14 +894,115 @@ _SOURCE = []
 
 
 def python_loop(rhs, jac, events):
-    """The loop functions as plain Python with ``rhs_jit``, ``jac_jit``, ``events_jit`` bound to the
-    given callables (the numpy engine): a dict of name -> function. The small linear-algebra
-    helpers are replaced by their numpy/LAPACK equivalents (:data:`_NUMPY_HELPERS`: the same
-    operations, vectorised; element loops in Python cost ~1 ms per step)."""
-    scope = {"np": np, "prange": range, "rhs_jit": rhs, "jac_jit": jac, "events_jit": events}
+    """The loops as plain Python on the given callables (the numpy engine): ``name -> function`` of the
+    remaining arguments, as :func:`bind`. The small linear-algebra helpers are replaced by their
+    numpy/LAPACK equivalents (:func:`_numpy_helpers`: the same operations, vectorised; element
+    loops in Python cost ~1 ms per step)."""
+    scope = {"np": np, "prange": range}
     exec(compile(loop_source(), __file__, "exec"), scope)   # noqa: S102 - this module's own source
     scope.update(_numpy_helpers())
-    return {f.__name__: scope[f.__name__] for f in _LOOP_FUNCTIONS}
+    return _bound({name: scope[name] for name in LOOPS}, rhs, jac, events)
+
+
+def _bound(functions, rhs, jac, events):
+    return {name: functools.partial(function, rhs) if name.startswith("ros2") else
+            functools.partial(function, rhs, jac, events) for name, function in functions.items()}
+
+
+def function_types():
+    """The numba types of the three functions a loop takes: ``rhs(t, y, P, dy) -> finite``,
+    ``jac(t, y, f0, P, J) -> finite`` and ``events(t, y, P, g) -> True`` (``y``, ``P``, ``dy``,
+    ``f0``, ``g`` C-contiguous float64 vectors, ``J`` a C-contiguous matrix)."""
+    from numba import types  # lazy: numba only when compiling
+
+    vector, matrix = types.float64[::1], types.float64[:, ::1]
+    rhs = types.FunctionType(types.boolean(types.float64, vector, vector, vector))
+    jac = types.FunctionType(types.boolean(types.float64, vector, vector, vector, matrix))
+    return rhs, jac, rhs
+
+
+def _signature(name):
+    from numba import types  # lazy: numba only when compiling
+
+    f64, i64 = types.float64, types.int64
+    vector, matrix, cube = f64[::1], f64[:, ::1], f64[:, :, ::1]
+    rhs, jac, events = function_types()
+    if name.endswith("_solve"):
+        return types.none(rhs, jac, events, f64, f64, vector, vector, vector, f64, f64, f64, vector, matrix, vector,
+                          vector)
+    if name.endswith("_batch") and not name.startswith("ros2"):
+        return types.none(rhs, jac, events, f64, vector, matrix, matrix, vector, f64, f64, vector, vector, cube,
+                          matrix, matrix)
+    if name == "ros2_grid":
+        return i64(rhs, vector, vector, f64, i64, i64, i64, f64, f64, matrix)
+    return types.none(rhs, matrix, matrix, f64, i64, i64, i64, f64, f64, cube, i64[::1])
+
+
+def compiled_loop(name):
+    """The numba dispatcher of loop ``name`` (one of :data:`LOOPS`), compiled once for every model:
+    the right-hand side, Jacobian and events are arguments of :func:`function_types` (first-class
+    functions), so numba's on-disk cache holds one copy of each loop for all generated modules, and
+    a loop is compiled (or loaded) only when a call needs it. The ``*_batch`` loops run their cases
+    across numba's threads (``parallel=True``)."""
+    if name not in _JITTED:
+        import numba  # lazy: numba only when compiling
+        from numba.extending import register_jitable
+
+        if not _JITTED:
+            for function in _CALLEES:
+                register_jitable(function)
+            globals()["prange"] = numba.prange
+        function = globals()[name]
+        if name.endswith("_batch"):
+            # the batch calls its single loop compiled (not inlined again: measured, that doubled its compile)
+            single = _BATCH_OF[name]
+            scope = dict(function.__globals__, **{single: compiled_loop(single)})
+            clone = _PythonFunction(function.__code__, scope, function.__name__, function.__defaults__)
+            clone.__qualname__, clone.__module__ = function.__qualname__, function.__module__
+            function = clone
+        options = {"cache": True, "error_model": "numpy", "parallel": name.endswith("_batch")}
+        _JITTED[name] = numba.njit(_signature(name), **options)(function)
+    return _JITTED[name]
+
+
+#: The single loop each batch runs per case.
+_BATCH_OF = {"bdf_batch": "bdf_solve", "rodas_batch": "rodas_solve", "ros2_grid_batch": "ros2_grid"}
+
+
+_JITTED = {}
+
+
+class CompiledLoops:
+    """``loops[name]``: the compiled loop ``name`` (:data:`LOOPS`) with the right-hand side, Jacobian
+    and events of one generated module bound as its first arguments (:func:`compiled_loop`; each
+    loop compiled or loaded from the cache on first use)."""
+
+    def __init__(self, rhs, jac, events):
+        self.functions = (rhs, jac, events)
+        self._bound = {}
+
+    def __getitem__(self, name):
+        if name not in self._bound:
+            if name not in LOOPS:
+                raise KeyError(f"no loop {name!r}; the loops are {', '.join(LOOPS)}")
+            function = compiled_loop(name)
+            if name.endswith("_batch"):
+                function = _capped(function)
+            self._bound.update(_bound({name: function}, *self.functions))
+        return self._bound[name]
+
+
+def _capped(loop):
+    """``loop`` run with numba's threads capped as :mod:`vehsim.vehicle.threads` says (per call: the
+    cap is per thread, and a sweep worker's tasks may run on several)."""
+    from .threads import apply_loop_threads  # lazy: vehsim.vehicle.threads is numba's edge
+
+    def run(*args):
+        apply_loop_threads()
+        return loop(*args)
+
+    run.loop = loop
+    return run
 
 
 def _numpy_helpers():
