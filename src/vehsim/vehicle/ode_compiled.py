@@ -978,7 +978,8 @@ class CompiledLoops:
     loop compiled or loaded from the cache on first use)."""
 
     def __init__(self, rhs, jac, events):
-        self.functions = (rhs, jac, events)
+        self.dispatchers = (rhs, jac, events)
+        self.functions = tuple(_FunctionAddress(f, t) for f, t in zip(self.dispatchers, function_types()))
         self._bound = {}
 
     def __getitem__(self, name):
@@ -990,6 +991,26 @@ class CompiledLoops:
                 function = _capped(function)
             self._bound.update(_bound({name: function}, *self.functions))
         return self._bound[name]
+
+
+class _FunctionAddress:
+    """A compiled function handed to a loop by its address (numba's ``__wrapper_address__``
+    protocol), its numba type fixed (``_numba_type_``). Measured per loop call from Python: 108 us
+    with the three dispatchers themselves (numba looks up each one's compiled version), 19 us this
+    way, 11 us for a loop compiled with the model as before (benchmarks/compile_cost.py's notes)."""
+
+    def __init__(self, dispatcher, function_type):
+        from numba.experimental.function_type import _get_wrapper_address  # lazy: numba only when compiling
+
+        self.dispatcher = dispatcher              # keeps the compiled code alive
+        self._numba_type_ = function_type
+        self._address = _get_wrapper_address(dispatcher, function_type.signature)
+
+    def __wrapper_address__(self):
+        return self._address
+
+    def signature(self):
+        return self._numba_type_.signature
 
 
 def _capped(loop):
