@@ -127,10 +127,11 @@ def _event_arrays(ne, n):
     return np.zeros(ne), np.zeros(ne), np.zeros(ne), np.zeros(5), np.empty(n)
 
 
-def _start(rhs_jit, events_jit, t0, y, P, t_out, Yout, f, g):
+def _start(rhs_jit, events_jit, t0, y, P, t_out, Yout, f, g, info):
     """The start of a run: the output samples at ``t0`` (``Yout[:, k] = y`` for ``t_out[k] <= t0``),
-    the events' values there into ``g`` and the first derivative into ``f``; returns
-    ``(samples written, derivative finite)``."""
+    the events' values there into ``g`` and the first derivative into ``f``; returns the samples
+    written, or -1 with the failure in ``info`` (status -1, one evaluation) if the derivative is
+    not finite."""
     n = y.shape[0]
     k_out = 0
     while k_out < t_out.shape[0] and t_out[k_out] <= t0:
@@ -139,7 +140,10 @@ def _start(rhs_jit, events_jit, t0, y, P, t_out, Yout, f, g):
         k_out += 1
     if g.shape[0] > 0:
         events_jit(t0, y, P, g)
-    return k_out, rhs_jit(t0, y, P, f)
+    if not rhs_jit(t0, y, P, f):
+        _finish(info, -1, k_out, 1, 0, 0, 0, t0, -1)
+        return -1
+    return k_out
 
 
 def _finish(info, status, k_out, nfev, njev, steps, rejected, t, event):
@@ -292,15 +296,11 @@ def rodas_solve(rhs_jit, jac_jit, events_jit, t0, t1, y0, P, t_out, rtol, atol, 
     E = np.empty((n, n))
     piv = np.zeros(n, np.int64)
     g0, g1, gm, bracket, ym = _event_arrays(ne, n)
-    k_out, ok = _start(rhs_jit, events_jit, t0, y, P, t_out, Yout, f0, g0)
-    nfev = 1
-    if not ok:
-        _finish(info, -1, k_out, nfev, 0, 0, 0, t0, -1)
+    k_out = _start(rhs_jit, events_jit, t0, y, P, t_out, Yout, f0, g0, info)
+    if k_out < 0:
         return
-    njev = 0
-    steps = 0
-    rejected = 0
-    status = 0
+    nfev = 1
+    njev = steps = rejected = status = 0
     event = -1
     t = t0
     # initial step (Hairer & Wanner I, II.4): h = 0.01 |y|/|f| in the error norm, bounded
@@ -563,15 +563,11 @@ def bdf_solve(rhs_jit, jac_jit, events_jit, t0, t1, y0, P, t_out, rtol, atol, ma
     scale = np.empty(n)
     err = np.empty(n)
     g0, g1, gm, bracket, ym = _event_arrays(ne, n)
-    k_out, ok = _start(rhs_jit, events_jit, t0, y, P, t_out, Yout, f, g0)
-    nfev = 1
-    if not ok:
-        _finish(info, -1, k_out, nfev, 0, 0, 0, t0, -1)
+    k_out = _start(rhs_jit, events_jit, t0, y, P, t_out, Yout, f, g0, info)
+    if k_out < 0:
         return
-    njev = 0
-    steps = 0
-    rejected = 0
-    status = 0
+    nfev = 1
+    njev = steps = rejected = status = 0
     event = -1
     t = t0
     # initial step: scipy's select_initial_step (order 1)
