@@ -115,7 +115,10 @@ class SteadyStateCircle(SpeedHold, Maneuver):
     metric_names: ClassVar[tuple[str, ...]] = Maneuver.metric_names + ("max_steady_lateral_accel_mps2",
         "understeer_gradient_rad_per_mps2", "understeer_gradient_deg_per_g")
     default_method: ClassVar[str] = "BDF"
-    default_rtol: ClassVar[float] = 1e-3
+    #: Measured (issue 19, the compiled BDF loop, linear tire of tests/test_maneuvers_inputs.py):
+    #: the understeer gradient is 1.193 of the linear formula at rtol 1e-3, 1.0004 at 1e-4 and
+    #: 0.9858 converged (1e-7); rtol 1e-3 was scipy's BDF's setting (1.066 there).
+    default_rtol: ClassVar[float] = 1e-4
     output_step_s: ClassVar[float] = 0.05
 
     def __post_init__(self):
