@@ -129,7 +129,8 @@ class WorkerPool(cf.Executor):
 
     def _spawn(self):
         parent, child = self._ctx.Pipe()
-        proc = self._ctx.Process(target=_worker_main, args=(child, os.getpid(), share_of_cores(self._n)), daemon=True)
+        proc = self._ctx.Process(target=_worker_main, args=(child, os.getpid(), share_of_cores(self._n)),
+                                 daemon=True)
         proc.start()
         child.close()
         return [proc, parent, None, False]          # process, pipe, (task id, future), started

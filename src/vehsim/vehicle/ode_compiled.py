@@ -207,7 +207,8 @@ def _illinois_update(bracket, x, gx, scale, tol):
     return (bracket[1] - bracket[0]) * scale <= tol or gx == 0.0
 
 
-def rodas_solve(rhs_jit, jac_jit, events_jit, t0, t1, y0, P, t_out, rtol, atol, max_step, directions, Yout, y_event, info):
+def rodas_solve(rhs_jit, jac_jit, events_jit, t0, t1, y0, P, t_out, rtol, atol, max_step, directions, Yout, y_event,
+                info):
     """Integrate ``rhs_jit`` from ``t0`` to ``t1`` with RODAS4 (module docstring).
 
     Parameters
@@ -526,7 +527,8 @@ def _bdf_dense(t, t_now, h, order, D, out):
             out[c] += D[j + 1, c] * p
 
 
-def bdf_solve(rhs_jit, jac_jit, events_jit, t0, t1, y0, P, t_out, rtol, atol, max_step, directions, Yout, y_event, info):
+def bdf_solve(rhs_jit, jac_jit, events_jit, t0, t1, y0, P, t_out, rtol, atol, max_step, directions, Yout, y_event,
+              info):
     """Integrate ``rhs_jit`` from ``t0`` to ``t1`` with the variable-order BDF/NDF method of
     :class:`scipy.integrate.BDF` (Shampine & Reichelt, SIAM J. Sci. Comput. 18, 1997: orders 1-5,
     quasi-constant step, simplified Newton with the Jacobian kept while it converges), compiled;
@@ -787,18 +789,22 @@ def bdf_solve(rhs_jit, jac_jit, events_jit, t0, t1, y0, P, t_out, rtol, atol, ma
     _finish(info, status, k_out, nfev, njev, steps, rejected, t, event)
 
 
-def bdf_batch(rhs_jit, jac_jit, events_jit, t0, t1, Y0, P, t_out, rtol, atol, max_step, directions, Yout, Y_event, info):
+def bdf_batch(rhs_jit, jac_jit, events_jit, t0, t1, Y0, P, t_out, rtol, atol, max_step, directions, Yout, Y_event,
+              info):
     """:func:`bdf_solve` for many cases across the cores, as :func:`rodas_batch`."""
     for c in prange(Y0.shape[0]):
-        bdf_solve(rhs_jit, jac_jit, events_jit, t0, t1[c], Y0[c], P[c], t_out, rtol, atol, max_step[c], directions, Yout[c], Y_event[c], info[c])
+        bdf_solve(rhs_jit, jac_jit, events_jit, t0, t1[c], Y0[c], P[c], t_out, rtol, atol, max_step[c], directions,
+                  Yout[c], Y_event[c], info[c])
 
 
-def rodas_batch(rhs_jit, jac_jit, events_jit, t0, t1, Y0, P, t_out, rtol, atol, max_step, directions, Yout, Y_event, info):
+def rodas_batch(rhs_jit, jac_jit, events_jit, t0, t1, Y0, P, t_out, rtol, atol, max_step, directions, Yout, Y_event,
+                info):
     """:func:`rodas_solve` for many cases, each with its own step control, across the cores
     (``prange`` when compiled with ``parallel=True``): case ``c`` is ``t1[c]``, ``Y0[c]``, ``P[c]``, ``max_step[c]``,
     ``Yout[c]``, ``Y_event[c]``, ``info[c]`` (its samples are those of ``t_out`` up to ``t1[c]``)."""
     for c in prange(Y0.shape[0]):
-        rodas_solve(rhs_jit, jac_jit, events_jit, t0, t1[c], Y0[c], P[c], t_out, rtol, atol, max_step[c], directions, Yout[c], Y_event[c], info[c])
+        rodas_solve(rhs_jit, jac_jit, events_jit, t0, t1[c], Y0[c], P[c], t_out, rtol, atol, max_step[c], directions,
+                    Yout[c], Y_event[c], info[c])
 
 
 def ros2_grid(rhs_jit, y0, P, step, n_out, substeps, jac_every, gamma, jac_step, Y):
@@ -942,7 +948,7 @@ def compiled_loop(name):
     across numba's threads (``parallel=True``)."""
     if name not in _JITTED:
         import numba  # lazy: numba only when compiling
-        from numba.extending import register_jitable
+        from numba.extending import register_jitable  # lazy: numba only when compiling
 
         if not _JITTED:
             for function in _CALLEES:
