@@ -24,6 +24,7 @@ def restore_threads():
 def test_batch_loops_run_with_the_cap_and_single_runs_untouched(monkeypatch, restore_threads):
     # the loops stand in for the compiled ones: each reports numba's thread count where it runs
     monkeypatch.setattr(ode_compiled, "compiled_loop", lambda name: lambda *args: numba.get_num_threads())
+    monkeypatch.setattr(ode_compiled, "_FunctionAddress", lambda function, function_type: function)
     monkeypatch.setenv(threads.THREADS_ENV, "1")
     loops = ode_compiled.CompiledLoops(None, None, None)
     for name in ("bdf_batch", "rodas_batch", "ros2_grid_batch"):
