@@ -23,12 +23,8 @@ result has the current fingerprint. Not collected by pytest (``tests/test_calibr
 from __future__ import annotations
 
 import argparse
-import hashlib
-import json
-import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
@@ -38,6 +34,7 @@ if str(HERE) not in sys.path:
     sys.path.insert(0, str(HERE))
 
 from calibration import rig  # noqa: E402  (benchmarks/ on sys.path)
+from calibration import summary as S  # noqa: E402
 
 STRENGTHS = (0.25, 0.5, 1.0, 2.0)
 #: vehsim's family level; the oracle uses it over vehsim's own candidate count (Bonferroni m).
@@ -45,14 +42,8 @@ FAMILY_ALPHA = 0.01
 
 
 def fingerprint() -> str:
-    """Hash of vehsim's and this benchmark's sources: results of other code are recomputed."""
-    import vehsim
-    h = hashlib.sha256()
-    roots = [Path(vehsim.__file__).resolve().parent, HERE / "calibration"]
-    files = sorted(p for r in roots for p in r.rglob("*.py")) + [Path(__file__).resolve()]
-    for p in files:
-        h.update(p.read_bytes())
-    return h.hexdigest()[:16]
+    """Hash of vehsim's and this benchmark's sources (:func:`calibration.summary.fingerprint`)."""
+    return S.fingerprint(__file__)
 
 
 def cases(seeds: int, controls: int, ensembles=("A", "B"), effects=rig.EFFECTS, strengths=STRENGTHS):
@@ -66,16 +57,7 @@ def cases(seeds: int, controls: int, ensembles=("A", "B"), effects=rig.EFFECTS, 
     return out
 
 
-def _classify(d: dict) -> str:
-    """Verdict class: the named effect, ``borderline``, ``partly`` (significant, explains too little)
-    or ``none``."""
-    if d["missing_effect"]:
-        return d["missing_effect"]
-    if str(d.get("verdict", "")).lower().startswith("borderline"):   # the answer itself is borderline, not
-        return "borderline"                                           # only a side decision (a look-alike)
-    if any(c.get("significant") for c in d["candidates"]):
-        return "partly"
-    return "none"
+_classify = S.classify
 
 
 def run_case(case: rig.Case, work: str, stamp: str) -> dict:
@@ -132,43 +114,13 @@ def run_case(case: rig.Case, work: str, stamp: str) -> dict:
     }
 
 
-def _store(work: Path, result: dict):
-    from vehsim.io.atomic import write_text_atomic
-    write_text_atomic(work / "results" / f"{result['key']}.json", json.dumps(result, default=float))
-
-
-def _load(work: Path, stamp: str) -> dict:
-    out = {}
-    for p in (work / "results").glob("*.json"):
-        try:
-            r = json.loads(p.read_text())
-        except (OSError, json.JSONDecodeError):
-            continue
-        if r.get("fingerprint") == stamp:
-            out[r["key"]] = r
-    return out
+def _describe(r) -> str:
+    return (f"vehsim {r['vehsim']['class']}, oracle {'named' if r['oracle']['named'] else 'none'} (size "
+            f"{r['effect_size']:.2f} noise floors; diagnose {r['seconds']['diagnose']:.1f} s)")
 
 
 def run_all(todo, work: Path, stamp: str, workers: int):
-    done = _load(work, stamp)
-    pending = [c for c in todo if c.key not in done]
-    print(f"{len(todo)} cases, {len(todo) - len(pending)} done before (fingerprint {stamp}), "
-          f"{len(pending)} to run on {workers} worker(s)", flush=True)
-    t0 = time.perf_counter()
-    if pending:
-        import multiprocessing as mp
-        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-            futures = {pool.submit(run_case, c, str(work), stamp): c for c in pending}
-            for j, fut in enumerate(as_completed(futures), 1):
-                r = fut.result()
-                _store(work, r)
-                done[r["key"]] = r
-                el = time.perf_counter() - t0
-                print(f"[{j}/{len(pending)}] {r['key']}: vehsim {r['vehsim']['class']}, oracle "
-                      f"{'named' if r['oracle']['named'] else 'none'} (size {r['effect_size']:.2f} noise floors; "
-                      f"diagnose {r['seconds']['diagnose']:.1f} s); elapsed {el / 60:.1f} min, "
-                      f"ETA {el / j * (len(pending) - j) / 60:.1f} min", flush=True)
-    return [done[c.key] for c in todo]
+    return S.run_cases(todo, run_case, work, stamp, workers, _describe)
 
 
 # -- summary ---------------------------------------------------------------------------------------
@@ -215,17 +167,7 @@ def summarize(results) -> dict:
     out = {}
     for ens in sorted({r["ensemble"] for r in results}):
         rs = [r for r in results if r["ensemble"] == ens]
-        rows_names = [f"control-{b}" for b in ("double", "single")] + list(rig.EFFECTS)
-        confusion = {}
-        for name in rows_names:
-            sel = [r for r in rs if (r["effect"] or f"control-{r['base']}") == name]
-            counts = {c: 0 for c in COLUMNS}
-            for r in sel:
-                c = r["vehsim"]["class"]
-                counts[c if c in counts else "partly"] = counts.get(c, 0) + 1
-            confusion[name] = counts
         controls = [r for r in rs if r["effect"] is None]
-        fp = [r for r in controls if r["vehsim"]["missing_effect"]]
         oracle_fp = [r for r in controls if r["oracle"]["named"]]
         power = []
         for eff in rig.EFFECTS:
@@ -246,23 +188,19 @@ def summarize(results) -> dict:
                     "oracle_power": float(np.mean([r["oracle"]["named"] for r in sel])),
                     "oracle_analytic_power": float(np.mean([r["oracle"]["analytic_power"] for r in sel])),
                 })
-        borderline = sum(r["vehsim"]["verdict"].lower().startswith("borderline") for r in rs)
         misses = [p for p in power if p["oracle_analytic_power"] >= 0.99 and p["vehsim_power"] < 0.9]
+        s = S.ensemble_summary(rs, [f"control-{b}" for b in ("double", "single")] + list(rig.EFFECTS), COLUMNS)
         out[ens] = {
-            "truth_pressure": rig.ENSEMBLES[ens], "cases": len(rs), "confusion": confusion,
-            "controls": len(controls), "false_positives": len(fp),
-            "false_positive_rate": len(fp) / max(len(controls), 1),
-            "false_positive_verdicts": [f"{r['key']}: {r['vehsim']['missing_effect']}" for r in fp],
+            "truth_pressure": rig.ENSEMBLES[ens], **s,
             "oracle_false_positive_rate": len(oracle_fp) / max(len(controls), 1),
-            "power": power, "borderline": borderline, "borderline_rate": borderline / max(len(rs), 1),
+            "power": power,
             "targets": {
-                "false_positive_rate_le_5pct": len(fp) / max(len(controls), 1) <= 0.05,
+                "false_positive_rate_le_5pct": s["false_positive_rate"] <= 0.05,
                 "power_ge_90pct_where_oracle_ge_99pct": (not misses) if ens == "A" else None,
                 "misses": [f"{p['effect']} at {100 * p['strength']:.0f} %: vehsim {100 * p['vehsim_power']:.0f} %, "
                            f"oracle {100 * p['oracle_analytic_power']:.0f} %" for p in misses],
-                "borderline_le_10pct": borderline / max(len(rs), 1) <= 0.10,
+                "borderline_le_10pct": s["borderline_rate"] <= 0.10,
             },
-            "diagnose_seconds_median": float(np.median([r["seconds"]["diagnose"] for r in rs])),
         }
     return out
 
@@ -277,22 +215,10 @@ def plot(summary: dict, path):
     gs = fig.add_gridspec(2, 4, height_ratios=[1.1, 1.0], hspace=0.55, wspace=0.35)
     for j, e in enumerate(ens[:2]):
         ax = fig.add_subplot(gs[0, 2 * j:2 * j + 2])
-        conf = summary[e]["confusion"]
-        rows = [r for r in conf if sum(conf[r].values())]
-        M = np.array([[conf[r][c] for c in COLUMNS] for r in rows], float)
-        frac = M / np.maximum(M.sum(axis=1, keepdims=True), 1)
-        ax.imshow(frac, cmap="Blues", vmin=0, vmax=1, aspect="auto")
-        for a in range(M.shape[0]):
-            for b in range(M.shape[1]):
-                if M[a, b]:
-                    ax.text(b, a, f"{int(M[a, b])}", ha="center", va="center",
-                            color="white" if frac[a, b] > 0.6 else "black", fontsize=8)
-        ax.set_xticks(range(len(COLUMNS)), [c.replace("_", "\n") for c in COLUMNS], fontsize=7)
-        ax.set_yticks(range(len(rows)), rows, fontsize=8)
-        ax.set_xlabel("vehsim verdict")
         s = summary[e]
-        ax.set_title(f"ensemble {e} (truth pressure {s['truth_pressure']}): false positives "
-                     f"{s['false_positives']}/{s['controls']}, borderline {s['borderline']}/{s['cases']}", fontsize=9)
+        S.plot_confusion(ax, s["confusion"], COLUMNS,
+                         f"ensemble {e} (truth pressure {s['truth_pressure']}): false positives "
+                         f"{s['false_positives']}/{s['controls']}, borderline {s['borderline']}/{s['cases']}")
     markers = {"A": "o", "B": "s"}
     for i, eff in enumerate(rig.EFFECTS):
         ax = fig.add_subplot(gs[1, i])
@@ -344,13 +270,9 @@ def main(argv=None):
     else:
         todo = cases(a.seeds, a.controls)
     work = Path(a.work)
-    (work / "results").mkdir(parents=True, exist_ok=True)
     stamp = fingerprint()
     if a.summary_only:
-        found = {}
-        for p in (work / "results").glob("*.json"):
-            r = json.loads(p.read_text())
-            found[r["key"]] = r
+        found = S.load_results(work, None)
         results = [found[c.key] for c in todo if c.key in found]
         stamp = sorted({r["fingerprint"] for r in results})
         print(f"summarising {len(results)} of {len(todo)} cases (fingerprints {', '.join(stamp)})")

@@ -31,11 +31,8 @@ result has the current fingerprint. Progress: ``--work``/progress.txt. Not colle
 from __future__ import annotations
 
 import argparse
-import hashlib
-import json
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -45,7 +42,8 @@ HERE = Path(__file__).resolve().parent
 if str(HERE) not in sys.path:
     sys.path.insert(0, str(HERE))
 
-from calibration import vehicle as V  # noqa: E402  (benchmarks/ on sys.path)
+from calibration import summary as S  # noqa: E402  (benchmarks/ on sys.path)
+from calibration import vehicle as V  # noqa: E402
 
 STRENGTHS = (0.5, 1.0, 2.0)
 #: effect -> base of vehsim and of the truth (snow_snow is tested on single: double contains it).
@@ -108,25 +106,11 @@ def cases(seeds: int, controls: int, controls_b: int, seeds_b: int):
 
 
 def fingerprint() -> str:
-    """Hash of vehsim's and the generator's sources: results of other code are recomputed."""
-    import vehsim
-    h = hashlib.sha256()
-    roots = [Path(vehsim.__file__).resolve().parent, HERE / "calibration"]
-    for p in sorted(p for r in roots for p in r.rglob("*.py")) + [Path(__file__).resolve()]:
-        h.update(p.read_bytes())
-    return h.hexdigest()[:16]
+    """Hash of vehsim's and the generator's sources (:func:`calibration.summary.fingerprint`)."""
+    return S.fingerprint(__file__)
 
 
-def classify(d: dict) -> str:
-    """The named effect, ``borderline`` (the answer itself), ``partly`` (a significant candidate
-    that does not explain), or ``none``."""
-    if d["missing_effect"]:
-        return d["missing_effect"]
-    if str(d.get("verdict", "")).lower().startswith("borderline"):
-        return "borderline"
-    if any(c.get("significant") for c in d["candidates"]):
-        return "partly"
-    return "none"
+classify = S.classify
 
 
 def oracle_power(noncentrality: float, alpha: float) -> float:
@@ -178,54 +162,13 @@ def run_case(case: Case, work: str, stamp: str, hold_base: bool = False) -> dict
     }
 
 
-def _load(work: Path, stamp) -> dict:
-    out = {}
-    for p in (work / "results").glob("*.json"):
-        try:
-            r = json.loads(p.read_text())
-        except (OSError, json.JSONDecodeError):
-            continue
-        if stamp is None or r.get("fingerprint") == stamp:
-            out[r["key"]] = r
-    return out
-
-
-def _write_atomic(path: Path, text: str):
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
+def _describe(r) -> str:
+    return (f"vehsim {r['vehsim']['class']} (size {r['effect_size']:.2f} noise units, oracle "
+            f"{100 * r['oracle_power']:.0f} %; diagnose {r['seconds']['diagnose']:.0f} s)")
 
 
 def run_all(todo, work: Path, stamp: str, workers: int, hold_base: bool = False):
-    done = _load(work, stamp)
-    pending = [c for c in todo if c.key not in done]
-    progress = work / "progress.txt"
-
-    def say(msg):
-        print(msg, flush=True)
-        with open(progress, "a") as fh:
-            fh.write(msg + "\n")
-    say(f"{time.strftime('%H:%M:%S')} {len(todo)} cases, {len(todo) - len(pending)} done before (fingerprint "
-        f"{stamp}), {len(pending)} to run on {workers} worker(s)")
-    t0 = time.perf_counter()
-    if pending:
-        import multiprocessing as mp
-        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-            futures = {pool.submit(run_case, c, str(work), stamp, hold_base): c for c in pending}
-            for j, fut in enumerate(as_completed(futures), 1):
-                try:
-                    r = fut.result()
-                except Exception as exc:                     # one bad case must not lose the others
-                    say(f"[{j}/{len(pending)}] {futures[fut].key}: FAILED {type(exc).__name__}: {exc}")
-                    continue
-                _write_atomic(work / "results" / f"{r['key']}.json", json.dumps(r, default=float))
-                done[r["key"]] = r
-                el = time.perf_counter() - t0
-                say(f"{time.strftime('%H:%M:%S')} [{j}/{len(pending)}] {r['key']}: vehsim {r['vehsim']['class']} "
-                    f"(size {r['effect_size']:.2f} noise units, oracle {100 * r['oracle_power']:.0f} %; diagnose "
-                    f"{r['seconds']['diagnose']:.0f} s); elapsed {el / 60:.1f} min, ETA "
-                    f"{el / j * (len(pending) - j) / 60:.1f} min")
-    return [done[c.key] for c in todo if c.key in done]
+    return S.run_cases(todo, run_case, work, stamp, workers, _describe, (hold_base,))
 
 
 COLUMNS = ("none", "partly", "borderline", "snow_snow", "snow_braking", "bulldozing", "digging", "rolling_resistance")
@@ -235,27 +178,16 @@ def summarize(results) -> dict:
     out = {}
     for ens in sorted({r["ensemble"] for r in results}):
         rs = [r for r in results if r["ensemble"] == ens]
-        rows = [f"control-{b}" for b in ("double", "single")] + list(EFFECT_BASE)
-        confusion = {}
-        for name in rows:
-            sel = [r for r in rs if (r["effect"] or f"control-{r['base']}") == name]
-            counts = {c: 0 for c in COLUMNS}
-            for r in sel:
-                c = r["vehsim"]["class"]
-                counts[c if c in counts else "partly"] += 1
-            if sel:
-                confusion[name] = counts
-        controls = [r for r in rs if r["effect"] is None]
-        fp = [r for r in controls if r["vehsim"]["missing_effect"]]
         power = []
         for eff in EFFECT_BASE:
             for k in sorted({r["strength"] for r in rs if r["effect"] == eff}):
                 sel = [r for r in rs if r["effect"] == eff and r["strength"] == k]
+                named = float(np.mean([r["vehsim"]["missing_effect"] == eff for r in sel]))
                 power.append({
                     "effect": eff, "strength": k, "n": len(sel),
                     "size_noise_units": float(np.mean([r["effect_size"] for r in sel])),
                     "noncentrality": float(np.mean([r["noncentrality"] for r in sel])),
-                    "vehsim_power": float(np.mean([r["vehsim"]["missing_effect"] == eff for r in sel])),
+                    "vehsim_power": named, "vehsim_power_se": S.binomial_se(named, len(sel)),
                     "vehsim_named_or_ambiguous": float(np.mean(
                         [r["vehsim"]["missing_effect"] == eff or eff in (r["vehsim"]["ambiguous_with"] or [])
                          for r in sel])),
@@ -264,28 +196,16 @@ def summarize(results) -> dict:
                     "oracle_power": float(np.mean([r["oracle_power"] for r in sel])),
                     "classes": [r["vehsim"]["class"] for r in sel],
                 })
-        borderline = sum(r["vehsim"]["class"] == "borderline" for r in rs)
-        n_ctrl = max(len(controls), 1)
+        s = S.ensemble_summary(rs, [f"control-{b}" for b in ("double", "single")] + list(EFFECT_BASE), COLUMNS)
         out[ens] = {
-            "truth_pressure": ENSEMBLES[ens], "cases": len(rs), "confusion": confusion,
-            "controls": len(controls), "false_positives": len(fp), "false_positive_rate": len(fp) / n_ctrl,
-            # one-sided 95 % upper bound of the false-positive rate (Clopper-Pearson)
-            "false_positive_rate_upper95": _upper95(len(fp), len(controls)),
-            "false_positive_verdicts": [f"{r['key']}: {r['vehsim']['missing_effect']}" for r in fp],
-            "power": power, "borderline": borderline, "borderline_rate": borderline / max(len(rs), 1),
-            "targets": {"false_positive_rate_le_5pct": len(fp) / n_ctrl <= 0.05,
-                        "borderline_le_10pct": borderline / max(len(rs), 1) <= 0.10,
+            "truth_pressure": ENSEMBLES[ens], **s, "power": power,
+            "targets": {"false_positive_rate_le_5pct": s["false_positive_rate"] <= 0.05,
+                        "borderline_le_10pct": s["borderline_rate"] <= 0.10,
                         "power_ge_90pct_where_oracle_ge_99pct": (
                             all(p["vehsim_power"] >= 0.9 for p in power if p["oracle_power"] >= 0.99)
                             if ens == "A" else None)},
-            "diagnose_seconds_median": float(np.median([r["seconds"]["diagnose"] for r in rs])),
         }
     return out
-
-
-def _upper95(k, n):
-    from scipy.stats import beta
-    return float(beta.ppf(0.95, k + 1, n - k)) if n and k < n else 1.0
 
 
 def plot(summary: dict, path):
@@ -297,22 +217,10 @@ def plot(summary: dict, path):
     fig, axes = plt.subplots(1, len(ens) + 1, figsize=(5.2 * (len(ens) + 1), 4.2),
                              gridspec_kw={"width_ratios": [1.3] * len(ens) + [1]})
     for ax, e in zip(axes, ens):
-        conf = summary[e]["confusion"]
-        rows = list(conf)
-        M = np.array([[conf[r][c] for c in COLUMNS] for r in rows], float)
-        frac = M / np.maximum(M.sum(axis=1, keepdims=True), 1)
-        ax.imshow(frac, cmap="Blues", vmin=0, vmax=1, aspect="auto")
-        for a in range(M.shape[0]):
-            for b in range(M.shape[1]):
-                if M[a, b]:
-                    ax.text(b, a, f"{int(M[a, b])}", ha="center", va="center",
-                            color="white" if frac[a, b] > 0.6 else "black", fontsize=8)
-        ax.set_xticks(range(len(COLUMNS)), [c.replace("_", "\n") for c in COLUMNS], fontsize=7)
-        ax.set_yticks(range(len(rows)), rows, fontsize=8)
-        ax.set_xlabel("vehsim verdict")
         s = summary[e]
-        ax.set_title(f"ensemble {e} (truth pressure {s['truth_pressure']}):\nfalse positives {s['false_positives']}/"
-                     f"{s['controls']}, borderline {s['borderline']}/{s['cases']}", fontsize=9)
+        S.plot_confusion(ax, s["confusion"], COLUMNS,
+                         f"ensemble {e} (truth pressure {s['truth_pressure']}):\nfalse positives "
+                         f"{s['false_positives']}/{s['controls']}, borderline {s['borderline']}/{s['cases']}")
     ax = axes[-1]
     for i, eff in enumerate(EFFECT_BASE):
         for e, mk in (("A", "o"), ("B", "s")):
@@ -360,10 +268,9 @@ def main(argv=None):
                                     a.figure.replace(".png", "_held.png"))
     todo = cases(a.seeds, a.controls, a.controls_b, a.seeds_b)
     work = Path(a.work)
-    (work / "results").mkdir(parents=True, exist_ok=True)
     stamp = fingerprint()
     if a.summary_only:
-        found = _load(work, None)
+        found = S.load_results(work, None)
         results = [found[c.key] for c in todo if c.key in found]
         stamp = sorted({r["fingerprint"] for r in results})
         print(f"summarising {len(results)} of {len(todo)} cases (fingerprints {', '.join(stamp)})")
