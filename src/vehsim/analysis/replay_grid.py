@@ -29,14 +29,15 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["replay_on_grid", "replay_many_on_grid", "SUBSTEPS", "GAMMA"]
+__all__ = ["replay_on_grid", "replay_many_on_grid", "SUBSTEPS", "GAMMA", "grid_substeps", "brake_law_substeps"]
 
 #: Integration steps per input sample (5 ms on 10 ms samples).
 SUBSTEPS = 2
-#: Steps per input sample of a run whose wheels lock or spin (:func:`grid_substeps`): the held
-#: wheel's stick law is stiff (~5000 1/s) and switches; at 5 ms ROS2 chatters (the shipped-style
-#: locked-wheel stop replayed at 18x the noise), from 1.25 ms on it holds the wheel at 0 as LSODA
-#: does (0.785 against LSODA's 0.781 x the noise).
+#: Least steps per input sample of a run whose wheels lock or spin (:func:`grid_substeps`): the
+#: held wheel's stick law is stiff (~5000 1/s) and switches; at 5 ms ROS2 chatters (the shipped-style
+#: locked-wheel stop replayed at 18x the noise). A braked run that locks takes at least
+#: :func:`brake_law_substeps`' steps (1.25 ms let a rear wheel of the independent car's stop with
+#: base single stick at 0.597 rad/s, issue 14).
 LOCKED_SUBSTEPS = 8
 #: ROS2's gamma, 1 + 1/sqrt(2) (L-stable).
 GAMMA = 1.0 + 1.0 / np.sqrt(2.0)
@@ -90,10 +91,36 @@ def _system(test, tire, engine):
 
 
 def jacobian_every(substeps) -> int:
-    """Steps between Jacobian updates: once per input sample on the default grid
-    (:data:`SUBSTEPS`), every step on the locked-wheel grid (:data:`LOCKED_SUBSTEPS`), whose stick
-    law switches within a sample. A fixed schedule, independent of the parameters."""
-    return substeps if substeps == SUBSTEPS else 1
+    """Steps between Jacobian updates: once per input sample (at its first step), except on the
+    :data:`LOCKED_SUBSTEPS` grid of a wheel spinning or locking without a brake-law step
+    (:func:`grid_substeps`), whose stick law switches within a sample: every step there. On a
+    brake-law grid (:func:`brake_law_substeps`) the stick mode is stable whatever the Jacobian
+    (``h |lambda| <= 2``, Heun's interval), so one per sample serves. A fixed schedule, independent
+    of the parameters."""
+    return 1 if substeps == LOCKED_SUBSTEPS else substeps
+
+
+def brake_law_substeps(test) -> int:
+    r"""Steps per input sample that keep the brake's Coulomb hold stable on a run of ``test``: the
+    step ``h = step / n`` with ``h <= omega_reg I_w / T_b,max`` (``T_b,max`` the run's largest
+    measured brake torque on any wheel; 1 without brake torque).
+
+    Derivation: the hold (:func:`vehsim.vehicle.laws.wheel_spin_law`, ``I_w domega/dt = |s|
+    T_free - s T_b``, ``s = tanh(omega / omega_reg)``) has at ``omega = 0`` the one-sided rates
+    ``lambda = -(T_b -+ T_free) / (omega_reg I_w)``, at most ``2 T_b / (omega_reg I_w)`` in size
+    while the wheel is held (``|T_free| < T_b``). ROS2 with a stale or zero Jacobian is Heun's
+    method (``W = I``), stable for ``h lambda`` in ``[-2, 0]``: the bound keeps the stick mode
+    stable whatever Jacobian the step uses, and a wheel arriving at 0 under the full brake moves by
+    at most ``h T_b / I_w <= omega_reg`` per step, so it cannot jump across the band where the
+    hold acts (at 1.25 ms and 1500 N m it moved 1.9 rad/s against ``omega_reg`` = 0.2 and stuck
+    at 0.6 rad/s instead of 0). 1500 N m, 1 kg m^2, 0.2 rad/s, 10 ms samples: 75 steps.
+    """
+    if test.torque is None:
+        return 1
+    brake = float(max(-np.min(np.asarray(test.torque, float)), 0.0))
+    v = test.vehicle
+    step = float(test.maneuver.step_s)
+    return max(1, int(np.ceil(step * brake / (v.brake_smoothing_radps * v.wheel_inertia_kgm2))))
 
 
 def _ros2_numpy(f, jac, y, step, n_out, substeps, gamma):
@@ -172,11 +199,13 @@ def _ros2_compiled():  # pragma: no cover - kept for comparison (benchmarks); th
 
 
 def grid_substeps(test) -> int:
-    """Steps per input sample for ``test``: :data:`LOCKED_SUBSTEPS` when a wheel is measured far from
-    free rolling (``R_e omega / speed`` outside 0.7-1.3 while the car moves above 2 m/s: locked or
-    spinning), or, without wheel speeds, when a wheel torque exceeds the static friction torque
-    ``R_e F_z`` of mu = 1; else :data:`SUBSTEPS`. Decided from the measurements alone, so the grid,
-    and with it the smoothness of the replay in the parameters, does not depend on the parameters."""
+    """Steps per input sample for ``test``: when a wheel is measured far from free rolling
+    (``R_e omega / speed`` outside 0.7-1.3 while the car moves above 2 m/s: locked or spinning),
+    or, without wheel speeds, when a wheel torque exceeds the static friction torque ``R_e F_z`` of
+    mu = 1, the larger of :data:`LOCKED_SUBSTEPS` and :func:`brake_law_substeps` (the brake-law step
+    only where a wheel leaves free rolling: a braked run that rolls keeps :data:`SUBSTEPS`); else
+    :data:`SUBSTEPS`. Decided from the measurements alone, so the grid, and with it the smoothness
+    of the replay in the parameters, does not depend on the parameters."""
     from ..measurements.vehicle_tests import WHEEL_SPEED_COLUMNS  # lazy: the vehicle engines load only when a replay runs
     v = test.vehicle
     speed = np.asarray(test.data["speed_mps"], float)
@@ -184,11 +213,13 @@ def grid_substeps(test) -> int:
     columns = [c for c in WHEEL_SPEED_COLUMNS if c in test.data.columns]
     if columns and moving.any():
         ratio = np.array([v.wheel_radius_m * np.asarray(test.data[c], float)[moving] / speed[moving] for c in columns])
-        return LOCKED_SUBSTEPS if bool(np.any((ratio < 0.7) | (ratio > 1.3))) else SUBSTEPS
-    if test.torque is not None:
+        off = bool(np.any((ratio < 0.7) | (ratio > 1.3)))
+    elif test.torque is not None:
         limit = v.wheel_radius_m * np.asarray(v.static_wheel_loads_N, float)[:, None]
-        return LOCKED_SUBSTEPS if bool(np.any(np.abs(test.torque) > limit)) else SUBSTEPS
-    return SUBSTEPS
+        off = bool(np.any(np.abs(test.torque) > limit))
+    else:
+        off = False
+    return max(LOCKED_SUBSTEPS, brake_law_substeps(test)) if off else SUBSTEPS
 
 
 def replay_on_grid(test, tire, *, engine: str = "auto", substeps: int | None = None):

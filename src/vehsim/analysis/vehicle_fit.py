@@ -284,7 +284,9 @@ def levenberg_marquardt(fun, jac, u0, *, tol: float = FIT_TOL, max_iterations: i
     then the one at the optimum (what the standard errors and the fold refits use). Else
     Marquardt-damped steps (``lambda diag(J^T J)``) are tried until one lowers the cost; when not
     even a step damped by ``lambda = 1e4`` (a short gradient step) does, the point is a minimum to
-    the precision of the cost, reported as converged. Returns an ``OptimizeResult`` (``x, cost =
+    the precision of the cost, reported as converged, unless that happens at the start: a fit that
+    never moved is reported not converged ("stalled at its start"), since there the Jacobian that
+    promised the decrease does not describe the cost (issue 14: a chattering replay). Returns an ``OptimizeResult`` (``x, cost =
     |r|^2 / 2, fun, jac, nfev, njev, nit, success, status, message``) like ``least_squares``'.
     """
     from scipy.optimize import OptimizeResult  # lazy: scipy.optimize only when a fit runs
@@ -323,6 +325,11 @@ def levenberg_marquardt(fun, jac, u0, *, tol: float = FIT_TOL, max_iterations: i
                 lam = max(lam / 3.0, 1e-9)
                 break
             lam *= 4.0
+        if not accepted and it == 0:           # never moved: the Jacobian does not describe the cost there
+            success, message = False, ("stalled at its start: no damped step lowers the cost (the Gauss-Newton "
+                                       f"model promised {predicted:.3g} of {cost:.6g}); the sensitivities do not "
+                                       "describe the replay error there (a rough replay?)")
+            break
         if not accepted:
             success, message = True, ("converged to the precision of the cost: no damped step lowers it (the "
                                       f"Gauss-Newton model promised {predicted:.3g} of {cost:.6g})")
