@@ -283,16 +283,19 @@ def levenberg_marquardt(fun, jac, u0, *, tol: float = FIT_TOL, max_iterations: i
     stated tolerance on the cost (as ``least_squares``' ``ftol``); the Jacobian of the result is
     then the one at the optimum (what the standard errors and the fold refits use). Else
     Marquardt-damped steps (``lambda diag(J^T J)``) are tried until one lowers the cost; when not
-    even a step damped by ``lambda = 1e4`` (a short gradient step) does, the point is a minimum to
-    the precision of the cost, reported as converged, unless that happens at the start: a fit that
-    never moved is reported not converged ("stalled at its start"), since there the Jacobian that
-    promised the decrease does not describe the cost (issue 14: a chattering replay). Returns an ``OptimizeResult`` (``x, cost =
-    |r|^2 / 2, fun, jac, nfev, njev, nit, success, status, message``) like ``least_squares``'.
+    even a step damped by ``lambda = 1e4`` (a short gradient step) does, though the model promised
+    more than ``tol`` of the cost, the fit is reported **not** converged ("stalled at its start" or
+    "after it moved"): on a smooth cost that cannot happen away from the tolerance, so the Jacobian
+    does not describe the cost there (issue 14: a locked wheel chattering on too coarse a replay
+    grid stalled a fit at its start, reported as converged until then). Returns an
+    ``OptimizeResult`` (``x, cost = |r|^2 / 2, fun, jac, nfev, njev, nit, success, status,
+    message``) like ``least_squares``'.
     """
     from scipy.optimize import OptimizeResult  # lazy: scipy.optimize only when a fit runs
     u = np.clip(np.asarray(u0, float), 0.0, 1.0)
     r = fun(u)
     cost = float(r @ r)
+    u_start = u.copy()
     lam, nfev, njev, fall = 1e-3, 1, 0, np.inf
     movable = list(range(u.size)) if free is None else list(free)
     success, message = False, f"not converged in {max_iterations} iterations"
@@ -325,14 +328,13 @@ def levenberg_marquardt(fun, jac, u0, *, tol: float = FIT_TOL, max_iterations: i
                 lam = max(lam / 3.0, 1e-9)
                 break
             lam *= 4.0
-        if not accepted and it == 0:           # never moved: the Jacobian does not describe the cost there
-            success, message = False, ("stalled at its start: no damped step lowers the cost (the Gauss-Newton "
-                                       f"model promised {predicted:.3g} of {cost:.6g}); the sensitivities do not "
-                                       "describe the replay error there (a rough replay?)")
-            break
         if not accepted:
-            success, message = True, ("converged to the precision of the cost: no damped step lowers it (the "
-                                      f"Gauss-Newton model promised {predicted:.3g} of {cost:.6g})")
+            # the model promised more than the tolerance, yet no step, however damped, lowers the cost:
+            # the sensitivities do not describe it here (a rough replay, issue 14), which is not a minimum
+            where = "at its start" if float(np.max(np.abs(u - u_start))) <= 1e-6 else "after it moved"
+            success, message = False, (f"stalled {where}: no damped step lowers the cost, though the Gauss-Newton "
+                                       f"model promised {predicted:.3g} of {cost:.6g} (tolerance {tol:g} of it): the "
+                                       "sensitivities do not describe the replay error here (a rough replay?)")
             break
         fall = cost - c_trial
         u, r, cost = trial, r_trial, c_trial
