@@ -132,3 +132,73 @@ def test_independent_verdict_survives_input_rounding(independent_verdicts):
     for eff in ("snow_braking", "rolling_resistance"):
         assert cb[eff]["cv_rmse"] == pytest.approx(ca[eff]["cv_rmse"], rel=1e-5)
         assert cb[eff]["cv_block_t"] == pytest.approx(ca[eff]["cv_block_t"], rel=1e-5)
+
+
+# -- locked wheels on the fixed replay grid (base single) -------------------------------------------
+#: Length of the locked stop [s]: the wheels lock at ~0.62 s; short, for the numpy engine's replay.
+LOCKED_S = 0.85
+
+
+@pytest.fixture(scope="module")
+def locked_single(tmp_path_factory):
+    """A locked-wheel stop of the independent car (truth single + snow braking x 2, 1500 / 1000 N m
+    per front / rear wheel from 0.5 s on; the wheels reach 0 at ~0.62 s), read as a vehicle test,
+    and the car's own trace."""
+    from vehsim.measurements.vehicle_tests import read_vehicle_test
+    folder = tmp_path_factory.mktemp("locked_single")
+    paths, info = V.make_run_set(folder, [V.Run("locked-braking", 50 / 3.6, LOCKED_S, name="locked")],
+                                 V.Truth(base="single", effect="snow_braking", strength=STRENGTH), seed=5,
+                                 with_effect_size=False)
+    trace = V.simulate(V.Run("locked-braking", 50 / 3.6, LOCKED_S), V.Truth(base="single", effect="snow_braking",
+                                                                         strength=STRENGTH))
+    return read_vehicle_test(paths[0]), trace, info
+
+
+def test_locked_wheel_is_held_at_zero_on_the_brake_law_grid(locked_single):
+    """With base single (+ snow braking) a locked wheel stays at 0 rad/s (|omega| <= 1e-3 omega_reg)
+    wherever the independent car holds it, on the grid whose step keeps the Coulomb hold stable,
+    ``h <= omega_reg I_w / T_b,max`` (76 steps per 10 ms sample for 1500 N m, 1 kg m^2, 0.2 rad/s);
+    on the old locked grid of 8 steps (1.25 ms) a wheel stuck at 1.46 rad/s instead. Numba only:
+    the numpy engine runs the same loop in Python (``_ros2_numpy``, same schedule), 11 s for this
+    replay; it holds the wheels at 2e-17 rad/s (docs/vehicle-diagnosis.md, "Locked wheels")."""
+    pytest.importorskip("numba")
+    engine = "numba"
+    from vehsim.analysis.candidates import Condition, add_candidates, get_candidates, model_builder
+    from vehsim.analysis.replay_grid import brake_law_substeps, grid_substeps, replay_on_grid
+    test, trace, info = locked_single
+    v = test.vehicle
+    assert min(info["locked_share"]["locked"]) > 0.2                   # the car's own wheels lock
+    n = brake_law_substeps(test)
+    assert test.maneuver.step_s / n <= v.brake_smoothing_radps * v.wheel_inertia_kgm2 / 1500.0
+    assert grid_substeps(test) == n
+    # the tire the fit below replays: base single with snow braking (its default scale 1)
+    tire = add_candidates(model_builder("single"), get_candidates(["snow_braking"], ()))(Condition(*test.condition))
+    held = np.all([trace.signals[f"wheel_speed_{w}_radps"] == 0.0 for w in V.WHEELS], axis=0)
+    held &= trace.t > 0.7                                              # all four held from here on
+    assert held.sum() >= 10
+    bound = 1e-3 * v.brake_smoothing_radps
+    r = replay_on_grid(test, tire, engine=engine)
+    assert r.success and r.attrs["engine"] == engine
+    omega = np.array([np.interp(trace.t[held], r.t, r.states[f"omega_{w}"]) for w in V.WHEELS])
+    assert np.max(np.abs(omega)) <= bound
+    old = replay_on_grid(test, tire, engine=engine, substeps=8)          # the check can fail: the old grid
+    creep = np.array([np.interp(trace.t[held], old.t, old.states[f"omega_{w}"]) for w in V.WHEELS])
+    assert np.max(np.abs(creep)) > 100 * bound
+
+
+def test_fit_on_a_locked_run_leaves_its_start(locked_single, monkeypatch):
+    """``fit_vehicle(single + snow_braking)`` on the locked stop moves from its start (scale 1) to the
+    truth's 2 (within the 25 % the two snow-braking codes differ by) and converges; on the old 8-step
+    grid it stalled at its start and is now reported so, not "converged"."""
+    pytest.importorskip("numba")
+    from vehsim.analysis import replay_grid
+    from vehsim.analysis.vehicle_fit import fit_vehicle
+    test = locked_single[0]
+    kw = dict(candidates=["snow_braking"], parameters=["snow_braking.scale"], identifiability=False, engine="numba")
+    fit = fit_vehicle([test], "single", **kw)
+    assert fit.success, fit.message
+    assert fit.params["snow_braking.scale"] == pytest.approx(STRENGTH, rel=0.25)
+    monkeypatch.setattr(replay_grid, "grid_substeps", lambda t: 8)
+    stalled = fit_vehicle([test], "single", **kw)
+    assert not stalled.success and stalled.message.startswith("stalled"), stalled.message
+    assert abs(stalled.params["snow_braking.scale"] - 1.0) < 0.1 and stalled.rmse > 2 * fit.rmse
