@@ -104,3 +104,35 @@ def test_tiny_ensemble_control_and_strong_effect(tmp_path):
     control = verdicts[None]
     assert control.missing_effect is None
     assert max(c["cv_improvement"] for c in control.candidates) < 0.01              # threshold 0.02
+
+
+def test_shared_summary_counts_bounds_and_resumes(tmp_path):
+    """``calibration/summary.py`` (both calibration drivers): the Clopper-Pearson bound is the
+    closed form for k = 0 (``1 - 0.05^(1/n)``: 0 of 12 -> 22.1 %), verdict classes and counts
+    follow the verdicts, and the store keeps only results of the current fingerprint."""
+    from calibration import summary as S
+    assert S.upper95(0, 12) == pytest.approx(1 - 0.05 ** (1 / 12), rel=1e-9)
+    assert S.upper95(3, 3) == 1.0 and S.upper95(0, 0) == 1.0
+    cand = [{"effect": "snow_braking", "significant": True}]
+    named = {"missing_effect": "snow_braking", "verdict": "missing effect: snow_braking", "candidates": cand}
+    edge = {"missing_effect": None, "verdict": "Borderline: snow_braking may be missing", "candidates": cand}
+    partly = {"missing_effect": None, "verdict": "no candidate explains the residual", "candidates": cand}
+    none = {"missing_effect": None, "verdict": "nothing missing", "candidates": []}
+    assert [S.classify(d) for d in (named, edge, partly, none)] == ["snow_braking", "borderline", "partly", "none"]
+
+    def result(key, effect, d, stamp="a"):
+        return {"key": key, "fingerprint": stamp, "ensemble": "A", "effect": effect, "base": "double",
+                "seconds": {"diagnose": 1.0}, "vehsim": {**d, "class": S.classify(d)}}
+    rs = [result("c0", None, none), result("c1", None, named), result("e0", "snow_braking", named),
+          result("e1", "snow_braking", edge), result("e2", "digging", partly)]
+    s = S.ensemble_summary(rs, ["control-double", "snow_braking", "digging"], ("none", "partly", "borderline",
+                                                                                "snow_braking"))
+    assert (s["controls"], s["false_positives"], s["borderline"], s["cases"]) == (2, 1, 1, 5)
+    assert s["confusion"]["control-double"] == {"none": 1, "partly": 0, "borderline": 0, "snow_braking": 1}
+    assert s["confusion"]["snow_braking"]["borderline"] == 1 and s["confusion"]["digging"]["partly"] == 1
+    for r in rs[:2]:
+        S.store_result(tmp_path, r)
+    S.store_result(tmp_path, result("old", None, none, stamp="b"))
+    (tmp_path / "results" / "torn.json").write_text("{")          # a torn file is skipped, not fatal
+    assert sorted(S.load_results(tmp_path, "a")) == ["c0", "c1"]
+    assert sorted(S.load_results(tmp_path)) == ["c0", "c1", "old"]
