@@ -126,14 +126,46 @@ def held_base(base: str) -> dict:
     return {k: v for k, (v, _) in model_builder(base)(Condition("nordic", "D7", 0.025)).fit_parameters().items()}
 
 
+def block_log_ratios(held_a, held_b, blocks) -> list:
+    """Per-block ``log(MSE_a / MSE_b)`` of held-out errors (what ``verdict.log_ratio_t`` takes the t of)."""
+    n = np.maximum(np.bincount(blocks), 1)
+    tiny = np.finfo(float).tiny
+    mse_a = np.maximum(np.bincount(blocks, weights=np.asarray(held_a) ** 2) / n, tiny)
+    mse_b = np.maximum(np.bincount(blocks, weights=np.asarray(held_b) ** 2) / n, tiny)
+    return [float(x) for x in np.log(mse_a / mse_b)]
+
+
+def signed_rank_z(d) -> float:
+    """Normal score of Wilcoxon's signed-rank statistic of ``d`` (zeros dropped, mid-ranks for ties):
+    recorded beside the block t for the rule question of docs/vehicle-diagnosis.md (a gain that sits
+    in a few blocks caps the t, not the rank test). Positive when the candidate gains."""
+    from scipy.stats import rankdata
+    d = np.asarray(d, float)
+    d = d[d != 0]
+    n = d.size
+    if n == 0:
+        return 0.0
+    r = rankdata(np.abs(d))
+    return float((r[d > 0].sum() - n * (n + 1) / 4) / np.sqrt(n * (n + 1) * (2 * n + 1) / 24))
+
+
 def run_case(case: Case, work: str, stamp: str, hold_base: bool = False) -> dict:
     """Make, write, read and diagnose one run set (``hold_base``: the base held at Table 5.1/5.2,
     only each candidate's own parameters fitted)."""
     from threadpoolctl import threadpool_limits
 
+    from vehsim.analysis import vehicle_diagnosis as VD
     from vehsim.analysis.vehicle_diagnosis import diagnose_vehicle
     from vehsim.measurements.vehicle_tests import read_vehicle_test
 
+    blocks_seen = []                               # (t, per-block log MSE ratios) of every block test
+    log_ratio_t = VD.log_ratio_t
+
+    def recorded(a, b, blocks):
+        t = log_ratio_t(a, b, blocks)
+        blocks_seen.append((t, block_log_ratios(a, b, blocks)))
+        return t
+    VD.log_ratio_t = recorded                      # the module global the diagnosis looks up
     with threadpool_limits(1):
         t0 = time.perf_counter()
         folder = Path(work) / "files" / case.key
@@ -141,8 +173,15 @@ def run_case(case: Case, work: str, stamp: str, hold_base: bool = False) -> dict
         tests = [read_vehicle_test(p) for p in paths]
         t1 = time.perf_counter()
         held = dict(base_params=held_base(case.base), fit_base=False) if hold_base else {}
-        d = diagnose_vehicle(tests, case.base, engine="numba", transfer=False, starts=1, **held).to_dict()
+        try:
+            d = diagnose_vehicle(tests, case.base, engine="numba", transfer=False, starts=1, **held).to_dict()
+        finally:
+            VD.log_ratio_t = log_ratio_t
         t2 = time.perf_counter()
+    for c in d["candidates"]:        # the significance test's blocks: the recorded call with the row's t
+        match = [lr for t, lr in blocks_seen if float(np.clip(t, -1e9, 1e9)) == c["cv_block_t"]]
+        c["block_log_ratios"] = match[0] if match else None
+        c["block_signed_rank_z"] = signed_rank_z(np.array(match[0])) if match else None
     alpha = FAMILY_ALPHA / N_CANDIDATES[case.base]
     return {
         "key": case.key, "fingerprint": stamp, "hold_base": hold_base, "ensemble": case.ensemble, "effect": case.effect,
@@ -156,7 +195,8 @@ def run_case(case: Case, work: str, stamp: str, hold_base: bool = False) -> dict
                    "base_cv_rmse": d["base_cv_rmse"],
                    "candidates": [{k: c.get(k) for k in ("effect", "rmse", "cv_rmse", "f_test_p", "cv_block_t",
                                                          "cv_improvement", "explained_fraction", "significant",
-                                                         "explains", "params", "not_significant_because")}
+                                                         "explains", "params", "not_significant_because",
+                                                         "block_log_ratios", "block_signed_rank_z")}
                                   for c in d["candidates"]]},
         "seconds": {"make_read": t1 - t0, "diagnose": t2 - t1},
     }
