@@ -214,6 +214,10 @@ def run_all(todo, work: Path, stamp: str, workers: int, hold_base: bool = False)
 COLUMNS = ("none", "partly", "borderline", "snow_snow", "snow_braking", "bulldozing", "digging", "rolling_resistance")
 
 
+def _true_row(r) -> dict:
+    return next((c for c in r["vehsim"]["candidates"] if c["effect"] == r["effect"]), {})
+
+
 def summarize(results) -> dict:
     out = {}
     for ens in sorted({r["ensemble"] for r in results}):
@@ -235,6 +239,9 @@ def summarize(results) -> dict:
                         [bool(r["vehsim"]["missing_effect"]) and r["vehsim"]["missing_effect"] != eff for r in sel])),
                     "oracle_power": float(np.mean([r["oracle_power"] for r in sel])),
                     "classes": [r["vehsim"]["class"] for r in sel],
+                    # the true effect's block t and (where recorded) the signed-rank z of the same blocks
+                    "block_t": [_true_row(r).get("cv_block_t") for r in sel],
+                    "block_signed_rank_z": [_true_row(r).get("block_signed_rank_z") for r in sel],
                 })
         s = S.ensemble_summary(rs, [f"control-{b}" for b in ("double", "single")] + list(EFFECT_BASE), COLUMNS)
         out[ens] = {
