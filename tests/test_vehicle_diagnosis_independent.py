@@ -189,7 +189,7 @@ def test_locked_wheel_is_held_at_zero_on_the_brake_law_grid(locked_single):
 def test_fit_on_a_locked_run_leaves_its_start(locked_single, monkeypatch):
     """``fit_vehicle(single + snow_braking)`` on the locked stop moves from its start (scale 1) to the
     truth's 2 (within the 25 % the two snow-braking codes differ by) and converges; on the old 8-step
-    grid it stalled at its start and is now reported so, not "converged"."""
+    grid it stalled near its start (scale 1.0001) and is now reported so, not "converged"."""
     pytest.importorskip("numba")
     from vehsim.analysis import replay_grid
     from vehsim.analysis.vehicle_fit import fit_vehicle
@@ -200,5 +200,5 @@ def test_fit_on_a_locked_run_leaves_its_start(locked_single, monkeypatch):
     assert fit.params["snow_braking.scale"] == pytest.approx(STRENGTH, rel=0.25)
     monkeypatch.setattr(replay_grid, "grid_substeps", lambda t: 8)
     stalled = fit_vehicle([test], "single", **kw)
-    assert not stalled.success and stalled.message.startswith("stalled"), stalled.message
+    assert not stalled.success and stalled.message.startswith("stalled near its start"), stalled.message
     assert abs(stalled.params["snow_braking.scale"] - 1.0) < 0.1 and stalled.rmse > 2 * fit.rmse

@@ -284,8 +284,8 @@ def levenberg_marquardt(fun, jac, u0, *, tol: float = FIT_TOL, max_iterations: i
     then the one at the optimum (what the standard errors and the fold refits use). Else
     Marquardt-damped steps (``lambda diag(J^T J)``) are tried until one lowers the cost; when not
     even a step damped by ``lambda = 1e4`` (a short gradient step) does, though the model promised
-    more than ``tol`` of the cost, the fit is reported **not** converged ("stalled at its start" or
-    "after it moved"): on a smooth cost that cannot happen away from the tolerance, so the Jacobian
+    more than ``tol`` of the cost, the fit is reported **not** converged ("stalled near its start",
+    no parameter moved by 0.1 % of its range, or "after it moved"): on a smooth cost that cannot happen away from the tolerance, so the Jacobian
     does not describe the cost there (issue 14: a locked wheel chattering on too coarse a replay
     grid stalled a fit at its start, reported as converged until then). Returns an
     ``OptimizeResult`` (``x, cost = |r|^2 / 2, fun, jac, nfev, njev, nit, success, status,
@@ -331,7 +331,8 @@ def levenberg_marquardt(fun, jac, u0, *, tol: float = FIT_TOL, max_iterations: i
         if not accepted:
             # the model promised more than the tolerance, yet no step, however damped, lowers the cost:
             # the sensitivities do not describe it here (a rough replay, issue 14), which is not a minimum
-            where = "at its start" if float(np.max(np.abs(u - u_start))) <= 1e-6 else "after it moved"
+            # "near its start": no parameter moved by more than 0.1 % of its range (the unit cube)
+            where = "near its start" if float(np.max(np.abs(u - u_start))) <= 1e-3 else "after it moved"
             success, message = False, (f"stalled {where}: no damped step lowers the cost, though the Gauss-Newton "
                                        f"model promised {predicted:.3g} of {cost:.6g} (tolerance {tol:g} of it): the "
                                        "sensitivities do not describe the replay error here (a rough replay?)")
