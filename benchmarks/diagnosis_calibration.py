@@ -60,6 +60,21 @@ def cases(seeds: int, controls: int, ensembles=("A", "B"), effects=rig.EFFECTS, 
 _classify = S.classify
 
 
+def _detected_set(d: dict) -> list:
+    """The effects the verdict puts forward: the named one, or the best candidate of a borderline
+    verdict, with every look-alike the verdict says it cannot tell from it (tied, ambiguous or
+    borderline-separable). Empty when nothing is named or borderline."""
+    cls = _classify(d)
+    if cls in ("none", "partly"):
+        return []
+    best = d["missing_effect"] or next((c["effect"] for c in d["candidates"] if c.get("significance") != "no"), None)
+    if best is None:
+        return []
+    out = [best] + list(d.get("tied_with", [])) + list(d.get("ambiguous_with", []))
+    out += [e["effects"][1] for e in d.get("separation", []) if e.get("outcome") == "borderline"]
+    return list(dict.fromkeys(out))
+
+
 def run_case(case: rig.Case, work: str, stamp: str) -> dict:
     """Make, write, read and diagnose one rig file; run the oracle beside it."""
     from threadpoolctl import threadpool_limits
@@ -103,9 +118,11 @@ def run_case(case: rig.Case, work: str, stamp: str) -> dict:
                    "nothing_missing": diag["nothing_missing"], "borderline": bool(diag.get("borderline")),
                    "verdict": diag["verdict"], "noise_floor_N": diag["noise_floor_N"],
                    "base_rmse_N": diag["base_rmse_N"], "base_cv_rmse_N": diag["base_cv_rmse_N"],
+                   "tied_with": diag.get("tied_with", []), "detected_set": _detected_set(diag),
                    "candidates": [{k: c.get(k) for k in ("effect", "cv_rmse_N", "f_test_p", "cv_block_t", "cv_block_t_limit",
                                                          "cv_improvement", "explained_fraction", "significant",
-                                                         "explains", "params")} for c in diag["candidates"]]},
+                                                         "explains", "params", "stderr", "plausibility",
+                                                         "cv_over_floor")} for c in diag["candidates"]]},
         "oracle": {"alpha": alpha, "crit": crit, "tests": ora, "noncentrality": lam,
                    "analytic_power": oracle.analytic_power(lam, crit) if case.effect else None,
                    "named": (ora[case.effect]["reject"] if case.effect

@@ -89,3 +89,27 @@ def test_held_out_score_test_has_its_level_and_more_power_than_the_squared_gain(
         gain_t.append(paired_gain_t(e_b, e_b - delta, blocks) > 1.67)
     assert np.mean(null_t) < 0.09                                    # nominal 5 %
     assert np.mean(alt_t) > np.mean(gain_t) + 0.1
+
+
+def test_noise_floor_includes_the_slow_rig_oscillation(rig):
+    # white noise of 1 and an oscillation of amplitude 1 (variance 0.5): the error of a perfect
+    # model has RMS sqrt(1.5); second differences alone see about the white noise
+    from vehsim.analysis.noise import white_noise_level
+    from vehsim.analysis.residuals import rig_noise_floor
+    rng = np.random.default_rng(3)
+    # a model error the cells take out: a function of slip, growing with the load
+    slip_shape = np.where(rig.longitudinal, np.tanh(5 * rig["slip_ratio"]), np.tanh(rig["slip_angle_deg"] / 4))
+    error = 2.0 * slip_shape * rig["Fz_N"] / 4000.0
+    floor, white, with_error = [], [], []
+    for _ in range(30):
+        e = rig_noise(rng, white=1.0, slow=1.0)
+        truth = np.sqrt(np.mean(e**2))
+        floor.append(rig_noise_floor(rig, e) / truth)
+        white.append(white_noise_level(e, SWEEP_IDS) / truth)
+        with_error.append(rig_noise_floor(rig, e + error) / truth)
+    assert 0.92 < np.mean(floor) < 1.08
+    assert np.mean(white) < 0.86                 # what the floor missed before
+    assert 0.9 < np.mean(with_error) < 1.12
+    # white noise alone: the floor stays the white noise's (the oscillation part clipped at 0)
+    e = rng.standard_normal(SWEEPS * N)
+    assert rig_noise_floor(rig, e) == pytest.approx(np.std(e), rel=0.1)

@@ -67,20 +67,26 @@ def test_decisions_inside_the_band_are_borderline_never_flipped():
     assert combine([decide("a", 0.5, 1, ""), decide("b", 1.05, 1, "")]) == "no"
 
 
-def test_plausibility_flags_values_outside_the_range_with_its_text():
-    d, = plausibility("digging", {"digging.edge_density_per_m": 272.0}, {"digging.edge_density_per_m": 5.0},
-                      {"edge_density_per_m": (20.0, 80.0)})
-    assert d.outcome == "no" and d.text == "edge density 272 per m (plausible 20-80)"
-    d, = plausibility("digging", {"digging.edge_density_per_m": 82.0}, {"digging.edge_density_per_m": 5.0},
-                      {"edge_density_per_m": (20.0, 80.0)})
-    assert d.outcome == "borderline"            # 2 SE = 10 per m of the edge
-    # inside the range an uncertain value is plausible: refused only when the data put it outside
-    d, = plausibility("digging", {"digging.edge_density_per_m": 36.0}, {"digging.edge_density_per_m": 9.0},
-                      {"edge_density_per_m": (20.0, 80.0)})
-    assert d.outcome == "yes"                   # 2 SE = 18 would reach the edge; 16 inside it
-    d, = plausibility("digging", {"digging.edge_density_per_m": 20.5}, {"digging.edge_density_per_m": 0.1},
-                      {"edge_density_per_m": (20.0, 80.0)})
-    assert d.outcome == "borderline"            # within 5 % of the edge (1 per m)
+def test_plausibility_is_judged_with_the_fits_standard_error():
+    bounds = {"edge_density_per_m": (20.0, 80.0)}
+
+    def judged(v, se):
+        d, = plausibility("digging", {"digging.edge_density_per_m": v}, {"digging.edge_density_per_m": se}, bounds)
+        return d
+    d = judged(272.0, 5.0)                       # 38 SE outside: the data put it outside
+    assert d.outcome == "no" and d.text == "edge density 272 +- 5 per m (plausible 20-80)"
+    # 0.75 % outside, 0.2 SE: the 95 % interval straddles the edge, no evidence of "unphysical"
+    assert judged(80.6, 3.0).outcome == "yes"
+    # the margin rule on z = distance / SE against 1.96: borderline for 1.63 < z < 2.35
+    assert judged(80.0 + 1.96 * 3.0, 3.0).outcome == "borderline"
+    assert judged(80.0 + 1.6 * 3.0, 3.0).outcome == "yes"
+    assert judged(80.0 + 2.4 * 3.0, 3.0).outcome == "no"
+    assert judged(20.0 - 2.4 * 3.0, 3.0).outcome == "no"      # the lower edge alike
+    # inside the range an uncertain value is plausible, even at the edge
+    assert judged(36.0, 9.0).outcome == "yes" and judged(20.5, 0.1).outcome == "yes"
+    # without a usable standard error the point estimate decides, borderline within 5 % of the edge
+    assert judged(82.0, float("nan")).outcome == "borderline"
+    assert judged(90.0, None).outcome == "no" and judged(90.0, 0.0).outcome == "no"
 
 
 def test_equal_cv_errors_are_a_tie_ordered_by_the_stated_rule():

@@ -28,8 +28,8 @@ Procedure (:func:`diagnose`):
 
    A significant candidate *explains* the residual when its CV RMSE is within ``noise_factor``
    (1.5) of the noise floor, and its parameters lie in their plausible ranges
-   (``plausible_bounds``). The noise floor is one figure, from the base fit's residual
-   (:func:`vehsim.analysis.fit.noise_floor`). The missing effect is the best-ranked significant
+   (``plausible_bounds``). The noise floor is one figure, from the base fit's residual: white
+   noise and slow rig oscillation (:func:`vehsim.analysis.residuals.rig_noise_floor`). The missing effect is the best-ranked significant
    candidate when it explains and no decision about it is borderline, or ``None``. Every decision
    carries its margin (:mod:`vehsim.analysis.verdict`): inside it the verdict says *borderline*,
    with the figure and what would settle it. Equal CV errors are ties, broken by a stated rule.
@@ -65,9 +65,9 @@ from ..options import check_count
 from ..tires.kinematics import wheel_kinematics
 from .candidates import (Candidate, Condition, add_candidates, applicable_candidates, get_candidates,
                          model_builder)
-from .fit import FitProblem, FitResult, fit_model, noise_floor, solve
+from .fit import FitProblem, FitResult, fit_model, solve
 from .reduction import DEFAULT_MAX_FIT_SAMPLES, block_length, plan_reduction, reduced_problem, robust_scale
-from .residuals import residual_structure
+from .residuals import residual_structure, rig_noise_floor
 from .noise import correlation_length, projection_inflation
 from .verdict import EXPLAIN_FACTOR, candidate_loop, judge, paired_gain_t, plausible_bounds
 
@@ -649,7 +649,7 @@ def diagnose(data: TireMeasurements, base="double", candidates=None, effects=(),
         plausible_of=plausible_of, held_out_t=lambda b, c: held_out_score_t(b, c, sweeps))
     skipped += more_skipped
     # one noise floor: from the base fit's residual, whatever the candidates (docs/diagnosis.md)
-    floor = noise_floor(base_fit.residual, sweeps)
+    floor = rig_noise_floor(data, base_fit.residual)
     structure = residual_structure(data, base_fit.residual)
     after_cache = {}
 

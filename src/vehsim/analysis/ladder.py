@@ -32,7 +32,8 @@ from ..options import check_count, name_list
 from ..plots import save_figure
 from .candidates import add_candidates, applicable_candidates, check_candidate_fits_base, get_candidates, model_builder
 from .diagnosis import cross_validate, evaluate_model, nested_f_test, sample_blocks, sweep_folds
-from .fit import FitProblem, _as_candidates, fit_model, noise_floor
+from .fit import FitProblem, _as_candidates, fit_model
+from .residuals import rig_noise_floor
 from .reduction import DEFAULT_MAX_FIT_SAMPLES, block_length, plan_reduction, reduced_problem, robust_scale
 from .verdict import combine, log_ratio_t, significance
 
@@ -135,7 +136,7 @@ def ladder(data: TireMeasurements, base="single", add=None, effects=(), *, folds
     cv, held = cross_validate(data, base_builder, fold, fit.params | fit.fixed, list(fit.params), loss=loss,
                               f_scale=f_scale, reduction=reduction, progress=bar.update)
     steps = [_step(fit, cv, held, problem.model_name, None, blocks, alpha, min_improvement, t_crit)]
-    floors = [noise_floor(fit.residual, data.sweep_ids())]      # one floor: the base fit's, as diagnose
+    floors = [rig_noise_floor(data, fit.residual)]      # one floor: the base fit's, as diagnose
     present = problem.groups[0][1].effect_names
     greedy = add is None
     if greedy:

@@ -8,11 +8,75 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["noise_floor", "correlation_length", "autocorrelation", "projection_inflation"]
+__all__ = ["noise_floor", "white_noise_level", "oscillation_variance", "correlation_length", "autocorrelation",
+           "projection_inflation"]
 
 
-def noise_floor(residual, sweep_ids) -> float:
-    """Noise level of a residual from second differences within sweeps [N].
+def noise_floor(residual, sweep_ids, cells=None, load=None) -> float:
+    """The noise floor of a residual [N]: the white noise and, given ``cells``, the slow rig oscillation.
+
+    ``floor^2 = sigma_w^2 + sigma_c^2``: ``sigma_w`` the white noise (:func:`white_noise_level`, second
+    differences), ``sigma_c^2`` the variance of the slow, correlated noise (:func:`oscillation_variance`:
+    what stays of the residual about its fits ``a + b load`` per condition cell ``cells``, pooled over
+    the sweeps, at most ``sigma_w^2``). Without ``cells`` (or with one sweep per cell, where an oscillation cannot be
+    told from a model error) ``sigma_c = 0`` and the floor is the white noise. docs/diagnosis.md,
+    "Noise floor".
+    """
+    white = white_noise_level(residual, sweep_ids)
+    if cells is None:
+        return white
+    return float(np.sqrt(white**2 + oscillation_variance(residual, sweep_ids, cells, white, load)))
+
+
+def oscillation_variance(residual, sweep_ids, cells, white: float | None = None, load=None) -> float:
+    """Variance of the slow rig oscillation in a residual [N^2], at most the white noise's.
+
+    ``cells`` group the samples by rig condition (slip bin and test, pooled over the sweeps at every
+    load). A model error is a function of the condition: within a cell it is the same in every sweep,
+    up to a trend in the load (an effect force grows with the load), so a fit ``a + b Fz`` per cell
+    (with ``load``; ``a`` alone without) takes it out. A rig oscillation has another phase in every
+    sweep: about the cell fits, ``dev`` keeps ``(1 - p/J)`` of its variance (``J`` sweeps per cell,
+    ``p`` fitted coefficients; the oscillation is about constant over a cell's run of consecutive
+    samples in one sweep) and white noise ``(1 - p K/n)`` of its own (``K`` cells, ``n`` samples).
+    Hence
+
+    ``sigma_c^2 = (mean(dev^2) - sigma_w^2 (1 - p K / n)) J / (J - p)``, clipped to ``[0, sigma_w^2]``.
+
+    The upper clip is the stated assumption of the residual-structure test
+    (:mod:`vehsim.analysis.residuals`): a rig oscillation at most as strong as the white noise; it keeps
+    a model error whose shape changes with the load other than linearly from raising the floor by
+    more than a factor sqrt(2). ``J <= p`` (too few sweeps per cell to tell an oscillation from a
+    model error): ``p`` falls to 1 (the cell mean), and to 0 for ``J < 2``.
+    """
+    r = np.asarray(residual, float)
+    s = np.asarray(sweep_ids)
+    if r.size < 4:
+        return 0.0
+    w2 = (white_noise_level(r, s) if white is None else float(white)) ** 2
+    _, c = np.unique(np.asarray(cells), return_inverse=True)
+    pairs = np.unique(np.stack([c, s]), axis=1)[0]
+    per_cell = np.bincount(pairs)
+    J = float(np.median(per_cell[per_cell > 0]))
+    p = 2 if load is not None and J >= 3 else 1
+    if J < 2:
+        return 0.0
+    dev = np.empty_like(r)
+    x = None if p == 1 else np.asarray(load, float)
+    for k in range(int(c.max()) + 1):
+        m = c == k
+        if p == 1 or np.ptp(x[m]) <= 0:
+            dev[m] = r[m] - r[m].mean()
+        else:
+            A = np.stack([np.ones(int(m.sum())), (x[m] - x[m].mean()) / np.ptp(x[m])], axis=1)
+            coef, *_ = np.linalg.lstsq(A, r[m], rcond=None)
+            dev[m] = r[m] - A @ coef
+    K = int(c.max()) + 1
+    excess = (float(np.mean(dev**2)) - w2 * (1.0 - p * K / r.size)) * J / (J - p)
+    return float(np.clip(excess, 0.0, w2))
+
+
+def white_noise_level(residual, sweep_ids) -> float:
+    """White-noise level of a residual from second differences within sweeps [N].
 
     ``sigma^2 ~= mean((r_i+1 - 2 r_i + r_i-1)^2) / 6`` over consecutive samples of each sweep (file
     order), leaving out differences beyond 5 robust standard deviations (outliers). For white noise
@@ -20,7 +84,7 @@ def noise_floor(residual, sweep_ids) -> float:
     samples) cancels, so the figure hardly depends on the model whose residual it is (on the
     shipped examples single, double and multi give it within 1 %). A sinusoidal disturbance of
     period P samples counts with the fraction ``(2 - 2 cos(2 pi / P))^2 / 6`` of its power: a slow
-    rig oscillation (P of tens of samples) counts as model error, not as noise.
+    rig oscillation (P of tens of samples) is not in this figure; :func:`noise_floor` adds it.
     """
     r = np.asarray(residual, float)
     s = np.asarray(sweep_ids)

@@ -29,11 +29,12 @@ from ..plots import save_figure
 from ..tires.brush import BrushEffect
 from ..tires.kinematics import theoretical_slip
 from ..tires.params import RUBBER_SNOW
-from .noise import autocorrelation, noise_floor
+from .noise import autocorrelation, noise_floor, white_noise_level
 from .verdict import combine, decide
 
 __all__ = ["residual_regions", "residual_structure", "sliding_mask", "plot_fit", "plot_residuals",
-           "plot_residual_change", "slip_parts", "nominal_labels", "condition_columns"]
+           "plot_residual_change", "slip_parts", "nominal_labels", "condition_columns", "slip_cells",
+           "rig_noise_floor"]
 
 _SKIP_EXTRA = ("sweep",)   # and response_* columns (measured outputs, vehsim import: docs/import.md)
 _UNITS = {"Fz_N": " N", "vx_mps": " m/s", "snow_depth_m": " m"}
@@ -210,6 +211,36 @@ def residual_regions(data: TireMeasurements, residual, models=None) -> list[dict
     return rows
 
 
+def slip_cells(data: TireMeasurements, n_bins: int = 12) -> np.ndarray:
+    """Condition cells of the samples: ``n_bins`` slip bins (quantiles) per test, pooled over the sweeps.
+
+    The cells about whose means a residual is the rig's noise (a model error, the same in every
+    sweep through a cell, is taken out; a rig oscillation, of another phase in every sweep, is not):
+    :func:`_noise_autocorrelation` (12 bins) and the noise floor's oscillation (:func:`rig_noise_floor`).
+    """
+    lon = data.longitudinal
+    cells = np.zeros(len(data), dtype=int)
+    for m, x, first in ((lon, data["slip_ratio"], 0), (~lon, data["slip_angle_deg"], n_bins)):
+        if m.any():
+            cells[m] = first + _slip_bins(x[m], n_bins)[0]
+    return cells
+
+
+def rig_noise_floor(data: TireMeasurements, residual) -> float:
+    """The rig diagnosis's one noise floor of ``residual`` on ``data`` [N]: white noise plus the slow rig
+    oscillation (:func:`vehsim.analysis.noise.noise_floor`; docs/diagnosis.md, "Noise floor").
+
+    The oscillation is what stays of the residual about a fit ``a + b Fz`` per slip cell pooled over
+    the sweeps (:func:`vehsim.analysis.noise.oscillation_variance`), cells of about two samples per
+    sweep (``median sweep length / 2`` slip bins per test, 2-64): narrow enough that a model error
+    hardly changes within one, wide enough that a cell keeps a run of neighbouring samples.
+    """
+    sweeps = np.asarray(data.sweep_ids())
+    _, counts = np.unique(sweeps, return_counts=True)
+    n_bins = int(np.clip(np.median(counts) // 2, 2, 64))
+    return noise_floor(residual, sweeps, slip_cells(data, n_bins), data["Fz_N"])
+
+
 def _noise_autocorrelation(r, slip_cells, sweeps) -> np.ndarray:
     """``rho_k`` for ``k = 1 .. K`` of the residual's noise within sweeps (file order), ``K`` half the
     sweep length (:func:`vehsim.analysis.noise.autocorrelation`).
@@ -235,7 +266,7 @@ def _noise_autocorrelation(r, slip_cells, sweeps) -> np.ndarray:
     # error shape that differs between loads looks like an oscillation. Assumed: a rig oscillation
     # at most as strong as the white noise (noise_floor, second differences); a smooth part beyond
     # that is structure, and rho is scaled to the assumed noise share of it
-    white = noise_floor(dev, sweeps) ** 2
+    white = white_noise_level(dev, sweeps) ** 2
     smooth = float(np.mean(dev**2)) - white
     if smooth > white > 0:
         rho = rho * (white / smooth)
@@ -397,11 +428,7 @@ def residual_structure(data: TireMeasurements, residual, *, min_share: float = 0
                     "outcome": decided, "n": int(mask.sum()), "description": description() if structured else None})
 
     s, a = data["slip_ratio"], data["slip_angle_deg"]
-    slip_cells = np.zeros(len(r), dtype=int)          # 12 slip bins per test: the noise's autocorrelation
-    for m, x, first in ((lon, s, 0), (~lon, a, 12)):
-        if m.any():
-            slip_cells[m] = first + _slip_bins(x[m], 12)[0]
-    rho = _noise_autocorrelation(r, slip_cells, sweeps)
+    rho = _noise_autocorrelation(r, slip_cells(data), sweeps)
     if lon.any():
         ids, _ = _slip_bins(s[lon], 12)
         full = np.zeros(len(r), dtype=int)

@@ -12,10 +12,10 @@ inside it. The statistics, all positive: the block t of the held-out gain, the r
 CV error, ``-log10 p`` of the F-test, the CV error over the noise floor, the residual structure's
 share and ``-log10 p``; for "explains" and "within noise" the excess of the CV error over the noise
 floor, ``CV / floor - 1``, against ``EXPLAIN_FACTOR - 1`` (borderline for CV / floor in 1.42-1.6).
-Two exceptions: the BIC difference (threshold 0) is borderline within 2
-(Kass & Raftery 1995: "not worth more than a bare mention"), and a parameter is borderline
-plausible within 5 % of the edge's value of its plausible range's edge, and outside it also within
-2 standard errors (:func:`plausibility`).
+Exceptions: the BIC difference (threshold 0) is borderline within 2
+(Kass & Raftery 1995: "not worth more than a bare mention"); a parameter's plausibility is judged
+by the distance of its value outside the range in standard errors against 1.96 (the 95 % interval
+wholly outside; :func:`plausibility`), with the margin rule.
 A borderline decision is reported with its figure and the measurement that would settle it, never
 decided silently. Candidates whose CV errors differ by less than ``TIE_RTOL`` are *tied*: they are
 ordered by the stated tie rule (fewer fitted parameters, then the order of the candidate list)
@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["MARGIN", "TIE_RTOL", "EXPLAIN_FACTOR", "BIC_MARGIN", "Decision", "decide", "combine",
+__all__ = ["MARGIN", "TIE_RTOL", "EXPLAIN_FACTOR", "BIC_MARGIN", "PLAUSIBLE_Z", "Decision", "decide", "combine",
            "significance", "plausibility", "plausible_bounds", "candidate_loop",
            "rank_with_ties", "judge", "fmt", "paired_gain_t", "log_ratio_t", "t_stat", "Judgement"]
 
@@ -161,15 +161,27 @@ def _quantity(field: str) -> tuple[str, str]:
     return field.replace("_", " "), ""
 
 
-def plausibility(effect_name: str, params: dict, stderr: dict, bounds: dict) -> list[Decision]:
-    """One decision per declared plausible range: is the fitted value inside it?
+#: Two-sided level of the confidence interval that judges plausibility: an effect is unphysical when
+#: the fit's 95 % interval ``v +- 1.96 SE`` lies wholly outside the plausible range.
+PLAUSIBLE_Z = 1.959963984540054
+#: Without a standard error a value outside the range is borderline within this fraction of the edge.
+PLAUSIBLE_EDGE_BAND = 0.05
 
-    A value inside the range is plausible (borderline only within 5 % of the edge's value, the
-    stability margin); a value outside is implausible beyond ``max(2 SE, 5 % of the edge)`` and
-    borderline within it. The burden of proof lies on "unphysical": an effect is refused only when
-    the data put its parameter outside the range; an uncertain value inside it is no reason to doubt
-    (before, every in-range value within 2 SE of an edge was borderline, which made most fits of a
-    two-parameter effect with correlated parameters, digging, borderline).
+
+def plausibility(effect_name: str, params: dict, stderr: dict, bounds: dict) -> list[Decision]:
+    """One decision per declared plausible range: do the data put the fitted value outside it?
+
+    "Unphysical" must be shown by the data, not by a point estimate: the statistic is the distance of
+    the fitted value ``v`` beyond the range's nearer edge in standard errors, ``z = (lo - v) / SE`` or
+    ``(v - hi) / SE`` (negative inside the range), and the value is implausible when its two-sided
+    95 % confidence interval lies wholly outside the range, ``z > PLAUSIBLE_Z`` (1.96), with the margin
+    rule of every decision (:func:`decide`): borderline for ``1.96 / 1.2 < z < 1.96 x 1.2``
+    (1.63-2.35), plausible below (an interval that straddles the edge, or a value inside). A value
+    inside the range is plausible however uncertain. Without a usable standard error (none, not
+    finite, or 0) the point estimate decides: outside beyond :data:`PLAUSIBLE_EDGE_BAND` of the edge's
+    value implausible, within it borderline. The burden of proof lies on "unphysical": a true effect
+    at the edge of its range is refused in at most 2.5 % of files, an effect far outside (digging's
+    272 edges per m where 20-80 are plausible) always.
     """
     out = []
     for field, (lo, hi) in bounds.items():
@@ -178,15 +190,22 @@ def plausibility(effect_name: str, params: dict, stderr: dict, bounds: dict) -> 
             continue
         v = float(params[key])
         se = stderr.get(key)
+        se = float(se) if se is not None else np.nan
+        beyond = max(lo - v, v - hi)             # > 0 outside, < 0 inside
         edge = lo if v - lo < hi - v else hi
-        distance = min(v - lo, hi - v)           # > 0 inside, < 0 outside
-        band = 0.05 * abs(edge)
-        if distance < 0 and se is not None and np.isfinite(float(se)):
-            band = max(2.0 * float(se), band)
-        outcome = "borderline" if abs(distance) < band else ("yes" if distance > 0 else "no")
         label, unit = _quantity(field)
-        text = f"{label} {v:.3g}{unit} (plausible {lo:g}-{hi:g})"
-        out.append(Decision(f"plausible:{field}", outcome, v, lo if v < lo + 0.5 * (hi - lo) else hi, text))
+        usable = bool(np.isfinite(se) and se > 0)
+        text = (f"{label} {v:.3g} +- {se:.2g}{unit} (plausible {lo:g}-{hi:g})" if usable
+                else f"{label} {v:.3g}{unit} (plausible {lo:g}-{hi:g})")
+        name = f"plausible:{field}"
+        if beyond <= 0:
+            out.append(Decision(name, "yes", v, edge, text))
+        elif usable:
+            # the statistic is z, the distance outside in standard errors, against 1.96
+            out.append(decide(name, beyond / se, PLAUSIBLE_Z, text, higher_passes=False))
+        else:
+            outcome = "borderline" if beyond < PLAUSIBLE_EDGE_BAND * abs(edge) else "no"
+            out.append(Decision(name, outcome, v, edge, text))
     return out
 
 
