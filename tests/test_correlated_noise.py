@@ -92,24 +92,30 @@ def test_held_out_score_test_has_its_level_and_more_power_than_the_squared_gain(
 
 
 def test_noise_floor_includes_the_slow_rig_oscillation(rig):
-    # white noise of 1 and an oscillation of amplitude 1 (variance 0.5): the error of a perfect
-    # model has RMS sqrt(1.5); second differences alone see about the white noise
+    # white noise of 1 and an oscillation of amplitude 1 (variance 0.5) in both force channels: a
+    # perfect model's error has RMS sqrt(1.5); second differences alone see about the white noise.
+    # The oscillation is measured on Fy of the slip-ratio sweeps (zero slip angle: no lateral force
+    # but a constant), so a smooth model error in the compared force does not enter it
     from vehsim.analysis.noise import white_noise_level
     from vehsim.analysis.residuals import rig_noise_floor
     rng = np.random.default_rng(3)
-    # a model error the cells take out: a function of slip, growing with the load
-    slip_shape = np.where(rig.longitudinal, np.tanh(5 * rig["slip_ratio"]), np.tanh(rig["slip_angle_deg"] / 4))
-    error = 2.0 * slip_shape * rig["Fz_N"] / 4000.0
-    floor, white, with_error = [], [], []
+    lon = rig["test"] == "longitudinal"
+    error = 2.0 * np.tanh(5 * rig["slip_ratio"] + rig["slip_angle_deg"] / 4) * rig["Fz_N"] / 4000.0
+    floor, white, with_error, white_only = [], [], [], []
     for _ in range(30):
-        e = rig_noise(rng, white=1.0, slow=1.0)
+        columns = {k: rig[k] for k in rig.columns}
+        columns["Fy_N"] = np.where(lon, 150.0 + rig_noise(rng, white=1.0, slow=1.0), 0.0)   # 150 N conicity
+        data = validate_columns(columns, "test rig")
+        e = rig_noise(rng, white=1.0, slow=1.0)                 # the compared force's residual
         truth = np.sqrt(np.mean(e**2))
-        floor.append(rig_noise_floor(rig, e) / truth)
+        floor.append(rig_noise_floor(data, e) / truth)
         white.append(white_noise_level(e, SWEEP_IDS) / truth)
-        with_error.append(rig_noise_floor(rig, e + error) / truth)
-    assert 0.92 < np.mean(floor) < 1.08
-    assert np.mean(white) < 0.86                 # what the floor missed before
-    assert 0.9 < np.mean(with_error) < 1.12
-    # white noise alone: the floor stays the white noise's (the oscillation part clipped at 0)
-    e = rng.standard_normal(SWEEPS * N)
-    assert rig_noise_floor(rig, e) == pytest.approx(np.std(e), rel=0.1)
+        with_error.append(rig_noise_floor(data, e + error) / truth)
+        # white noise alone in both channels: the floor is the white noise's
+        columns["Fy_N"] = np.where(lon, rng.standard_normal(len(lon)), 0.0)
+        e = rng.standard_normal(SWEEPS * N)
+        white_only.append(rig_noise_floor(validate_columns(columns, "test rig"), e) / np.sqrt(np.mean(e**2)))
+    assert 0.9 < np.mean(floor) < 1.1
+    assert np.mean(white) < 0.87                 # what the floor left out before
+    assert abs(np.mean(with_error) - np.mean(floor)) < 0.05
+    assert 0.95 < np.mean(white_only) < 1.08     # the clip at 0 biases it up by a few %

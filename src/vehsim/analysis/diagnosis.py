@@ -72,7 +72,7 @@ from .noise import correlation_length, projection_inflation
 from .verdict import EXPLAIN_FACTOR, candidate_loop, judge, paired_gain_t, plausible_bounds
 
 __all__ = ["diagnose", "Diagnosis", "sweep_folds", "cross_validate", "evaluate_model", "sample_blocks",
-           "blocks_of_sweeps", "held_out_blocks", "held_out_score_t", "correlated_f_test",
+           "blocks_of_sweeps", "held_out_blocks", "held_out_score_t", "correlated_f_test", "correlated_stderr",
            "paired_gain_t", "nested_f_test", "f_test_p", "signature", "separating_measurement", "separation_advice",
            "signature_separator"]
 
@@ -494,6 +494,30 @@ def nested_f_test(smaller: FitResult, larger: FitResult) -> float:
     return f_test_p(rss0, rss1, larger.n_params - smaller.n_params, n, larger.n_params)
 
 
+def correlated_stderr(fit: FitResult, sweeps) -> dict:
+    """The fit's standard errors corrected for correlated noise: ``SE_k sqrt(d_k^T R d_k / d_k^T d_k)``.
+
+    ``theta_k`` moves with the samples along ``d_k``, row ``k`` of the pseudo-inverse of the fit's
+    Jacobian, so ``Var(theta_k) = sigma^2 d_k^T R d_k`` for noise of correlation ``R``; the white-noise
+    standard error has ``d_k^T d_k``. The ratio is
+    :func:`vehsim.analysis.noise.projection_inflation` (from the fit's residual): a slow rig
+    oscillation moves a smooth effect's parameter far more than white noise of the same power. A fit
+    on a subsample (``--max-samples``), or without a Jacobian, keeps its standard errors.
+    """
+    jac = fit.jacobian_u
+    names = list(fit.params)
+    sweeps = np.asarray(sweeps)
+    if jac is None or jac.shape[0] != sweeps.size or jac.shape[1] != len(names):
+        return dict(fit.stderr)
+    influence = np.linalg.pinv(jac)
+    out = {}
+    for k, name in enumerate(names):
+        se = fit.stderr.get(name)
+        out[name] = (None if se is None else
+                     float(se) * float(np.sqrt(projection_inflation(fit.residual, influence[k], sweeps))))
+    return out
+
+
 def correlated_f_test(smaller: FitResult, larger: FitResult, sweeps) -> float:
     """:func:`nested_f_test` with its F divided by the noise's variance inflation along the fitted
     change ``d`` = smaller's minus larger's residual (:func:`vehsim.analysis.noise.projection_inflation`,
@@ -646,7 +670,8 @@ def diagnose(data: TireMeasurements, base="double", candidates=None, effects=(),
         cands, fit_candidate, cross_validate_candidate, base_fit=base_fit, base_cv=base_cv, base_held=base_held,
         blocks=blocks, f_test=lambda small, large: correlated_f_test(small, large, sweeps), alpha=alpha, min_improvement=min_improvement, t_crit=t_crit,
         cv_key="cv_rmse_N", rmse_key="rmse_N", fold_rmse=lambda held: _fold_rmse(held, fold),
-        plausible_of=plausible_of, held_out_t=lambda b, c: held_out_score_t(b, c, sweeps))
+        plausible_of=plausible_of, held_out_t=lambda b, c: held_out_score_t(b, c, sweeps),
+        stderr_of=lambda fit: correlated_stderr(fit, sweeps))
     skipped += more_skipped
     # one noise floor: from the base fit's residual, whatever the candidates (docs/diagnosis.md)
     floor = rig_noise_floor(data, base_fit.residual)
@@ -680,7 +705,8 @@ def diagnose(data: TireMeasurements, base="double", candidates=None, effects=(),
                 laws, lambda c: fit_candidate(c, 1), cross_validate_candidate, base_fit=base_fit, base_cv=base_cv,
                 base_held=base_held, blocks=blocks, f_test=nested_f_test, alpha=alpha_m,
                 min_improvement=min_improvement, t_crit=t_crit_m, cv_key="cv_rmse_N", rmse_key="rmse_N",
-                fold_rmse=lambda held: _fold_rmse(held, fold), plausible_of=plausible_of)
+                fold_rmse=lambda held: _fold_rmse(held, fold), plausible_of=plausible_of,
+                stderr_of=lambda fit: correlated_stderr(fit, sweeps))
             fits.update(law_fits)
             law_judgement = judge(
                 law_rows, base_cv=base_cv, floor=floor, cv_key="cv_rmse_N", unit=" N", data_word="the data",

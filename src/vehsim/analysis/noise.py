@@ -8,71 +8,48 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["noise_floor", "white_noise_level", "oscillation_variance", "correlation_length", "autocorrelation",
+__all__ = ["noise_floor", "white_noise_level", "oscillation_share", "correlation_length", "autocorrelation",
            "projection_inflation"]
 
 
-def noise_floor(residual, sweep_ids, cells=None, load=None) -> float:
-    """The noise floor of a residual [N]: the white noise and, given ``cells``, the slow rig oscillation.
+def noise_floor(residual, sweep_ids, oscillation_share: float = 0.0) -> float:
+    """The noise floor of a residual [N]: white noise and slow rig oscillation.
 
-    ``floor^2 = sigma_w^2 + sigma_c^2``: ``sigma_w`` the white noise (:func:`white_noise_level`, second
-    differences), ``sigma_c^2`` the variance of the slow, correlated noise (:func:`oscillation_variance`:
-    what stays of the residual about its fits ``a + b load`` per condition cell ``cells``, pooled over
-    the sweeps, at most ``sigma_w^2``). Without ``cells`` (or with one sweep per cell, where an oscillation cannot be
-    told from a model error) ``sigma_c = 0`` and the floor is the white noise. docs/diagnosis.md,
-    "Noise floor".
+    ``floor = sigma_w sqrt(1 + c)``: ``sigma_w`` the white noise (:func:`white_noise_level`, second
+    differences within sweeps), ``c`` the slow oscillation's variance over the white noise's
+    (:func:`oscillation_share`, measured where the rig's force is known to be zero; 0 where no
+    such samples are). docs/diagnosis.md, "Noise floor".
     """
-    white = white_noise_level(residual, sweep_ids)
-    if cells is None:
-        return white
-    return float(np.sqrt(white**2 + oscillation_variance(residual, sweep_ids, cells, white, load)))
+    return white_noise_level(residual, sweep_ids) * float(np.sqrt(1.0 + max(float(oscillation_share), 0.0)))
 
 
-def oscillation_variance(residual, sweep_ids, cells, white: float | None = None, load=None) -> float:
-    """Variance of the slow rig oscillation in a residual [N^2], at most the white noise's.
+def oscillation_share(force, sweep_ids, min_samples: int = 8) -> float:
+    """Variance of the slow noise over the white noise's, in a force channel whose true value is
+    constant along each sweep (the lateral force of a slip-ratio sweep at zero slip angle).
 
-    ``cells`` group the samples by rig condition (slip bin and test, pooled over the sweeps at every
-    load). A model error is a function of the condition: within a cell it is the same in every sweep,
-    up to a trend in the load (an effect force grows with the load), so a fit ``a + b Fz`` per cell
-    (with ``load``; ``a`` alone without) takes it out. A rig oscillation has another phase in every
-    sweep: about the cell fits, ``dev`` keeps ``(1 - p/J)`` of its variance (``J`` sweeps per cell,
-    ``p`` fitted coefficients; the oscillation is about constant over a cell's run of consecutive
-    samples in one sweep) and white noise ``(1 - p K/n)`` of its own (``K`` cells, ``n`` samples).
-    Hence
-
-    ``sigma_c^2 = (mean(dev^2) - sigma_w^2 (1 - p K / n)) J / (J - p)``, clipped to ``[0, sigma_w^2]``.
-
-    The upper clip is the stated assumption of the residual-structure test
-    (:mod:`vehsim.analysis.residuals`): a rig oscillation at most as strong as the white noise; it keeps
-    a model error whose shape changes with the load other than linearly from raising the floor by
-    more than a factor sqrt(2). ``J <= p`` (too few sweeps per cell to tell an oscillation from a
-    model error): ``p`` falls to 1 (the cell mean), and to 0 for ``J < 2``.
+    In sweep ``j`` (``n_j`` samples, white level ``w_j`` from second differences) the force about its
+    mean keeps white noise ``(n_j - 1) w_j^2`` and a slow oscillation (period shorter than the sweep)
+    almost whole, so ``c = (sum_j sum_i (f_ij - mean_j)^2 - sum_j (n_j - 1) w_j^2) / sum_j n_j w_j^2``
+    (pooled over the sweeps: white noise that grows with the load weighs as much as it is),
+    clipped to ``[0, 1]`` (the residual-structure test's assumption: a rig oscillation at most as
+    strong as the white noise). The sweep mean takes the constant (conicity, ply steer); an
+    oscillation's part in it (a few % of its variance for a period of half to one sweep) is not
+    counted. Sweeps shorter than ``min_samples`` are left out; none left, or no white noise: 0.
     """
-    r = np.asarray(residual, float)
+    f = np.asarray(force, float)
     s = np.asarray(sweep_ids)
-    if r.size < 4:
+    about, white, weight = 0.0, 0.0, 0.0
+    for j in np.unique(s):
+        x = f[s == j]
+        if x.size < min_samples or not np.all(np.isfinite(x)):
+            continue
+        w2 = white_noise_level(x, np.zeros(x.size)) ** 2
+        about += float(np.sum((x - x.mean()) ** 2))
+        white += (x.size - 1) * w2
+        weight += x.size * w2
+    if weight <= 0:
         return 0.0
-    w2 = (white_noise_level(r, s) if white is None else float(white)) ** 2
-    _, c = np.unique(np.asarray(cells), return_inverse=True)
-    pairs = np.unique(np.stack([c, s]), axis=1)[0]
-    per_cell = np.bincount(pairs)
-    J = float(np.median(per_cell[per_cell > 0]))
-    p = 2 if load is not None and J >= 3 else 1
-    if J < 2:
-        return 0.0
-    dev = np.empty_like(r)
-    x = None if p == 1 else np.asarray(load, float)
-    for k in range(int(c.max()) + 1):
-        m = c == k
-        if p == 1 or np.ptp(x[m]) <= 0:
-            dev[m] = r[m] - r[m].mean()
-        else:
-            A = np.stack([np.ones(int(m.sum())), (x[m] - x[m].mean()) / np.ptp(x[m])], axis=1)
-            coef, *_ = np.linalg.lstsq(A, r[m], rcond=None)
-            dev[m] = r[m] - A @ coef
-    K = int(c.max()) + 1
-    excess = (float(np.mean(dev**2)) - w2 * (1.0 - p * K / r.size)) * J / (J - p)
-    return float(np.clip(excess, 0.0, w2))
+    return float(np.clip((about - white) / weight, 0.0, 1.0))
 
 
 def white_noise_level(residual, sweep_ids) -> float:

@@ -29,7 +29,7 @@ from ..plots import save_figure
 from ..tires.brush import BrushEffect
 from ..tires.kinematics import theoretical_slip
 from ..tires.params import RUBBER_SNOW
-from .noise import autocorrelation, noise_floor, white_noise_level
+from .noise import autocorrelation, noise_floor, oscillation_share, white_noise_level
 from .verdict import combine, decide
 
 __all__ = ["residual_regions", "residual_structure", "sliding_mask", "plot_fit", "plot_residuals",
@@ -216,7 +216,7 @@ def slip_cells(data: TireMeasurements, n_bins: int = 12) -> np.ndarray:
 
     The cells about whose means a residual is the rig's noise (a model error, the same in every
     sweep through a cell, is taken out; a rig oscillation, of another phase in every sweep, is not):
-    :func:`_noise_autocorrelation` (12 bins) and the noise floor's oscillation (:func:`rig_noise_floor`).
+    :func:`_noise_autocorrelation`.
     """
     lon = data.longitudinal
     cells = np.zeros(len(data), dtype=int)
@@ -228,17 +228,20 @@ def slip_cells(data: TireMeasurements, n_bins: int = 12) -> np.ndarray:
 
 def rig_noise_floor(data: TireMeasurements, residual) -> float:
     """The rig diagnosis's one noise floor of ``residual`` on ``data`` [N]: white noise plus the slow rig
-    oscillation (:func:`vehsim.analysis.noise.noise_floor`; docs/diagnosis.md, "Noise floor").
+    oscillation (docs/diagnosis.md, "Noise floor").
 
-    The oscillation is what stays of the residual about a fit ``a + b Fz`` per slip cell pooled over
-    the sweeps (:func:`vehsim.analysis.noise.oscillation_variance`), cells of about two samples per
-    sweep (``median sweep length / 2`` slip bins per test, 2-64): narrow enough that a model error
-    hardly changes within one, wide enough that a cell keeps a run of neighbouring samples.
+    The white noise comes from the residual's second differences within sweeps
+    (:func:`vehsim.analysis.noise.white_noise_level`); the oscillation, which no difference of
+    neighbouring samples sees and which a model error of the same smoothness hides in the compared
+    force, from a channel whose true force is known: ``Fy_N`` of the slip-ratio sweeps at zero slip
+    angle, zero for a tire by symmetry up to a constant per sweep (conicity, ply steer)
+    (:func:`vehsim.analysis.noise.oscillation_share`). No such sweeps (lateral or combined tests
+    only): the white noise alone. The same figure whatever the models compared.
     """
     sweeps = np.asarray(data.sweep_ids())
-    _, counts = np.unique(sweeps, return_counts=True)
-    n_bins = int(np.clip(np.median(counts) // 2, 2, 64))
-    return noise_floor(residual, sweeps, slip_cells(data, n_bins), data["Fz_N"])
+    zero = (data["test"] == "longitudinal") & (np.abs(data.slip_angle) < 1e-9)
+    share = oscillation_share(data["Fy_N"][zero], sweeps[zero]) if zero.any() else 0.0
+    return noise_floor(residual, sweeps, share)
 
 
 def _noise_autocorrelation(r, slip_cells, sweeps) -> np.ndarray:

@@ -198,8 +198,8 @@ def plausibility(effect_name: str, params: dict, stderr: dict, bounds: dict) -> 
         text = (f"{label} {v:.3g} +- {se:.2g}{unit} (plausible {lo:g}-{hi:g})" if usable
                 else f"{label} {v:.3g}{unit} (plausible {lo:g}-{hi:g})")
         name = f"plausible:{field}"
-        if beyond <= 0:
-            out.append(Decision(name, "yes", v, edge, text))
+        if beyond <= 0:        # inside: plausible (the statistic z is negative, or the value without an SE)
+            out.append(Decision(name, "yes", beyond / se if usable else v, PLAUSIBLE_Z if usable else edge, text))
         elif usable:
             # the statistic is z, the distance outside in standard errors, against 1.96
             out.append(decide(name, beyond / se, PLAUSIBLE_Z, text, higher_passes=False))
@@ -211,7 +211,7 @@ def plausibility(effect_name: str, params: dict, stderr: dict, bounds: dict) -> 
 
 def candidate_loop(candidates, fit_candidate, cross_validate, *, base_fit, base_cv, base_held, blocks, f_test,
                    alpha, min_improvement, t_crit, cv_key, rmse_key, fold_rmse, plausible_of,
-                   gain_t=paired_gain_t, held_out_t=None):
+                   gain_t=paired_gain_t, held_out_t=None, stderr_of=None):
     """Fit, cross-validate and test every candidate against the base.
 
     Parameters
@@ -242,6 +242,9 @@ def candidate_loop(candidates, fit_candidate, cross_validate, *, base_fit, base_
         ``held_out_t(base_held, held) -> (t, t_crit)``: the held-out test of a candidate with its own
         critical value (the rig diagnosis's held-out score test, blocks from the residual's
         correlation length); it replaces ``gain_t`` and ``t_crit``.
+    stderr_of : callable, optional
+        ``stderr_of(fit) -> {name: SE}``, the standard errors that judge plausibility (the rig's, corrected
+        for correlated noise: :func:`vehsim.analysis.diagnosis.correlated_stderr`); default ``fit.stderr``.
 
     Returns
     -------
@@ -269,7 +272,8 @@ def candidate_loop(candidates, fit_candidate, cross_validate, *, base_fit, base_
         tests = significance(p_value, alpha / m, t, crit, gain, min_improvement, fit.bic - base_fit.bic)
         sig = combine(tests)
         own = lambda d: {k: v for k, v in d.items() if k.startswith(cand.name + ".")}  # noqa: E731
-        plaus = plausibility(cand.name, fit.params, fit.stderr, plausible_of(cand))
+        se = stderr_of(fit) if stderr_of is not None else fit.stderr
+        plaus = plausibility(cand.name, fit.params, se, plausible_of(cand))
         rows.append({
             "effect": cand.name, "replaces": cand.replaces, "model": getattr(fit, "model", cand.name),
             "source": cand.source, "description": cand.description,
