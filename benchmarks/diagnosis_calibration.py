@@ -61,18 +61,24 @@ _classify = S.classify
 
 
 def _detected_set(d: dict) -> list:
-    """The effects the verdict puts forward: the named one, or the best candidate of a borderline
-    verdict, with every look-alike the verdict says it cannot tell from it (tied, ambiguous or
-    borderline-separable). Empty when nothing is named or borderline."""
-    cls = _classify(d)
-    if cls in ("none", "partly"):
+    """What a verdict that names an effect puts forward: the named effect and every look-alike the
+    verdict says the data cannot tell from it (tied, ambiguous or borderline-separable), each with
+    the measurement that would separate them. Empty when nothing is named (a borderline, partly or
+    nothing-missing verdict detects nothing)."""
+    if not d["missing_effect"]:
         return []
-    best = d["missing_effect"] or next((c["effect"] for c in d["candidates"] if c.get("significance") != "no"), None)
-    if best is None:
-        return []
-    out = [best] + list(d.get("tied_with", [])) + list(d.get("ambiguous_with", []))
+    out = [d["missing_effect"]] + list(d.get("tied_with", [])) + list(d.get("ambiguous_with", []))
     out += [e["effects"][1] for e in d.get("separation", []) if e.get("outcome") == "borderline"]
     return list(dict.fromkeys(out))
+
+
+def _detected(r: dict, eff: str) -> bool:
+    """``eff`` among the effects the verdict puts forward (:func:`_detected_set`)."""
+    v = r["vehsim"]
+    found = v.get("detected_set")
+    if found is None:           # results of older code: named or ambiguous
+        found = [v["missing_effect"]] + list(v.get("ambiguous_with") or []) if v["missing_effect"] else []
+    return eff in found
 
 
 def run_case(case: rig.Case, work: str, stamp: str) -> dict:
@@ -196,16 +202,21 @@ def summarize(results) -> dict:
                     "effect": eff, "strength": k, "n": len(sel),
                     "size_noise_floors": float(np.mean([r["effect_size"] for r in sel])),
                     "vehsim_power": float(np.mean([r["vehsim"]["missing_effect"] == eff for r in sel])),
-                    "vehsim_named_or_lookalike": float(np.mean(
-                        [r["vehsim"]["missing_effect"] == eff or eff in (r["vehsim"]["ambiguous_with"] or [])
-                         for r in sel])),
+                    "vehsim_detected": float(np.mean([_detected(r, eff) for r in sel])),
+                    "detected_set_size": float(np.mean([len(r["vehsim"].get("detected_set") or []) for r in sel
+                                                        if r["vehsim"]["missing_effect"]] or [0.0])),
                     "vehsim_wrong_effect": float(np.mean(
                         [bool(r["vehsim"]["missing_effect"]) and r["vehsim"]["missing_effect"] != eff for r in sel])),
                     "misses": _miss_reasons(sel, eff),
                     "oracle_power": float(np.mean([r["oracle"]["named"] for r in sel])),
                     "oracle_analytic_power": float(np.mean([r["oracle"]["analytic_power"] for r in sel])),
                 })
-        misses = [p for p in power if p["oracle_analytic_power"] >= 0.99 and p["vehsim_power"] < 0.9]
+        # the target is judged on detection (the truth among the effects the verdict names as the
+        # missing one or as its look-alikes it cannot tell apart, with the separating measurement):
+        # the oracle tests the one true effect in the true family and never has to tell look-alikes
+        # apart; "named alone" is reported beside it
+        misses = [p for p in power if p["oracle_analytic_power"] >= 0.99 and p["vehsim_detected"] < 0.9]
+        alone = [p for p in power if p["oracle_analytic_power"] >= 0.99 and p["vehsim_power"] < 0.9]
         s = S.ensemble_summary(rs, [f"control-{b}" for b in ("double", "single")] + list(rig.EFFECTS), COLUMNS)
         out[ens] = {
             "truth_pressure": rig.ENSEMBLES[ens], **s,
@@ -214,8 +225,11 @@ def summarize(results) -> dict:
             "targets": {
                 "false_positive_rate_le_5pct": s["false_positive_rate"] <= 0.05,
                 "power_ge_90pct_where_oracle_ge_99pct": (not misses) if ens == "A" else None,
-                "misses": [f"{p['effect']} at {100 * p['strength']:.0f} %: vehsim {100 * p['vehsim_power']:.0f} %, "
+                "misses": [f"{p['effect']} at {100 * p['strength']:.0f} %: vehsim detects {100 * p['vehsim_detected']:.0f} %, "
                            f"oracle {100 * p['oracle_analytic_power']:.0f} %" for p in misses],
+                "named_alone_below_90pct": [
+                    f"{p['effect']} at {100 * p['strength']:.0f} %: named alone {100 * p['vehsim_power']:.0f} %, detected "
+                    f"{100 * p['vehsim_detected']:.0f} %, oracle {100 * p['oracle_analytic_power']:.0f} %" for p in alone],
                 "borderline_le_10pct": s["borderline_rate"] <= 0.10,
             },
         }
@@ -244,7 +258,9 @@ def plot(summary: dict, path):
             if not pts:
                 continue
             x = [p["size_noise_floors"] for p in pts]
-            ax.plot(x, [p["vehsim_power"] for p in pts], markers[e] + "-", color="C0", label=f"vehsim, {e}")
+            ax.plot(x, [p["vehsim_detected"] for p in pts], markers[e] + "-", color="C0", label=f"vehsim detects, {e}")
+            ax.plot(x, [p["vehsim_power"] for p in pts], markers[e] + ":", color="C2", mfc="none",
+                    label=f"vehsim names alone, {e}")
             ax.plot(x, [p["oracle_analytic_power"] for p in pts], markers[e] + "--", color="C3", mfc="none",
                     label=f"oracle, {e}")
         ax.set_xscale("log")
@@ -260,7 +276,7 @@ def plot(summary: dict, path):
         ax.set_title(eff, fontsize=9)
         ax.set_xlabel("effect RMS / noise floor")
         if i == 0:
-            ax.set_ylabel("power (right effect named)")
+            ax.set_ylabel("power")
         if ax.lines and i == 0:
             ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
@@ -279,6 +295,9 @@ def main(argv=None):
     ap.add_argument("--work", default="/tmp/vehsim-calibration")
     ap.add_argument("--json", default=str(HERE.parent / "docs" / "figures" / "diagnosis_calibration.json"))
     ap.add_argument("--figure", default=str(HERE.parent / "docs" / "figures" / "diagnosis_calibration.png"))
+    ap.add_argument("--more", default="", metavar="E:EFFECT:STRENGTH,...",
+                    help="cells that get --more-seeds files in all (run after the rest), e.g. A:digging:2")
+    ap.add_argument("--more-seeds", type=int, default=0, help="files in each --more cell")
     ap.add_argument("--summary-only", action="store_true",
                     help="only summarise and plot the results in --work (whatever code made them)")
     a = ap.parse_args(argv)
@@ -286,6 +305,9 @@ def main(argv=None):
         todo = [rig.Case("A", None, 0.0, 0, "double"), rig.Case("A", "snow_braking", 2.0, 0)]
     else:
         todo = cases(a.seeds, a.controls)
+        for cell in filter(None, a.more.split(",")):
+            ens, eff, k = cell.split(":")
+            todo += [rig.Case(ens, eff, float(k), seed) for seed in range(a.seeds, a.more_seeds)]
     work = Path(a.work)
     stamp = fingerprint()
     if a.summary_only:
@@ -305,7 +327,7 @@ def main(argv=None):
               f"(oracle {100 * s['oracle_false_positive_rate']:.0f} %), borderline {s['borderline']}/{s['cases']}")
         for p in s["power"]:
             print(f"  {p['effect']:13s} {100 * p['strength']:4.0f} %  size {p['size_noise_floors']:6.2f}  vehsim "
-                  f"{100 * p['vehsim_power']:4.0f} %  (wrong {100 * p['vehsim_wrong_effect']:3.0f} %)  oracle "
+                  f"{100 * p['vehsim_power']:4.0f} % alone, {100 * p['vehsim_detected']:4.0f} % detected  (wrong {100 * p['vehsim_wrong_effect']:3.0f} %)  oracle "
                   f"{100 * p['oracle_power']:4.0f} % (analytic {100 * p['oracle_analytic_power']:4.0f} %)")
         print("  targets:", s["targets"])
     print(f"wrote {a.json} and {a.figure}")
