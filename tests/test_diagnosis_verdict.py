@@ -27,9 +27,15 @@ def own_brush(s, alpha, Fz, mu, cx=9.3, cy=8.2):
             -np.sin(beta) * sliding - Cy * sy * (1 - psi) ** 2)
 
 
-def rig_file(mu_of_load, *, loads=(2000.0, 4000.0, 6000.0), n=60, noise=0.003, seed=0):
-    """Longitudinal and lateral sweeps of the own brush, white noise ``noise`` x Fz."""
+def rig_file(mu_of_load, *, loads=(2000.0, 4000.0, 6000.0), n=60, noise=0.003, seed=0, slow=0.0):
+    """Longitudinal and lateral sweeps of the own brush, white noise ``noise`` x Fz and in both force
+    channels a slow rig oscillation of amplitude ``slow`` x Fz (period 30-60 samples, random phase per
+    sweep)."""
     rng = np.random.default_rng(seed)
+    i = np.arange(n)
+
+    def oscillation():          # no draws without it: the files of the other tests stay as they were
+        return slow * np.sin(2 * np.pi * i / rng.uniform(30, 60) + rng.uniform(0, 2 * np.pi)) if slow else 0.0
     u = np.linspace(-1, 1, n)
     cols = {k: [] for k in ("test", "tire", "snow", "snow_depth_m", "vx_mps", "Fz_N", "slip_ratio",
                             "slip_angle_deg", "Fx_N", "Fy_N", "sweep")}
@@ -40,7 +46,9 @@ def rig_file(mu_of_load, *, loads=(2000.0, 4000.0, 6000.0), n=60, noise=0.003, s
             s = 0.8 * np.sign(u) * u**2 if test == "longitudinal" else np.zeros(n)
             a_deg = np.zeros(n) if test == "longitudinal" else 20.0 * u
             Fx, Fy = own_brush(s, np.deg2rad(a_deg), Fz, mu_of_load(Fz))
-            Fx, Fy = Fx + noise * load * rng.standard_normal(n), Fy + noise * load * rng.standard_normal(n)
+            ex = load * (noise * rng.standard_normal(n) + oscillation())
+            ey = load * (noise * rng.standard_normal(n) + oscillation())
+            Fx, Fy = Fx + ex, Fy + ey
             for k, v in (("test", [test] * n), ("tire", ["nordic"] * n), ("snow", ["D7"] * n),
                          ("snow_depth_m", np.full(n, 0.025)), ("vx_mps", np.full(n, 8.33)), ("Fz_N", Fz),
                          ("slip_ratio", s), ("slip_angle_deg", a_deg), ("Fx_N", Fx), ("Fy_N", Fy),
@@ -137,17 +145,32 @@ def test_partly_explains_is_said_with_the_cv_against_the_floor(falling_mu_diagno
     assert top["explanation"] == "no" and not top["explains"]
 
 
-def test_one_noise_floor_with_or_without_user_effects():
-    data = rig_file(lambda Fz: 0.35 + 0 * Fz, seed=5)
+def test_one_noise_floor_with_the_slow_oscillation_in_header_verdict_and_json(tmp_path, capsys):
+    # white noise 0.3 % of Fz and a slow oscillation of amplitude 0.3 % (period 30-60 samples): a
+    # perfect model's error has RMS 0.003 sqrt(1 + 1/2) sqrt(mean Fz^2), the white noise alone 0.82 of it
+    data = rig_file(lambda Fz: 0.35 + 0 * Fz, seed=5, slow=0.003)
+    truth = 0.003 * np.sqrt(1.5 * np.mean(data["Fz_N"] ** 2))
     plain = diagnose(data, "single", candidates=["offset"], starts=1)
     user = diagnose(data, "single", candidates=["offset"], starts=1,
                     effects=["src/vehsim/data/examples/my_effect.py:ViscousShear"])
     assert plain.noise_floor_N == user.noise_floor_N
-    # the truth adds 0.3 % of Fz white noise: RMS 0.003 * sqrt(mean Fz^2)
-    truth = 0.003 * np.sqrt(np.mean(data["Fz_N"] ** 2))
-    assert plain.noise_floor_N == pytest.approx(truth, rel=0.15)
+    assert plain.noise_floor_N == pytest.approx(truth, rel=0.15)   # one file: the oscillation from 180 samples
+    from vehsim.analysis.noise import white_noise_level
+    white = white_noise_level(plain.base_fit.residual, data.sweep_ids())
+    assert abs(white / truth - 0.82) < 0.08 and abs(plain.noise_floor_N - truth) < abs(white - truth) / 2
     assert f"noise floor {plain.noise_floor_N:.0f} N" in plain.verdict or plain.verdict.startswith("borderline")
     assert plain.to_dict()["noise_floor_N"] == plain.noise_floor_N
+    # the command's header prints the same figure (file written here, not by vehsim's writers)
+    import csv
+    path = tmp_path / "oscillating.csv"
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(list(data.columns))
+        for j in range(len(data)):
+            w.writerow([data[c][j] if isinstance(data[c][j], str) else repr(float(data[c][j])) for c in data.columns])
+    from vehsim.cli import main
+    assert main(["diagnose", str(path), "--base", "single", "--starts", "1", "--candidates", "offset"]) == 0
+    assert f"noise floor {plain.noise_floor_N:.1f} N" in capsys.readouterr().out
 
 
 # -- the same verdict under last-bit perturbations and BLAS threads ---------------------------------
