@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from vehsim.analysis.diagnosis import diagnose
-from vehsim.analysis.verdict import (EXPLAIN_FACTOR, MARGIN, TIE_RTOL, combine, decide, plausibility,
-                                     rank_with_ties)
+from vehsim.analysis.verdict import (EXPLAIN_FACTOR, MARGIN, PLAUSIBLE_Z, TIE_RTOL, combine, decide,
+                                     plausibility, rank_with_ties)
 from vehsim.measurements.schema import validate_columns
 
 
@@ -134,6 +134,10 @@ def test_look_alike_with_unphysical_parameters_is_refused(falling_mu_diagnosis):
     lo, hi = Digging.plausible_bounds["edge_density_per_m"]
     assert top["params"]["digging.edge_density_per_m"] > 2 * hi
     assert top["plausibility"] == "no"
+    # refused because the data put it outside, with margin: its 95 % interval lies far outside the
+    # range (z = distance / SE, against 1.96 and the band's upper end 2.35)
+    z = next(d["statistic"] for d in top["plausible_ranges"] if d["name"] == "plausible:edge_density_per_m")
+    assert z > 4 * PLAUSIBLE_Z * (1 + MARGIN)
     assert result.missing_effect is None                 # no effect named, and no wrong one
     assert result.verdict.startswith("no effect named: digging partly explains only with edge density")
     assert f"(plausible {lo:g}-{hi:g})" in result.verdict
