@@ -27,8 +27,9 @@ Procedure (:func:`diagnose`):
    * the cross-validated RMSE falls by at least ``min_improvement`` (2 %) and BIC falls.
 
    A significant candidate *explains* the residual when its CV RMSE is within ``noise_factor``
-   (1.5) of the noise floor, and its parameters lie in their plausible ranges
-   (``plausible_bounds``). The noise floor is one figure, from the base fit's residual: white
+   (1.5) of the noise floor, and its parameters are plausible (``plausible_bounds``: refused only
+   when a value's 95 % interval, standard errors corrected for correlated noise, lies wholly
+   outside its range; :func:`vehsim.analysis.verdict.plausibility`). The noise floor is one figure, from the base fit's residual: white
    noise and slow rig oscillation (:func:`vehsim.analysis.residuals.rig_noise_floor`). The missing effect is the best-ranked significant
    candidate when it explains and no decision about it is borderline, or ``None``. Every decision
    carries its margin (:mod:`vehsim.analysis.verdict`): inside it the verdict says *borderline*,
