@@ -203,24 +203,35 @@ def perturbed(data, seed):
     return validate_columns(columns, "perturbed")
 
 
+FALLING_MU = "falling mu (own brush)"
+
+
 def rig_sets():
     from vehsim.analysis.synthetic import make_synthetic
     from vehsim.measurements import read_measurements
     sets = [(name, read_measurements(EXAMPLES + name), base, effects) for name, base, effects in SHIPPED]
-    sets.append(("falling mu (own brush)", rig_file(falling_mu), "single", ()))
+    sets.append((FALLING_MU, rig_file(falling_mu), "single", ()))
     sets.append(("hidden bulldozing", make_synthetic("double", "bulldozing", tests=("longitudinal", "lateral"),
                                                      n_per_sweep=50, seed=1), "double", ()))
     return sets
 
 
-def test_verdicts_identical_under_perturbation_and_blas_threads():
+def test_verdicts_identical_under_perturbation_and_blas_threads(falling_mu_diagnosis):
+    """Each set diagnosed with 1 BLAS thread as read and with 2 perturbed; the falling-mu set's
+    diagnosis as read is the module fixture's (the same call, BLAS at its default: 2 threads on 2
+    cores), so its perturbed twin runs with 1 thread (this set was diagnosed twice as read before)."""
     from threadpoolctl import threadpool_limits
     borderline = 0
     for name, data, base, effects in rig_sets():
-        with threadpool_limits(limits=1, user_api="blas"):
-            a = diagnose(data, base, effects=effects, starts=2)
-        with threadpool_limits(limits=2, user_api="blas"):
-            b = diagnose(perturbed(data, 7), base, effects=effects, starts=2)
+        if name == FALLING_MU:
+            a = falling_mu_diagnosis
+            with threadpool_limits(limits=1, user_api="blas"):
+                b = diagnose(perturbed(data, 7), base, effects=effects, starts=2)
+        else:
+            with threadpool_limits(limits=1, user_api="blas"):
+                a = diagnose(data, base, effects=effects, starts=2)
+            with threadpool_limits(limits=2, user_api="blas"):
+                b = diagnose(perturbed(data, 7), base, effects=effects, starts=2)
         assert verdict_key(a) == verdict_key(b), name
         borderline += a.verdict.startswith("borderline")
     assert borderline <= 1                      # "borderline" cannot absorb the verdicts
