@@ -387,7 +387,8 @@ def _numba_reason(exc) -> str:
 
 
 def _jit(numba, module, cache):
-    """Compile the generated module's ``rhs`` and ``jac`` for their one signature, now."""
+    """Compile the generated module's ``rhs``, ``jac`` and ``events`` for their one signature, now
+    (``rhs_samples`` on its first call)."""
     from numba import types  # lazy: numba only when compiling
 
     vector = types.float64[::1]
@@ -399,9 +400,9 @@ def _jit(numba, module, cache):
     rhs.compile(types.boolean(types.float64, vector, vector, vector))
     jac = jit(module.jac)
     jac.compile(types.boolean(types.float64, vector, vector, vector, types.float64[:, ::1]))
-    samples = jit(module.rhs_samples)      # the derivatives at the output samples (simulate's signals)
-    samples.compile(types.boolean(vector, types.float64[:, ::1], vector, types.float64[:, ::1]))
-    jac.samples = samples
+    # the derivatives at the output samples (simulate's signals): compiled on its first call, since a
+    # structure that is only integrated or linearised never calls it (0.23 s CPU each, measured)
+    jac.samples = jit(module.rhs_samples)
     events = jit(module.events)
     events.compile(types.boolean(types.float64, vector, vector, vector))
     # the integration loops: compiled once for every model, taking these three as first-class functions
