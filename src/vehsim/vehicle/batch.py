@@ -296,9 +296,45 @@ def _check_batch_rhs(rhs: _BatchRhs, systems, Y0, times):
                                  "with simulate")
 
 
-def _compiled_cars(systems, prefix="bdf"):
+def _stacked_heads(engine, batch: BatchManeuver, system0, head0):
+    """Every car's leading buffer values (vehicle, steer and torque records, :func:`compiled._input_values`)
+    as one (n_cars, size) array, from the stacked manoeuvre (:meth:`BatchManeuver.instance`: its
+    differing fields arrays over the cars) in one vectorised pass instead of one packing per car; or
+    None when a record field does not come out as a number or a column per car (then the cars are
+    packed one by one). :func:`_compiled_cars` checks rows against the cars' own packing."""
+    stacked = batch.instance(1)
+    inputs = engine._maneuver_kernels(stacked)
+    own = engine._maneuver_kernels(system0.maneuver)
+    if isinstance(inputs, str) or isinstance(own, str):
+        return None
+    n = batch.size
+    columns = []
+    for record, ref in ((system0.record(1), system0.record(1)), (inputs[1], own[1]), (inputs[3], own[3])):
+        if type(record) is not type(ref):
+            return None
+        for value, first in zip(record, ref):
+            value, first = np.asarray(value, np.float64), np.asarray(first, np.float64)
+            if value.shape == first.shape:                      # the same for every car
+                if not np.array_equal(value, first, equal_nan=True):
+                    return None
+                columns.append(np.broadcast_to(first.ravel(), (n, first.size)))
+            elif first.ndim == 0 and value.shape == (n,):       # a number per car
+                columns.append(value[:, None])
+            elif first.ndim == 1 and value.shape == (first.size, n):    # a tuple per car
+                columns.append(value.T)
+            else:
+                return None
+    heads = np.concatenate(columns, axis=1) if columns else np.zeros((n, 0))
+    return heads if heads.shape[1] == head0.size else None
+
+
+def _compiled_cars(systems, prefix="bdf", batch: BatchManeuver | None = None):
     """``(<prefix>_batch, P)`` when every car's system compiles to one generated module (the cars differ
-    only in numbers: one source, one buffer per car, ``P`` of shape (n_cars, size)), else None."""
+    only in numbers: one source, one buffer per car, ``P`` of shape (n_cars, size)), else None.
+
+    With ``batch`` (the cars' stacked manoeuvre) the cars' leading values come from one vectorised
+    pass (:func:`_stacked_heads`); every :data:`_CHECK_CARS`-th car and the last are then packed on
+    their own and must give the same buffer, bit for bit, or the cars are packed one by one."""
     from . import compiled as engine  # lazy: numba only when the compiled batch runs
 
     if not engine.ctire.numba_available():
@@ -313,25 +349,43 @@ def _compiled_cars(systems, prefix="bdf"):
     # only (compiled._input_values); every _CHECK_CARS-th car and the last are packed in full to check
     kernels, head = engine._input_values(systems[0])
     tail = buffer[head.size:]
-    buffers = [buffer]
     last = len(systems) - 1
-    for i, system in enumerate(systems[1:], 1):
-        own = engine._input_values(system)
-        if own is None or own[1].size != head.size or any(a is not b for a, b in zip(own[0][:2], kernels[:2])) \
-                or own[0][2] != kernels[2]:
-            return None
-        car = np.concatenate((own[1], tail))
-        if i % _CHECK_CARS == 0 or i == last:
-            reason, packed = engine._pack(system)
-            if reason or packed[0] != source or packed[1].keys() != bindings.keys() or \
-                    any(packed[1][k] is not v for k, v in bindings.items()) or not np.array_equal(packed[2][0], car):
+
+    def same_module(i, car):
+        reason, packed = engine._pack(systems[i])
+        return not (reason or packed[0] != source or packed[1].keys() != bindings.keys() or
+                    any(packed[1][k] is not v for k, v in bindings.items()) or not np.array_equal(packed[2][0], car))
+
+    P = None
+    heads = None if batch is None else _stacked_heads(engine, batch, systems[0], head)
+    if heads is not None:
+        P = np.empty((len(systems), buffer.size))
+        P[:, :head.size] = heads
+        P[:, head.size:] = tail
+        checked = sorted({*range(0, len(systems), _CHECK_CARS), last})
+        for i in checked:
+            own = engine._input_values(systems[i])
+            if own is None or any(a is not b for a, b in zip(own[0][:2], kernels[:2])) or own[0][2] != kernels[2] \
+                    or not np.array_equal(own[1], P[i, :head.size]) or not same_module(i, P[i]):
+                P = None
+                break
+    if P is None:
+        buffers = [buffer]
+        for i, system in enumerate(systems[1:], 1):
+            own = engine._input_values(system)
+            if own is None or own[1].size != head.size or any(a is not b for a, b in zip(own[0][:2], kernels[:2])) \
+                    or own[0][2] != kernels[2]:
                 return None
-        buffers.append(car)
+            car = np.concatenate((own[1], tail))
+            if (i % _CHECK_CARS == 0 or i == last) and not same_module(i, car):
+                return None
+            buffers.append(car)
+        P = np.stack(buffers)
     try:
         jac = engine._compile(source, bindings)[1]
     except engine.CompileError:
         return None
-    return jac.loops[f"{prefix}_batch"], np.ascontiguousarray(np.stack(buffers)), getattr(jac, "samples", None)
+    return jac.loops[f"{prefix}_batch"], np.ascontiguousarray(P), getattr(jac, "samples", None)
 
 
 class _CarSamples:
@@ -386,9 +440,10 @@ def _simulate_compiled_batch(maneuvers, tire, vehicle, road, method, rtol, atol,
     """:func:`simulate_batch` on the compiled loop, or None when the cars do not share one module."""
     resolved = resolve_road(road, tire)
     prepared = [m.prepare(vehicle, resolved) for m in maneuvers]
-    BatchManeuver(prepared)                 # the same contract (and errors) as the numpy batch
-    systems = [TwoTrackSystem(vehicle, resolved, p) for p in prepared]
-    found = _compiled_cars(systems, LOOP_METHODS[method])
+    batch = BatchManeuver(prepared)         # the same contract (and errors) as the numpy batch
+    first = TwoTrackSystem(vehicle, resolved, prepared[0])
+    systems = [first] + [first.with_maneuver(p) for p in prepared[1:]]
+    found = _compiled_cars(systems, LOOP_METHODS[method], batch)
     if found is None:
         return None
     loop, P, samples = found

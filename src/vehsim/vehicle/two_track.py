@@ -53,6 +53,7 @@ evaluation, on all its wheels at once.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -94,8 +95,10 @@ class StateLayout:
     relaxation: bool = False
     load_transfer: bool = False
 
-    @property
+    @functools.cached_property
     def names(self) -> tuple:
+        """The state names in order (computed once per layout: the signal and index look-ups of every
+        car of a batch read it)."""
         names = BODY_STATES + tuple(f"omega_{w}" for w in WHEELS) + tuple(self.controller)
         if self.relaxation:
             names += tuple(f"slip_ratio_lag_{w}" for w in WHEELS) + tuple(f"slip_angle_lag_{w}" for w in WHEELS)
@@ -265,6 +268,18 @@ class TwoTrackSystem:
             raise ValueError(f"a road blends one or two surfaces under a wheel, got {len(self.road.surfaces)}")
         object.__setattr__(self, "_groups", tuple(_tire_groups(s) for s in self.road.surfaces))
         object.__setattr__(self, "_consts", {ndim: vehicle_record(v, ndim) for ndim in (1, 2)})
+
+    def with_maneuver(self, maneuver) -> "TwoTrackSystem":
+        """The same vehicle and road with another prepared manoeuvre, sharing this system's constants
+        (layout, tire groups, vehicle records) when the manoeuvre has the same controller states: the
+        cars of a batch (:mod:`vehsim.vehicle.batch`) without rebuilding them per car."""
+        if tuple(maneuver.controller_states) != self.layout.controller:
+            return TwoTrackSystem(self.vehicle, self.road, maneuver)
+        other = object.__new__(TwoTrackSystem)
+        for name, value in (("vehicle", self.vehicle), ("road", self.road), ("maneuver", maneuver),
+                            ("layout", self.layout), ("_groups", self._groups), ("_consts", self._consts)):
+            object.__setattr__(other, name, value)
+        return other
 
     def record(self, ndim: int = 1) -> VehicleRecord:
         """The vehicle's constants as the right-hand side reads them (states of ``ndim`` dimensions)."""
