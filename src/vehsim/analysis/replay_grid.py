@@ -250,7 +250,9 @@ def replay_on_grid(test, tire, *, engine: str = "auto", substeps: int | None = N
     t_out = np.arange(good) * step
     attrs = run_attrs(prepared, test.vehicle, tire, None, "ros2-grid", step / substeps, 0.0)
     attrs["engine"] = name
-    return finish_result(system, prepared, t_out, Y, {}, ok, message, attrs, contributions=False)
+    # on the compiled engine the body signals come from its derivatives at the samples (as simulate's)
+    return finish_result(system, prepared, t_out, Y, {}, ok, message, attrs, contributions=False,
+                         rhs=f if name == "numba" else None)
 
 
 def replay_many_on_grid(test, tires, *, engine: str = "auto", substeps: int | None = None) -> list:
@@ -283,10 +285,12 @@ def replay_many_on_grid(test, tires, *, engine: str = "auto", substeps: int | No
     Y0 = np.ascontiguousarray(np.stack([s[0].initial_state(s[1].initial_speed_mps) for s in setups]))
     Y = np.zeros((len(tires), Y0.shape[1], n_out))
     good = np.zeros(len(tires), np.int64)
-    f0.loops["ros2_grid_batch"](Y0, np.ascontiguousarray(np.stack(buffers)), step, n_out, substeps,
+    P = np.ascontiguousarray(np.stack(buffers))
+    f0.loops["ros2_grid_batch"](Y0, P, step, n_out, substeps,
                                 jacobian_every(substeps), GAMMA, JAC_STEP, Y, good)
+    from ..vehicle.batch import _CarSamples  # lazy: the vehicle engines load only when a replay runs
     results = []
-    for (system, prepared, *_), tire, Yc, g in zip(setups, tires, Y, good):
+    for (system, prepared, *_), tire, Yc, g, row in zip(setups, tires, Y, good, P):
         g = int(g)
         ok, message = g == n_out, "fixed grid: integrated to the end"
         if not ok:
@@ -294,7 +298,7 @@ def replay_many_on_grid(test, tires, *, engine: str = "auto", substeps: int | No
         attrs = run_attrs(prepared, test.vehicle, tire, None, "ros2-grid", step / substeps, 0.0)
         attrs["engine"] = name
         results.append(finish_result(system, prepared, np.arange(g) * step, Yc[:, :g], {}, ok, message, attrs,
-                                     contributions=False))
+                                     contributions=False, rhs=_CarSamples(f0._jac.samples, row)))
     return results
 
 

@@ -117,6 +117,7 @@ class VehicleFitProblem:
         self.replay_seconds = 0.0
         self.engines = set()
         self._cache = {}
+        self._plans = {}
 
     @staticmethod
     def _measured(test):
@@ -147,8 +148,13 @@ class VehicleFitProblem:
             return self._cache[key]
         start = time.perf_counter()
         if self.integrator == "grid":
-            from .replay_grid import replay_on_grid  # lazy: the grid integrator (and numba) only for a fit that replays
-            result = replay_on_grid(test, self.model(test.condition, values), engine=self.engine)
+            tire = self.model(test.condition, values)
+            planned = self._planned(i, [tire])
+            if planned is not None:
+                result = planned[0]
+            else:
+                from .replay_grid import replay_on_grid  # lazy: the grid integrator (and numba) only for a fit that replays
+                result = replay_on_grid(test, tire, engine=self.engine)
         else:
             result = replay(test, self.model(test.condition, values), engine=self.engine, rtol=self.rtol)
         self.replay_seconds += time.perf_counter() - start
@@ -185,11 +191,33 @@ class VehicleFitProblem:
                 continue
             test = self.tests[i]
             start = time.perf_counter()
-            results = replay_many_on_grid(test, [self.model(test.condition, v) for v in todo.values()],
-                                          engine=self.engine)
+            tires = [self.model(test.condition, v) for v in todo.values()]
+            results = self._planned(i, tires)
+            if results is None:
+                results = replay_many_on_grid(test, tires, engine=self.engine)
             self.replay_seconds += time.perf_counter() - start
             for (key, values), result in zip(todo.items(), results):
                 self._store(i, key, values, result)
+
+    def _planned(self, i, tires):
+        """Fixed-grid replays of run ``i`` with ``tires`` through the run's
+        :class:`~vehsim.analysis.replay_plan.GridReplayPlan` (set up once per run: the same states and
+        signals as ``replay_on_grid``, bit for bit), or None where the plan does not apply (numpy
+        engine, a tire of another structure): then the caller replays them in full."""
+        if self.engine == "numpy":
+            return None
+        plan = self._plans.get(i)
+        if plan is None:
+            from .replay_plan import grid_replay_plan  # lazy: the grid integrator (and numba) only for a fit that replays
+            test = self.tests[i]
+            plan = grid_replay_plan(test, self.base_models[Condition(*test.condition)], self.engine) or False
+            self._plans[i] = plan
+        if plan is False:
+            return None
+        buffers = [plan.buffer(tire) for tire in tires]
+        if any(b is None for b in buffers):
+            return None
+        return plan.replay(buffers)
 
     def predict(self, values=None) -> np.ndarray:
         return np.concatenate([self.predict_run(i, values) for i in range(len(self.tests))])

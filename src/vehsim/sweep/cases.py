@@ -184,7 +184,11 @@ def prepare_case(case: Case, cache: dict | None = None):
     except ImportError as exc:  # pragma: no cover - ships with vehsim
         raise SpecError(f"maneuver sweeps need vehsim.vehicle and vehsim.maneuvers: {exc}") from None
     vehicle = cached("vehicle", ("vehicle.",), build_vehicle)
+    label = _maneuver_json(case.params)
+    known = ("maneuver" + label) in cache
     maneuver = cached("maneuver", ("maneuver.",), build_maneuver)
+    if not known and label not in _STOPS_SEEN:
+        _note_stops(label, maneuver)
     return {"tire": tire, "vehicle": vehicle, "maneuver": maneuver}
 
 
@@ -358,11 +362,34 @@ def _is_number(value) -> bool:
 BATCH_STOPPING_MANEUVERS = False
 
 
+#: ``{maneuver parameters (JSON): whether the manoeuvre ends at a terminal event}`` of the manoeuvres
+#: this process has built (:func:`prepare_case` notes each, so planning a loaded spec, whose
+#: manoeuvres ``load_spec`` built to check them, does not build them again).
+_STOPS_SEEN: dict = {}
+_STOPS_SEEN_MAX = 200_000
+
+
+def _maneuver_json(params) -> str:
+    return json.dumps(_subset(params, ("maneuver.",)), sort_keys=True)
+
+
+def _note_stops(label: str, maneuver) -> None:
+    if len(_STOPS_SEEN) >= _STOPS_SEEN_MAX:
+        _STOPS_SEEN.clear()
+    _STOPS_SEEN[label] = any(e.terminal for e in maneuver.events())
+
+
 def _stops(case: Case) -> bool:
+    label = _maneuver_json(case.params)
+    known = _STOPS_SEEN.get(label)
+    if known is not None:
+        return known
     try:
-        return any(e.terminal for e in build_maneuver(case.params).events())
+        maneuver = build_maneuver(case.params)
     except Exception:  # noqa: BLE001 - a bad case runs alone and records its error
         return True
+    _note_stops(label, maneuver)
+    return _STOPS_SEEN[label]
 
 
 def batch_key(case: Case) -> str | None:

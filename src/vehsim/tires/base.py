@@ -105,6 +105,18 @@ def _check_effect(effect) -> None:
     replaced_effect(effect)
 
 
+def _same_contract(effect, checked) -> bool:
+    """Whether ``effect`` passes :func:`_check_effect` because ``checked`` (already checked) did: the
+    same class and the same name, ``forces``, ``fit_bounds``, ``plausible_bounds`` and ``replaces``
+    (the same objects; a copy with other numbers, :meth:`TireModel.with_parameters`)."""
+    if effect is checked:
+        return True
+    if type(effect) is not type(checked) or getattr(effect, "name", None) != getattr(checked, "name", None):
+        return False
+    return all(getattr(effect, a, None) is getattr(checked, a, None)
+               for a in ("fit_bounds", "plausible_bounds", "replaces")) and callable(getattr(effect, "forces", None))
+
+
 def _tied(effects: tuple) -> tuple:
     """``effects`` with each that has a ``with_tire_effects(effects_by_name)`` hook made consistent
     with the others (digging takes the rubber contact's friction and stiffness), in one pass."""
@@ -287,7 +299,12 @@ class TireModel:
         return out
 
     def with_parameters(self, values: Mapping[str, float]) -> "TireModel":
-        """A copy with parameters set, keys ``"effect.field"`` as in :meth:`fit_parameters`."""
+        """A copy with parameters set, keys ``"effect.field"`` as in :meth:`fit_parameters`.
+
+        A fit calls this on every prediction, so the copy is not checked again where nothing the
+        check reads changed: an effect whose class, name, ``fit_bounds``, ``plausible_bounds`` and
+        ``replaces`` are those of the (checked) effect it replaces passes :func:`_check_effect` as
+        that one did, whatever its numbers (:meth:`_with_checked_effects`)."""
         per_effect: dict[str, dict[str, float]] = {}
         for key, value in values.items():
             ename, _, pname = key.partition(".")
@@ -296,8 +313,8 @@ class TireModel:
         for e in self.effects:
             changes = per_effect.pop(e.name, None)
             if changes:
-                allowed = dict(getattr(e, "fit_bounds", {}) or {})
-                unknown = set(changes) - set(allowed)
+                allowed = getattr(e, "fit_bounds", {}) or {}
+                unknown = [k for k in changes if k not in allowed]
                 if unknown:
                     raise KeyError(f"effect {e.name!r} has no fittable parameter(s) {sorted(unknown)};"
                                    f" it has {sorted(allowed)}")
@@ -306,7 +323,20 @@ class TireModel:
             new.append(e)
         if per_effect:
             raise KeyError(f"tire {self.name!r} has no effect(s) {sorted(per_effect)}")
-        return TireModel(tuple(new), self.name)
+        return self._with_checked_effects(tuple(new))
+
+    def _with_checked_effects(self, effects: tuple) -> "TireModel":
+        """``TireModel(effects, self.name)``, checking only the effects whose contract differs from the
+        effect at the same place in this (checked) tire (:func:`_same_contract`)."""
+        effects = _tied(effects)
+        if len(effects) != len(self.effects) or not all(_same_contract(e, old) for e, old in zip(effects, self.effects)):
+            return TireModel(effects, self.name)
+        new = object.__new__(TireModel)
+        object.__setattr__(new, "effects", effects)
+        object.__setattr__(new, "name", self.name)
+        object.__setattr__(new, "_resistance", tuple(is_motion_resistance(e) for e in effects))
+        object.__setattr__(new, "_plugin", self._plugin)
+        return new
 
 
 class KernelEffect(KernelLaw):
