@@ -138,3 +138,34 @@ def test_batched_defaults_keep_every_metric_within_one_percent_of_converged(mult
         converged = simulate(m, tire=multi, rtol=1e-9, atol=1e-11, contributions=False).metrics
         for key, floor in floors.items():
             assert abs(run.metrics[key] - converged[key]) <= 0.01 * max(abs(converged[key]), floor), (m, key)
+
+
+@pytest.mark.parametrize("name, variants, stacks", [
+    ("sine-steer", [dict(amplitude_deg=1.0, frequency_hz=0.5, speed_kmh=30.0), dict(amplitude_deg=-3.0, frequency_hz=1.1,
+                                                                                     speed_kmh=75.0, duration_s=4.0)], True),
+    ("brake", [dict(mode="open_loop", brake_force_N=3000.0, speed_kmh=50.0),
+               dict(mode="open_loop", brake_force_N=4000.0, speed_kmh=60.0, brake_bias_front=0.7)], True),
+    # the slip controller's record is not built for arrays over the cars: packed car by car
+    ("brake", [dict(mode="slip_control", target_slip=-0.1, speed_kmh=50.0),
+               dict(mode="slip_control", target_slip=-0.3, speed_kmh=30.0)], False),
+])
+def test_stacked_input_values_equal_each_cars_own_packing(multi, name, variants, stacks):
+    """The compiled batch's leading buffer values of all cars from the stacked manoeuvre in one pass
+    (batch._stacked_heads) are each car's own packing, bit for bit, or None (then each car is packed
+    on its own), and the cars' systems built from the first car's (TwoTrackSystem.with_maneuver)
+    start where their own would."""
+    from vehsim.vehicle import compiled as engine
+    from vehsim.vehicle.batch import BatchManeuver, _stacked_heads
+    from vehsim.vehicle.road import resolve_road
+    from vehsim.vehicle.two_track import TwoTrackSystem
+    vehicle, road = VehicleParams(), resolve_road(None, multi)
+    prepared = [make_maneuver(name, **v).prepare(vehicle, road) for v in variants]
+    own = [TwoTrackSystem(vehicle, road, p) for p in prepared]
+    heads = _stacked_heads(engine, BatchManeuver(prepared), own[0], engine._input_values(own[0])[1])
+    assert (heads is not None) == stacks
+    for system, row in zip(own, heads if stacks else ()):
+        np.testing.assert_array_equal(row, engine._input_values(system)[1])
+    for system, p in zip(own, prepared):
+        shared = own[0].with_maneuver(p)
+        assert shared.layout == system.layout
+        np.testing.assert_array_equal(shared.initial_state(p.initial_speed_mps), system.initial_state(p.initial_speed_mps))

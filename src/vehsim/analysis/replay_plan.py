@@ -50,32 +50,43 @@ def _distinct_tires(road) -> tuple:
     return out, tuple(pattern)
 
 
-def _layout(road):
-    """``(structure, values)``: the wheels' tire pattern and per effect ``(name, kernel, record class,
-    field shapes, motion resistance)``, which fix the generated tire function and its offsets, and the
-    records' values flattened as the buffer holds them; None if an effect has no kernel record of its
-    own (then the full path decides)."""
+def _effect_layout(effect):
+    """``(structure, values)`` of one effect: ``(name, kernel, record class, field shapes, motion
+    resistance)``, which fix its lines of the generated tire function and their offsets, and its
+    record's values flattened as the buffer holds them; None if it has no kernel record of its own."""
     from ..kernels import as_record  # lazy: the compiled layout only for a replay
     from ..tires.base import is_motion_resistance  # lazy: the compiled layout only for a replay
 
+    kernel, record_of = getattr(effect, "kernel", None), getattr(effect, "record", None)
+    if not (callable(kernel) and callable(record_of)) or not getattr(effect, "kernel_compiles", True):
+        return None
+    try:
+        record = as_record(record_of())
+    except (TypeError, ValueError):
+        return None
+    shapes, values = [], []
+    for value in record:
+        flat = np.ravel(np.asarray(value, np.float64))
+        shapes.append(flat.size if isinstance(value, np.ndarray) else None)
+        values.append(flat)
+    structure = (getattr(effect, "name", None), kernel, type(record), tuple(shapes), is_motion_resistance(effect))
+    return structure, (np.concatenate(values) if values else np.zeros(0))
+
+
+def _layout(road, known=None):
+    """``(structure, values)`` of the road's tires: the wheels' tire pattern and each effect's
+    :func:`_effect_layout`, in buffer order; None if an effect has no kernel record. ``known``:
+    ``{id(effect): (effect, layout)}`` of effects laid out before (the plan's own tire's)."""
     tires, pattern = _distinct_tires(road)
     structure, values = [pattern], []
     for tire in tires:
         for effect in tire.effects:
-            kernel, record_of = getattr(effect, "kernel", None), getattr(effect, "record", None)
-            if not (callable(kernel) and callable(record_of)) or not getattr(effect, "kernel_compiles", True):
+            entry = None if known is None else known.get(id(effect))
+            found = entry[1] if entry is not None and entry[0] is effect else _effect_layout(effect)
+            if found is None:
                 return None
-            try:
-                record = as_record(record_of())
-            except (TypeError, ValueError):
-                return None
-            shapes = []
-            for value in record:
-                flat = np.ravel(np.asarray(value, np.float64))
-                shapes.append(flat.size if isinstance(value, np.ndarray) else None)
-                values.append(flat)
-            structure.append((getattr(effect, "name", None), kernel, type(record), tuple(shapes),
-                              is_motion_resistance(effect)))
+            structure.append(found[0])
+            values.append(found[1])
     return tuple(structure), (np.concatenate(values) if values else np.zeros(0))
 
 
@@ -92,6 +103,8 @@ class GridReplayPlan:
         self.substeps = int(substeps)
         self.every = jacobian_every(self.substeps)
         self.structure, self.head = structure, head
+        # the run's own tire's effects, laid out once: a parameter set changes a few, the rest are these
+        self.known = {id(e): (e, _effect_layout(e)) for t in _distinct_tires(system.road)[0] for e in t.effects}
         self.step = float(prepared.step_s)
         self.n_out = len(prepared.steer_rad)
         self.y0 = np.ascontiguousarray(system.initial_state(prepared.initial_speed_mps), np.float64)
@@ -100,7 +113,7 @@ class GridReplayPlan:
         """The packed parameter buffer of the run with ``tire``, or None if ``tire`` has another
         structure than the plan's module."""
         from ..vehicle.road import resolve_road  # lazy: the vehicle engines load only when a replay runs
-        found = _layout(resolve_road(None, tire))
+        found = _layout(resolve_road(None, tire), self.known)
         if found is None or found[0] != self.structure:
             return None
         return np.concatenate((self.head, found[1]))

@@ -118,6 +118,7 @@ class VehicleFitProblem:
         self.engines = set()
         self._cache = {}
         self._plans = {}
+        self._fit_names = {}         # condition -> (its base model, the model's fittable parameter names)
 
     @staticmethod
     def _measured(test):
@@ -136,8 +137,12 @@ class VehicleFitProblem:
         return lo, hi
 
     def model(self, condition, values=None):
-        model = self.base_models[Condition(*condition)]
-        own = {k: v for k, v in (values or {}).items() if k in model.fit_parameters()}
+        cond = Condition(*condition)
+        model = self.base_models[cond]
+        known = self._fit_names.get(cond)
+        if known is None or known[0] is not model:
+            known = self._fit_names[cond] = (model, frozenset(model.fit_parameters()))
+        own = {k: v for k, v in (values or {}).items() if k in known[1]}
         return model.with_parameters(own) if own else model
 
     def predict_run(self, i: int, values=None) -> np.ndarray:

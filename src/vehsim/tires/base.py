@@ -107,14 +107,25 @@ def _check_effect(effect) -> None:
 
 def _same_contract(effect, checked) -> bool:
     """Whether ``effect`` passes :func:`_check_effect` because ``checked`` (already checked) did: the
-    same class and the same name, ``forces``, ``fit_bounds``, ``plausible_bounds`` and ``replaces``
-    (the same objects; a copy with other numbers, :meth:`TireModel.with_parameters`)."""
+    same class, name, ``fit_bounds``, ``plausible_bounds`` and ``replaces`` (the same objects, or equal
+    plain dicts of number pairs, as a property builds them) and a ``forces``; a copy with other
+    numbers, :meth:`TireModel.with_parameters`."""
     if effect is checked:
         return True
     if type(effect) is not type(checked) or getattr(effect, "name", None) != getattr(checked, "name", None):
         return False
-    return all(getattr(effect, a, None) is getattr(checked, a, None)
-               for a in ("fit_bounds", "plausible_bounds", "replaces")) and callable(getattr(effect, "forces", None))
+    for attribute in ("fit_bounds", "plausible_bounds", "replaces"):
+        a, b = getattr(effect, attribute, None), getattr(checked, attribute, None)
+        if a is b:
+            continue
+        try:
+            same = type(a) is dict and type(b) is dict and a.keys() == b.keys() and \
+                all(type(a[k]) is tuple and type(b[k]) is tuple and a[k] == b[k] for k in b)
+        except (TypeError, ValueError):
+            same = False
+        if not same:
+            return False
+    return callable(getattr(effect, "forces", None))
 
 
 def _tied(effects: tuple) -> tuple:

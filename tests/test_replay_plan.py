@@ -1,0 +1,81 @@
+"""A fit's replays set up once per run (analysis/replay_plan.py) give what replay_on_grid gives, bit for
+bit; a tire of another structure, or a changed effect contract, goes the full way (issue 19)."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vehsim.measurements.vehicle_tests import read_vehicle_test
+from vehsim.tires import make_tire
+from vehsim.tires.base import TireModel, _same_contract
+
+DATA = Path(__file__).resolve().parents[1] / "src" / "vehsim" / "data" / "measurements"
+
+
+def _short(test, seconds):
+    """The first ``seconds`` of a run (as test_vehicle_diagnosis: the same compiled structure)."""
+    from vehsim.measurements.vehicle import VehicleMeasurements
+    n = int(np.sum(test.time <= seconds))
+    cols = {k: np.asarray(v)[:n] for k, v in test.data.columns.items()}
+    torque = None if test.torque is None else test.torque[:, :n]
+    return dataclasses.replace(test, data=VehicleMeasurements(cols, test.data.source), torque=torque)
+
+
+@pytest.fixture(scope="module")
+def problem():
+    pytest.importorskip("numba")
+    from vehsim.analysis.candidates import model_builder
+    from vehsim.analysis.vehicle_fit import VehicleFitProblem
+    brakes = [t for t in (read_vehicle_test(p) for p in sorted(DATA.glob("vt_*.csv"))) if t.kind == "braking"]
+    return VehicleFitProblem([_short(t, 1.6) for t in brakes], model_builder("double"))
+
+
+def _signals(test, result):
+    from vehsim.measurements.replay import simulated_signals
+    sim = simulated_signals(test, result)
+    return np.concatenate([sim[c] / test.noise[c] for c in test.compared])
+
+
+def test_planned_replays_equal_replay_on_grid_bit_for_bit(problem):
+    from vehsim.analysis.replay_grid import replay_many_on_grid, replay_on_grid
+    from vehsim.analysis.replay_plan import GridReplayPlan
+    defaults = problem.defaults()
+    sets = [{k: v * (1 + 0.02 * j) for k, v in defaults.items()} for j in range(3)]
+    for i, test in enumerate(problem.tests):
+        problem.prefetch(sets, runs=[i])                       # the batched plan call (ros2_grid_batch)
+        assert isinstance(problem._plans[i], GridReplayPlan)
+        many = replay_many_on_grid(test, [problem.model(test.condition, v) for v in sets])
+        for values, full in zip(sets, many):
+            single = replay_on_grid(test, problem.model(test.condition, values))
+            np.testing.assert_array_equal(problem.predict_run(i, values), _signals(test, single))
+            np.testing.assert_array_equal(_signals(test, full), _signals(test, single))
+        fresh = {k: v * 0.97 for k, v in defaults.items()}       # one set alone (ros2_grid)
+        np.testing.assert_array_equal(problem.predict_run(i, fresh),
+                                      _signals(test, replay_on_grid(test, problem.model(test.condition, fresh))))
+
+
+def test_a_tire_of_another_structure_is_not_laid_into_the_plan(problem):
+    from vehsim.tires.rolling_resistance import RollingResistance
+    problem.predict_run(0, problem.defaults())
+    plan = problem._plans[0]
+    base = problem.base_models[next(iter(problem.base_models))]
+    assert plan.buffer(base) is not None
+    assert plan.buffer(base.with_effect(RollingResistance())) is None
+
+
+def test_with_parameters_skips_only_checks_whose_inputs_did_not_change():
+    tire = make_tire("double")
+    values = {k: v * 1.1 for k, (v, _) in tire.fit_parameters().items()}
+    fast = tire.with_parameters(values)
+    full = TireModel(fast.effects, tire.name)               # every effect checked again
+    assert fast == full and fast._resistance == full._resistance and fast._plugin == full._plugin
+    assert fast.fit_parameters() == full.fit_parameters()
+    assert all(_same_contract(e, old) for e, old in zip(fast.effects, tire.effects))
+    renamed = dataclasses.replace(tire.effects[0], name="other")
+    assert not _same_contract(renamed, tire.effects[0])
+    with pytest.raises(KeyError, match="no fittable parameter"):
+        tire.with_parameters({f"{tire.effects[0].name}.no_such": 1.0})
