@@ -61,7 +61,11 @@ def _effect_layout(effect):
     if not (callable(kernel) and callable(record_of)) or not getattr(effect, "kernel_compiles", True):
         return None
     try:
-        record = as_record(record_of())
+        record = record_of()
+        # as _pack reads it (as_record: floats and float64 arrays); a record() already of those is kept
+        if not all(type(v) is float or (type(v) is np.ndarray and v.dtype == np.float64 and v.flags.c_contiguous)
+                   for v in record):
+            record = as_record(record)
     except (TypeError, ValueError):
         return None
     shapes, values = [], []
