@@ -20,6 +20,7 @@ local process pool or on a Dask worker.
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import socket
@@ -56,6 +57,7 @@ _SUFFIX_UNITS = (
 )
 
 
+@functools.lru_cache(maxsize=4096)
 def metric_unit(name: str) -> str:
     """Unit of a metric from its name's suffix (vehsim names carry their unit, e.g. ``_mps2``).
 
