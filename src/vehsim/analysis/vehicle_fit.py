@@ -158,7 +158,7 @@ class VehicleFitProblem:
             if planned is not None:
                 result = planned[0]
             else:
-                from .replay_grid import replay_on_grid  # lazy: the grid integrator (and numba) only for a fit that replays
+                from .replay_grid import replay_on_grid  # lazy: the grid integrator (and numba) only for replays
                 result = replay_on_grid(test, tire, engine=self.engine)
         else:
             result = replay(test, self.model(test.condition, values), engine=self.engine, rtol=self.rtol)
@@ -213,7 +213,7 @@ class VehicleFitProblem:
             return None
         plan = self._plans.get(i)
         if plan is None:
-            from .replay_plan import grid_replay_plan  # lazy: the grid integrator (and numba) only for a fit that replays
+            from .replay_plan import grid_replay_plan  # lazy: the grid integrator (and numba) only for replays
             test = self.tests[i]
             plan = grid_replay_plan(test, self.base_models[Condition(*test.condition)], self.engine) or False
             self._plans[i] = plan

@@ -340,7 +340,8 @@ class TireModel:
         """``TireModel(effects, self.name)``, checking only the effects whose contract differs from the
         effect at the same place in this (checked) tire (:func:`_same_contract`)."""
         effects = _tied(effects)
-        if len(effects) != len(self.effects) or not all(_same_contract(e, old) for e, old in zip(effects, self.effects)):
+        if len(effects) != len(self.effects) or \
+                not all(_same_contract(e, old) for e, old in zip(effects, self.effects)):
             return TireModel(effects, self.name)
         new = object.__new__(TireModel)
         object.__setattr__(new, "effects", effects)

@@ -297,7 +297,7 @@ def _check_batch_rhs(rhs: _BatchRhs, systems, Y0, times):
 
 
 def _stacked_heads(engine, batch: BatchManeuver, system0, head0):
-    """Every car's leading buffer values (vehicle, steer and torque records, :func:`compiled._input_values`)
+    """Every car's leading buffer values (vehicle, steer, torque and event records, :func:`compiled._input_values`)
     as one (n_cars, size) array, from the stacked manoeuvre (:meth:`BatchManeuver.instance`: its
     differing fields arrays over the cars) in one vectorised pass instead of one packing per car; or
     None when a record field does not come out as a number or a column per car (then the cars are
@@ -308,8 +308,16 @@ def _stacked_heads(engine, batch: BatchManeuver, system0, head0):
     if isinstance(inputs, str) or isinstance(own, str):
         return None
     n = batch.size
+    pairs = [(system0.record(1), system0.record(1)), (inputs[1], own[1]), (inputs[3], own[3])]
+    events, events0 = tuple(stacked.events()), tuple(system0.maneuver.events())
+    if len(events) != len(events0):
+        return None
+    for event, event0 in zip(events, events0):      # then each compiled event's record, as _pack lays them
+        if not engine._compiled_event(event0):
+            break
+        pairs.append((event.function.record(), event0.function.record()))
     columns = []
-    for record, ref in ((system0.record(1), system0.record(1)), (inputs[1], own[1]), (inputs[3], own[3])):
+    for record, ref in pairs:
         if type(record) is not type(ref):
             return None
         for value, first in zip(record, ref):
