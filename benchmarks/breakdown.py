@@ -39,7 +39,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
-from common import machine, write_json  # noqa: E402
+from common import machine, sweep_subset, write_json  # noqa: E402
 from perf_counters import Counters  # noqa: E402
 
 PHASES = ("setup", "engine", "integrate", "signals", "metrics", "attrs")
@@ -188,11 +188,10 @@ def _breakdown(simulate, maneuver, tire, kwargs, repeats, counters):
 
 def store_per_case(cases: int = 2000, batch: int = 500) -> dict:
     """The HDF5 results store alone (journal + columnar commits) per case, for ``cases`` sine-steer cases."""
-    from run import _sweep_spec
     from vehsim.sweep import SweepStore
     from vehsim.sweep.cases import CaseResult
 
-    spec = _sweep_spec(cases, "sine_steer_10000.toml")
+    spec = sweep_subset(cases, "sine_steer_10000.toml")
     metrics = {name: 1.0 + i for i, name in enumerate(("peak_lateral_accel_mps2", "peak_yaw_rate_radps",
                                                       "peak_sideslip_rad", "final_speed_mps",
                                                       "final_lateral_position_m", "rhs_evaluations_count"))}
@@ -211,10 +210,9 @@ def store_per_case(cases: int = 2000, batch: int = 500) -> dict:
 
 def sweep_per_case(cases: int, workers: int = 1, batch: int = 500) -> dict:
     """A batched sine-steer sweep of ``cases`` cases through ``run_sweep``: wall time per case."""
-    from run import _sweep_spec
     from vehsim.sweep import run_sweep
 
-    spec = _sweep_spec(cases, "sine_steer_10000.toml")
+    spec = sweep_subset(cases, "sine_steer_10000.toml")
     with tempfile.TemporaryDirectory() as tmp:
         report = run_sweep(spec, Path(tmp) / "sweep.h5", workers=workers, progress=False,
                            batch_size=min(batch, cases))

@@ -42,3 +42,19 @@ def machine() -> dict:
 def write_json(path, data, indent=2) -> Path:
     """Write ``data`` as JSON to ``path`` atomically (floats for numpy scalars)."""
     return write_text_atomic(path, json.dumps(data, indent=indent, default=float) + "\n")
+
+
+def sweep_subset(cases: int, name: str = "sine_steer_1000.toml"):
+    """The shipped sweep ``examples/sweeps/<name>``, or an evenly spaced subset of ``cases`` of its
+    cases (representative of the whole product) as an explicit list."""
+    from vehsim.sweep import load_spec
+    from vehsim.sweep.spec import SweepSpec
+
+    spec = load_spec(Path(__file__).resolve().parents[1] / "examples" / "sweeps" / name)
+    all_cases = spec.cases
+    if cases >= len(all_cases):
+        return spec
+    picked = [all_cases[i] for i in np.linspace(0, len(all_cases) - 1, cases).round().astype(int)]
+    explicit = tuple({k: v for k, v in c.params.items() if k not in spec.base} for c in picked)
+    return SweepSpec(name=f"{spec.name}-{cases}", kind=spec.kind, base=spec.base, grid={}, explicit=explicit,
+                     source=spec.source)

@@ -53,7 +53,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
-from common import best_of, machine, write_json  # noqa: E402
+from common import best_of, machine, sweep_subset, write_json  # noqa: E402
 
 TIRE_MODELS = ("single", "double", "multi", "asphalt", "magic_formula")
 
@@ -209,28 +209,13 @@ def bench_plain(repeats: int) -> dict:
 
 
 # -- 5. sweeps ---------------------------------------------------------------------------------
-def _sweep_spec(cases: int, name: str = "sine_steer_1000.toml"):
-    from vehsim.sweep import load_spec
-    from vehsim.sweep.spec import SweepSpec
-
-    spec = load_spec(ROOT / "examples" / "sweeps" / name)
-    all_cases = spec.cases
-    if cases >= len(all_cases):
-        return spec
-    # an evenly spaced subset of the product (representative of the whole), as an explicit list
-    picked = [all_cases[i] for i in np.linspace(0, len(all_cases) - 1, cases).round().astype(int)]
-    explicit = tuple({k: v for k, v in c.params.items() if k not in spec.base} for c in picked)
-    return SweepSpec(name=f"{spec.name}-{cases}", kind=spec.kind, base=spec.base, grid={}, explicit=explicit,
-                     source=spec.source)
-
-
 def bench_sweep(cases: int, serial_cases: int, workers: int) -> dict:
     from vehsim.sweep import run_sweep
 
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
         for label, n, w in (("serial", serial_cases, 1), ("parallel", cases, workers)):
-            spec = _sweep_spec(n)
+            spec = sweep_subset(n)
             report = run_sweep(spec, Path(tmp) / f"{label}.h5", workers=w, progress=False)
             out[label] = {"cases": report.total, "workers": report.workers, "wall_s": report.wall_s,
                           "s_per_case": report.wall_s / report.total, "done": report.done, "failed": report.failed,
@@ -255,7 +240,7 @@ def bench_sweep_scale(workers: int, sizes=(1000, 10000), batch: int = 500) -> di
     out = {"batch": batch, "workers": workers, "runs": {}}
     with tempfile.TemporaryDirectory() as tmp:
         for n in sizes:
-            spec = _sweep_spec(n, "sine_steer_10000.toml")
+            spec = sweep_subset(n, "sine_steer_10000.toml")
             path = Path(tmp) / f"scale{n}.h5"
             report = run_sweep(spec, path, workers=workers, progress=False, batch_size=min(batch, n))
             start = time.perf_counter()
@@ -269,7 +254,7 @@ def bench_sweep_scale(workers: int, sizes=(1000, 10000), batch: int = 500) -> di
         out["rate_ratio_large_over_small"] = large["cases_per_s"] / small["cases_per_s"]
         out["target_10000_on_2_cores_s"] = 30.0
         # the store alone: the large run's cases, journalled in tasks of `batch`, committed every 2 s
-        spec = _sweep_spec(sizes[-1], "sine_steer_10000.toml")
+        spec = sweep_subset(sizes[-1], "sine_steer_10000.toml")
         metrics = {f"metric_{i}_m": 1.0 + i for i in range(12)}
         path = Path(tmp) / "store.h5"
         start = time.perf_counter()
@@ -299,7 +284,7 @@ def bench_batched(cases: int, workers: int, per_case_serial_s: float | None) -> 
     from vehsim.vehicle import simulate
     from vehsim.vehicle.batch import simulate_batch
 
-    spec = _sweep_spec(cases)
+    spec = sweep_subset(cases)
     cache = {}
     parts = [prepare_case(c, cache) for c in spec.cases]
     tire = build_wheel_tires(spec.cases[0].params, parts[0]["tire"])
@@ -405,7 +390,7 @@ def issue19_sweep(cases: int, workers: int, batch: int = 500, serial_cases: int 
     from vehsim.sweep.cases import build_wheel_tires, prepare_case
     from vehsim.vehicle import simulate
 
-    spec = _sweep_spec(cases, "sine_steer_10000.toml")
+    spec = sweep_subset(cases, "sine_steer_10000.toml")
     picked = [spec.cases[i] for i in np.unique(np.linspace(0, len(spec.cases) - 1, serial_cases).round().astype(int))]
     serial, serial_cpu, evaluations, cache = [], [], [], {}
     cost = None
