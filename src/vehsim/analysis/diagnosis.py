@@ -488,11 +488,16 @@ def nested_f_test(smaller: FitResult, larger: FitResult) -> float:
     has no more parameters or no smaller RSS. Valid only when ``larger`` contains ``smaller`` (an
     added effect); an effect that *replaces* a base effect is compared by cross-validation and BIC.
     """
-    # on the fit samples (all rows unless a large file was subsampled, vehsim.analysis.reduction)
+    return f_test_p(*_nested_sums(smaller, larger))
+
+
+def _nested_sums(smaller: FitResult, larger: FitResult) -> tuple:
+    """``(RSS0, RSS1, q, n, p1)`` of the nested F-test, on the fit samples (all rows unless a large
+    file was subsampled, :mod:`vehsim.analysis.reduction`)."""
     rss0 = smaller.fit_rss if smaller.fit_rss is not None else smaller.rss
     rss1 = larger.fit_rss if larger.fit_rss is not None else larger.rss
     n = larger.fit_n if larger.fit_n is not None else larger.n
-    return f_test_p(rss0, rss1, larger.n_params - smaller.n_params, n, larger.n_params)
+    return rss0, rss1, larger.n_params - smaller.n_params, n, larger.n_params
 
 
 def correlated_stderr(fit: FitResult, sweeps) -> dict:
@@ -524,25 +529,24 @@ def correlated_f_test(smaller: FitResult, larger: FitResult, sweeps) -> float:
     change ``d`` = smaller's minus larger's residual (:func:`vehsim.analysis.noise.projection_inflation`,
     from the larger fit's residual): under a slow rig oscillation the iid F-test gave p ~ 1e-3 on
     files with nothing missing."""
-    rss0 = smaller.fit_rss if smaller.fit_rss is not None else smaller.rss
-    rss1 = larger.fit_rss if larger.fit_rss is not None else larger.rss
-    n = larger.fit_n if larger.fit_n is not None else larger.n
-    q, p1 = larger.n_params - smaller.n_params, larger.n_params
+    rss0, rss1, q, n, p1 = _nested_sums(smaller, larger)
     if not (q > 0 and rss1 < rss0 and n > p1):
         return f_test_p(rss0, rss1, q, n, p1)
     inflation = projection_inflation(larger.residual, np.asarray(smaller.residual) - np.asarray(larger.residual),
                                      sweeps)
-    F = ((rss0 - rss1) / q) / (rss1 / (n - p1)) / inflation
-    return float(stats.f.sf(F, q, n - p1))
+    return f_test_p(rss0, rss1, q, n, p1, inflation)
 
 
-def f_test_p(rss0: float, rss1: float, q: int, n: int, p1: int) -> float:
-    """p-value of ``F = ((RSS0 - RSS1) / q) / (RSS1 / (n - p1))`` for ``q`` added parameters.
+def f_test_p(rss0: float, rss1: float, q: int, n: int, p1: int, inflation: float = 1.0) -> float:
+    """p-value of ``F = ((RSS0 - RSS1) / q) / (RSS1 / (n - p1))`` for ``q`` added parameters, F
+    divided by the noise's variance ``inflation`` along the fitted change (:func:`correlated_f_test`).
 
     1.0 when nothing was added or the RSS did not fall; with ``q = 0`` (a swap) 0.0 if it fell.
     """
     if q > 0 and rss1 < rss0 and n > p1:
         F = ((rss0 - rss1) / q) / (rss1 / (n - p1))
+        if inflation != 1.0:
+            F = F / inflation
         return float(stats.f.sf(F, q, n - p1))
     return 1.0 if q > 0 else (0.0 if rss1 < rss0 else 1.0)
 
