@@ -35,7 +35,7 @@ from .diagnosis import cross_validate, evaluate_model, nested_f_test, sample_blo
 from .fit import FitProblem, _as_candidates, fit_model
 from .residuals import rig_noise_floor
 from .reduction import DEFAULT_MAX_FIT_SAMPLES, block_length, plan_reduction, reduced_problem, robust_scale
-from .verdict import combine, log_ratio_t, significance
+from .verdict import combine, log_ratio_t, reasons, significance
 
 __all__ = ["ladder", "Ladder", "plot_ladder"]
 
@@ -91,8 +91,7 @@ def _step(fit, cv, held, name, previous, blocks, alpha, min_improvement, t_crit,
         outcome = combine(tests)
         row.update({"f_test_p": p, "cv_block_t": float(np.clip(t, -1e9, 1e9)), "cv_improvement": gain,
                     "significance": outcome, "significant": outcome == "yes",
-                    "not_significant_because": [("borderline: " if d.outcome == "borderline" else "") + d.text
-                                                for d in tests if d.outcome != "yes"]})
+                    "not_significant_because": reasons(tests)})
     return row
 
 

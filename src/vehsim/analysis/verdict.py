@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["MARGIN", "TIE_RTOL", "EXPLAIN_FACTOR", "BIC_MARGIN", "PLAUSIBLE_Z", "Decision", "decide", "combine",
-           "significance", "plausibility", "plausible_bounds", "candidate_loop",
+           "significance", "reasons", "plausibility", "plausible_bounds", "candidate_loop",
            "rank_with_ties", "judge", "fmt", "paired_gain_t", "log_ratio_t", "t_stat", "Judgement"]
 
 #: Relative half-width of the borderline band around every threshold (a statistic within 20 %).
@@ -140,7 +140,8 @@ def significance(p_value, p_limit, t, t_crit, gain, min_improvement, delta_bic) 
     return out
 
 
-def _reasons(decisions) -> list[str]:
+def reasons(decisions) -> list[str]:
+    """The texts of the decisions that did not pass, each borderline one marked so."""
     return [("borderline: " if d.outcome == "borderline" else "") + d.text for d in decisions if d.outcome != "yes"]
 
 
@@ -284,7 +285,7 @@ def candidate_loop(candidates, fit_candidate, cross_validate, *, base_fit, base_
             "f_test_p": p_value, "cv_block_t": float(np.clip(t, -1e9, 1e9)), "cv_block_t_limit": float(crit),
             "cv_fold_" + rmse_key: fold_rmse(held),
             "cv_improvement": gain, "significance": sig, "significant": sig == "yes",
-            "not_significant_because": _reasons(tests), "plausibility": combine(plaus) if plaus else "yes",
+            "not_significant_because": reasons(tests), "plausibility": combine(plaus) if plaus else "yes",
             "plausible_ranges": [d.to_dict() for d in plaus], "_held": held, "_order": order,
             "_decisions": tests + plaus,
         })
