@@ -148,7 +148,7 @@ class VehicleFitProblem:
     def predict_run(self, i: int, values=None) -> np.ndarray:
         """Simulated compared signals of run ``i`` divided by their noise, concatenated."""
         test = self.tests[i]
-        key = (i, tuple(sorted((k, float(v)) for k, v in (values or {}).items())))
+        key = self._key(i, values)
         if key in self._cache:
             return self._cache[key]
         start = time.perf_counter()
@@ -164,6 +164,11 @@ class VehicleFitProblem:
             result = replay(test, self.model(test.condition, values), engine=self.engine, rtol=self.rtol)
         self.replay_seconds += time.perf_counter() - start
         return self._store(i, key, values, result)
+
+    @staticmethod
+    def _key(i, values):
+        """The replay cache's key of run ``i`` with ``values`` (:meth:`predict_run`, :meth:`prefetch`)."""
+        return i, tuple(sorted((k, float(v)) for k, v in (values or {}).items()))
 
     def _store(self, i, key, values, result):
         test = self.tests[i]
@@ -189,7 +194,7 @@ class VehicleFitProblem:
         for i in (range(len(self.tests)) if runs is None else runs):
             todo = {}
             for values in values_list:
-                key = (i, tuple(sorted((k, float(v)) for k, v in (values or {}).items())))
+                key = self._key(i, values)
                 if key not in self._cache:
                     todo.setdefault(key, values)
             if len(todo) < 2:
