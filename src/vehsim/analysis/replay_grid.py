@@ -29,7 +29,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["replay_on_grid", "replay_many_on_grid", "SUBSTEPS", "GAMMA", "grid_substeps", "brake_law_substeps"]
+__all__ = ["replay_on_grid", "replay_many_on_grid", "SUBSTEPS", "GAMMA", "grid_substeps", "brake_law_substeps",
+           "grid_outcome"]
 
 #: Integration steps per input sample (5 ms on 10 ms samples).
 SUBSTEPS = 2
@@ -149,7 +150,7 @@ def _ros2_numpy(f, jac, y, step, n_out, substeps, gamma):
 _COMPILED_LOOP = []
 
 
-def _ros2_compiled():  # pragma: no cover - kept for comparison (benchmarks); the replays use the generated loop
+def _ros2_compiled():  # pragma: no cover - kept for comparison (benchmarks); the replays use ode_compiled's
     """The same loop compiled with numba, calling the compiled right-hand side and Jacobian."""
     if _COMPILED_LOOP:
         return _COMPILED_LOOP[0]
@@ -222,6 +223,14 @@ def grid_substeps(test) -> int:
     return max(LOCKED_SUBSTEPS, brake_law_substeps(test)) if off else SUBSTEPS
 
 
+def grid_outcome(good: int, n_out: int, step: float) -> tuple[bool, str]:
+    """``(success, message)`` of a grid replay that kept ``good`` of its ``n_out`` samples (the loop
+    stops at the first non-finite state)."""
+    if good == n_out:
+        return True, "fixed grid: integrated to the end"
+    return False, f"fixed grid: non-finite state at t = {good * step:.4g} s"
+
+
 def replay_on_grid(test, tire, *, engine: str = "auto", substeps: int | None = None):
     """Replay ``test`` with ``tire`` on the fixed ROS2 grid (module docstring), ``substeps`` steps
     per input sample (default :func:`grid_substeps`).
@@ -237,15 +246,13 @@ def replay_on_grid(test, tire, *, engine: str = "auto", substeps: int | None = N
     n_out = len(prepared.steer_rad)
     y0 = system.initial_state(prepared.initial_speed_mps)
     if name == "numba":
-        # the loop compiled into the right-hand side's generated module (on-disk cached with it)
+        # the compiled ROS2 loop (vehsim.vehicle.ode_compiled, shared by every model), given this module's rhs
         Y = np.zeros((y0.size, n_out))
         good = f.loops["ros2_grid"](y0, f.arrays[0], step, n_out, substeps, jacobian_every(substeps), GAMMA, JAC_STEP,
                                     Y)
     else:
         Y, good = _ros2_numpy(f, jac, y0, step, n_out, substeps, GAMMA)
-    ok, message = good == n_out, "fixed grid: integrated to the end"
-    if not ok:
-        message = f"fixed grid: non-finite state at t = {good * step:.4g} s"
+    ok, message = grid_outcome(good, n_out, step)
     Y = Y[:, :good]
     t_out = np.arange(good) * step
     attrs = run_attrs(prepared, test.vehicle, tire, None, "ros2-grid", step / substeps, 0.0)
@@ -292,9 +299,7 @@ def replay_many_on_grid(test, tires, *, engine: str = "auto", substeps: int | No
     results = []
     for (system, prepared, *_), tire, Yc, g, row in zip(setups, tires, Y, good, P):
         g = int(g)
-        ok, message = g == n_out, "fixed grid: integrated to the end"
-        if not ok:
-            message = f"fixed grid: non-finite state at t = {g * step:.4g} s"
+        ok, message = grid_outcome(g, n_out, step)
         attrs = run_attrs(prepared, test.vehicle, tire, None, "ros2-grid", step / substeps, 0.0)
         attrs["engine"] = name
         results.append(finish_result(system, prepared, np.arange(g) * step, Yc[:, :g], {}, ok, message, attrs,

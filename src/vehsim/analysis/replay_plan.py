@@ -6,7 +6,7 @@ Levenberg-Marquardt trials, every fold's refit. :func:`~vehsim.analysis.replay_g
 builds the system, generates and looks up the compiled module and assembles a full
 :class:`~vehsim.vehicle.SimulationResult` (attributes, metrics) on each call. A
 :class:`GridReplayPlan` does the setup once per run and tire structure; per parameter set it only
-lays the tire's parameter records into a copy of the packed buffer and calls the generated loop
+lays the tire's parameter records into a copy of the packed buffer and calls the compiled ROS2 loop
 (one call across the cores for many sets, ``ros2_grid_batch``), then the compiled derivatives at the
 samples for the body signals.
 
@@ -129,7 +129,7 @@ class GridReplayPlan:
         ``attrs["engine"]`` set; no metrics, no run attributes)."""
         from ..vehicle.batch import _CarSamples  # lazy: the vehicle engines load only when a replay runs
         from ..vehicle.simulate import _assemble  # lazy: the vehicle engines load only when a replay runs
-        from .replay_grid import GAMMA, JAC_STEP  # lazy: the grid constants live with the grid integrator
+        from .replay_grid import GAMMA, JAC_STEP, grid_outcome  # lazy: the grid rules live with the grid integrator
 
         loops, n, ns = self.rhs.loops, len(buffers), self.y0.size
         if n == 1:
@@ -149,9 +149,7 @@ class GridReplayPlan:
             g = int(good[k])
             result = _assemble(self.system, self.prepared, np.arange(g) * self.step, Y[k][:, :g], False,
                                _CarSamples(samples, P[k]))
-            result.success = g == self.n_out
-            result.message = ("fixed grid: integrated to the end" if result.success else
-                              f"fixed grid: non-finite state at t = {g * self.step:.4g} s")
+            result.success, result.message = grid_outcome(g, self.n_out, self.step)
             result.attrs = {"engine": "numba", "method": "ros2-grid"}
             results.append(result)
         return results
