@@ -359,6 +359,9 @@ def _compiled_cars(systems, prefix="bdf", batch: BatchManeuver | None = None):
     tail = buffer[head.size:]
     last = len(systems) - 1
 
+    def same_inputs(own):         # the car's input kernels are the first car's (its values may differ)
+        return own is not None and all(a is b for a, b in zip(own[0][:2], kernels[:2])) and own[0][2] == kernels[2]
+
     def same_module(i, car):
         reason, packed = engine._pack(systems[i])
         return not (reason or packed[0] != source or packed[1].keys() != bindings.keys() or
@@ -373,16 +376,14 @@ def _compiled_cars(systems, prefix="bdf", batch: BatchManeuver | None = None):
         checked = sorted({*range(0, len(systems), _CHECK_CARS), last})
         for i in checked:
             own = engine._input_values(systems[i])
-            if own is None or any(a is not b for a, b in zip(own[0][:2], kernels[:2])) or own[0][2] != kernels[2] \
-                    or not np.array_equal(own[1], P[i, :head.size]) or not same_module(i, P[i]):
+            if not same_inputs(own) or not np.array_equal(own[1], P[i, :head.size]) or not same_module(i, P[i]):
                 P = None
                 break
     if P is None:
         buffers = [buffer]
         for i, system in enumerate(systems[1:], 1):
             own = engine._input_values(system)
-            if own is None or own[1].size != head.size or any(a is not b for a, b in zip(own[0][:2], kernels[:2])) \
-                    or own[0][2] != kernels[2]:
+            if not same_inputs(own) or own[1].size != head.size:
                 return None
             car = np.concatenate((own[1], tail))
             if (i % _CHECK_CARS == 0 or i == last) and not same_module(i, car):
@@ -405,10 +406,8 @@ class _CarSamples:
         self.samples, self.P = samples, P
 
     def derivatives_at(self, t, Y):
-        ys = np.ascontiguousarray(np.asarray(Y, np.float64).T)
-        out = np.empty_like(ys)
-        ok = self.samples(np.ascontiguousarray(t, np.float64), ys, self.P, out)
-        return out.T, bool(ok)
+        from .compiled import derivatives_at  # lazy: numba only when the compiled batch runs
+        return derivatives_at(self.samples, self.P, t, Y)
 
 
 def _run_compiled_batch(loop, P, prepared, systems, events, rtol, atol, dt_out):

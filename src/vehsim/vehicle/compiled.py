@@ -595,6 +595,16 @@ def _road_blend(road: ResolvedRoad):
         return f"road {type(r).__name__}: record(): {exc}"
 
 
+def derivatives_at(samples, P, t, Y):
+    """``(dy/dt at every sample, all finite)`` of the generated module's ``rhs_samples`` (``samples``)
+    with the parameter buffer ``P``: ``t`` (k,), ``Y`` (n, k) as the solver returns them (one car of
+    a batch, :class:`vehsim.vehicle.batch._CarSamples`, or :meth:`CompiledRhs.derivatives_at`)."""
+    ys = np.ascontiguousarray(np.asarray(Y, np.float64).T)
+    out = np.empty_like(ys)
+    ok = samples(np.ascontiguousarray(t, np.float64), ys, P, out)
+    return out.T, bool(ok)
+
+
 class CompiledRhs(RightHandSide):
     """Compiled right-hand side of one :class:`~vehsim.vehicle.two_track.TwoTrackSystem`: the
     :class:`~vehsim.vehicle.integrate.RightHandSide` whose ``evaluate`` and ``jacobian`` are the
@@ -623,15 +633,12 @@ class CompiledRhs(RightHandSide):
     def derivatives_at(self, t, Y):
         """``(dy/dt at every sample, all finite)``: ``t`` (k,), ``Y`` (n, k), both as the solver returns
         them; one compiled loop over the samples, no Python per sample. Not counted in :attr:`nfev`."""
-        ys = np.ascontiguousarray(np.asarray(Y, np.float64).T)
-        out = np.empty_like(ys)
-        ok = self._jac.samples(np.ascontiguousarray(t, np.float64), ys, *self.arrays, out)
-        return out.T, bool(ok)
+        return derivatives_at(self._jac.samples, self.arrays[0], t, Y)
 
     def own_loop(self, events, method="rodas"):
-        """``(rodas_solve, P)`` (or ``bdf_solve``): the compiled loop of this right-hand side and its parameter buffer
-        (:func:`vehsim.vehicle.integrate.integrate`, ``method="rodas4"``); ValueError if the
-        manoeuvre has an event without a compiled form."""
+        """``(<method>_solve, P)`` (``bdf_solve`` or ``rodas_solve``): the compiled loop bound to this right-hand
+        side, and its parameter buffer (:func:`vehsim.vehicle.integrate.integrate`, ``method="bdf"`` or
+        ``"rodas4"``); ValueError if the manoeuvre has an event without a compiled form."""
         if not self.events_supported:
             raise ValueError(f"method={method!r} on the compiled engine: the manoeuvre has an event without a compiled "
                              "form (an event function with kernel(t, state, p) and record()); use engine='numpy' or a "
