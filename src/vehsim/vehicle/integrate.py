@@ -3,7 +3,7 @@ r"""The integration step of :func:`~vehsim.vehicle.simulate`, the same for both 
 ``method`` is one of the engines' own loop methods, one of scipy's ``solve_ivp`` methods or ``"odeint"``:
 
 * ``"bdf"`` (:data:`DEFAULT_METHOD`) and ``"rodas4"``: :mod:`vehsim.vehicle.ode_compiled`, the
-  integration loop compiled into the generated module of the compiled right-hand side (no Python
+  integration loop compiled once for every model and handed the compiled right-hand side (no Python
   per step or evaluation), or run as Python around the numpy right-hand side (the same source);
   output samples on the method's dense output, terminal events located on it;
 
@@ -92,10 +92,11 @@ class RightHandSide:
     jacobian = None
 
     def own_loop(self, events, method="rodas"):
-        """``(rodas_solve, P)``: :func:`vehsim.vehicle.ode_compiled.rodas_solve` run as Python on this
-        right-hand side and its Jacobian (the numpy engine; the compiled one overrides this), the
-        events ``events`` (callables ``e(t, y)``) as its ``events_jit``."""
-        from .ode_compiled import python_loop  # lazy: only for method="rodas4"
+        """``(<method>_solve, P)``: :func:`vehsim.vehicle.ode_compiled.bdf_solve` or ``rodas_solve``
+        (``method`` its prefix, :data:`LOOP_METHODS`) run as Python on this right-hand side and its
+        Jacobian (the numpy engine; the compiled one overrides this), the events ``events``
+        (callables ``e(t, y)``) as its ``events_jit``."""
+        from .ode_compiled import python_loop  # lazy: only for the loop methods
 
         def rhs(t, y, P, dy):
             dy[:] = self(t, y)
@@ -170,7 +171,7 @@ def integrate(rhs, t_span, y0, method, t_eval, events=None, rtol=1e-3, atol=1e-6
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     if method in LOOP_METHODS:
-        return _rodas(rhs, t_span, y0, t_eval, events or (), rtol, atol, max_step, LOOP_METHODS[method])
+        return _own_loop(rhs, t_span, y0, t_eval, events or (), rtol, atol, max_step, method)
     if method == "odeint":
         if events:
             raise ValueError("method='odeint' cannot locate the manoeuvre's events (e.g. standstill); use "
@@ -207,14 +208,15 @@ def _odeint(rhs, t_span, y0, t_eval, rtol, atol, max_step=np.inf):
     return None
 
 
-def _rodas(rhs, t_span, y0, t_eval, events, rtol, atol, max_step, prefix="rodas"):
-    """RODAS4 (:mod:`vehsim.vehicle.ode_compiled`) in the right-hand side's own loop, the result
-    shaped as ``solve_ivp``'s (terminal events only, as the manoeuvres have)."""
+def _own_loop(rhs, t_span, y0, t_eval, events, rtol, atol, max_step, method):
+    """``method`` (one of :data:`LOOP_METHODS`: BDF or RODAS4, :mod:`vehsim.vehicle.ode_compiled`) in
+    the right-hand side's own loop, the result shaped as ``solve_ivp``'s (terminal events only, as the
+    manoeuvres have)."""
     if any(not getattr(e, "terminal", False) for e in events):
-        raise ValueError("method='rodas4' locates terminal events only; use a solve_ivp method for this manoeuvre")
+        raise ValueError(f"method={method!r} locates terminal events only; use a solve_ivp method for this manoeuvre")
     if t_eval is None:
-        raise ValueError(f"method={prefix!r}: give the output times t_eval (the loop samples its dense output there)")
-    solve, P = rhs.own_loop(events, prefix)
+        raise ValueError(f"method={method!r}: give the output times t_eval (the loop samples its dense output there)")
+    solve, P = rhs.own_loop(events, LOOP_METHODS[method])
     t_eval = np.ascontiguousarray(t_eval, np.float64)
     y0 = np.ascontiguousarray(y0, np.float64)
     n = y0.size
@@ -229,7 +231,8 @@ def _rodas(rhs, t_span, y0, t_eval, events, rtol, atol, max_step, prefix="rodas"
 
 
 def loop_result(info, t_eval, Y, y_event, n_events, rhs=None):
-    """``solve_ivp``-shaped result of one :func:`~vehsim.vehicle.ode_compiled.rodas_solve` run."""
+    """``solve_ivp``-shaped result of one :func:`~vehsim.vehicle.ode_compiled.bdf_solve` or
+    ``rodas_solve`` run (its ``info`` row, :data:`~vehsim.vehicle.ode_compiled.INFO_FIELDS`)."""
     status, count, event = int(info[0]), int(info[1]), int(info[7])
     t_events = [np.zeros(0) for _ in range(n_events)]
     y_events = [np.zeros((0, Y.shape[0])) for _ in range(n_events)]
