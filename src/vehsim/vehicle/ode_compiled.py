@@ -880,9 +880,9 @@ _LOOP_FUNCTIONS = (_lu_factor, _lu_solve, _dense, _event_arrays, _start, _finish
                    bdf_batch, rodas_batch, ros2_grid, ros2_grid_batch)
 #: The entry points (:func:`bind`); the ``ros2_grid`` ones take the right-hand side only.
 LOOPS = ("rodas_solve", "bdf_solve", "rodas_batch", "bdf_batch", "ros2_grid", "ros2_grid_batch")
-#: Called from other loop functions: registered with ``numba.extending.register_jitable``.
-_CALLEES = (_lu_factor, _lu_solve, _dense, _event_arrays, _start, _finish, _crossed, _bracket, _illinois_point,
-            _illinois_update, _rms, _bdf_R, _bdf_change_D, _bdf_dense)
+#: Called from other loop functions (every loop function but the entry points): registered with
+#: ``numba.extending.register_jitable``.
+_CALLEES = tuple(f for f in _LOOP_FUNCTIONS if f.__name__ not in LOOPS)
 
 
 def loop_source() -> str:
