@@ -168,13 +168,20 @@ class TireModel:
     _plugin: tuple = field(init=False, repr=False, compare=False, default=())
 
     def __post_init__(self):
-        object.__setattr__(self, "effects", _tied(tuple(self.effects)))
+        self._set_effects(self.effects)
+
+    def _set_effects(self, effects, checked: tuple | None = None) -> None:
+        """Tie, check and index ``effects``; an effect with the contract of the effect at its place in
+        ``checked`` (a checked tire's, :func:`_same_contract`) is not checked again."""
+        object.__setattr__(self, "effects", _tied(tuple(effects)))
         object.__setattr__(self, "_resistance", tuple(is_motion_resistance(e) for e in self.effects))
         if not self.effects:
             raise ValueError("TireModel needs at least one effect")
         names = [getattr(e, "name", None) for e in self.effects]
-        for effect in self.effects:
-            _check_effect(effect)
+        if checked is None or len(checked) != len(self.effects) or \
+                not all(_same_contract(e, old) for e, old in zip(self.effects, checked)):
+            for effect in self.effects:
+                _check_effect(effect)
         object.__setattr__(self, "_plugin", tuple(is_plugin(e) for e in self.effects))
         duplicates = {n for n in names if names.count(n) > 1}
         if duplicates:
@@ -337,17 +344,11 @@ class TireModel:
         return self._with_checked_effects(tuple(new))
 
     def _with_checked_effects(self, effects: tuple) -> "TireModel":
-        """``TireModel(effects, self.name)``, checking only the effects whose contract differs from the
-        effect at the same place in this (checked) tire (:func:`_same_contract`)."""
-        effects = _tied(effects)
-        if len(effects) != len(self.effects) or \
-                not all(_same_contract(e, old) for e, old in zip(effects, self.effects)):
-            return TireModel(effects, self.name)
+        """``TireModel(effects, self.name)``, not checking the effects again when each has the contract
+        of the effect at the same place in this (checked) tire (:meth:`_set_effects`)."""
         new = object.__new__(TireModel)
-        object.__setattr__(new, "effects", effects)
         object.__setattr__(new, "name", self.name)
-        object.__setattr__(new, "_resistance", tuple(is_motion_resistance(e) for e in effects))
-        object.__setattr__(new, "_plugin", self._plugin)
+        new._set_effects(effects, checked=self.effects)
         return new
 
 
