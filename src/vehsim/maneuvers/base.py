@@ -256,8 +256,9 @@ def steering_metrics(result) -> dict:
     if len(result.t) == 0:
         return {}
     vx = result.states["vx"]
+    peak = getattr(s, "peak_abs", None)       # a batch car's lazy signals: evaluated near the peak only
     return {
-        "peak_lateral_accel_mps2": float(np.max(np.abs(s["ay"]))),
+        "peak_lateral_accel_mps2": peak("ay") if peak is not None else float(np.max(np.abs(s["ay"]))),
         "peak_yaw_rate_radps": float(np.max(np.abs(result.states["yaw_rate"]))),
         "peak_sideslip_rad": float(np.max(np.abs(s["sideslip"]))),    # vehicle.laws.sideslip_law
         "final_speed_mps": float(vx[-1]),

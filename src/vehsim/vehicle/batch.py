@@ -464,7 +464,7 @@ def _simulate_compiled_batch(maneuvers, tire, vehicle, road, method, rtol, atol,
         attrs["engine"] = "numba"
         results.append(finish_result(systems[i], prepared[i], t, Y, times, success, message, attrs, contributions,
                                      nfev=nfev, wall_time_s=wall / len(prepared),
-                                     rhs=None if samples is None else _CarSamples(samples, P[i])))
+                                     rhs=None if samples is None else _CarSamples(samples, P[i]), lazy_signals=True))
     return results
 
 

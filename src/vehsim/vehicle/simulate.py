@@ -306,7 +306,7 @@ def run_attrs(prepared, vehicle, tire, road, method, rtol, atol) -> dict:
 
 
 def finish_result(system, prepared, t, Y, event_times, success, message, attrs, contributions=True, *,
-                  nfev=0, wall_time_s=0.0, njev=0, rhs=None) -> SimulationResult:
+                  nfev=0, wall_time_s=0.0, njev=0, rhs=None, lazy_signals=False) -> SimulationResult:
     """Signals, metrics and messages of one car's trajectory ``(t, Y)``, as :func:`simulate` reports them.
 
     Shared by :func:`simulate` and :func:`vehsim.vehicle.batch.simulate_batch`, so a car's
@@ -335,10 +335,15 @@ def finish_result(system, prepared, t, Y, event_times, success, message, attrs, 
         contributions, the body signals come from its derivatives at the samples in one compiled
         loop and the per-wheel quantities are evaluated (numpy) only when first read
         (:class:`LazyWheels`); otherwise everything is the numpy model on the samples.
+    lazy_signals : bool
+        With such an ``rhs``: the body signals too are evaluated only when first read
+        (:class:`LazyBodySignals`; the same values), and a metric's peak of one of them is found by
+        evaluating the right-hand side near the peak only (:meth:`LazyBodySignals.peak_abs`). The
+        batch path (:func:`vehsim.vehicle.batch.simulate_batch`) uses it; ``simulate`` does not.
     """
     t_end = float(prepared.duration_s)
     start = PHASE_CLOCK()
-    result = _assemble(system, prepared, t, Y, contributions, None if contributions else rhs)
+    result = _assemble(system, prepared, t, Y, contributions, None if contributions else rhs, lazy_signals)
     signals_done = PHASE_CLOCK()
     result.success, result.message, result.events = success, message, event_times
     result.nfev, result.wall_time_s, result.njev = int(nfev), wall_time_s, int(njev)
@@ -357,15 +362,19 @@ def finish_result(system, prepared, t, Y, event_times, success, message, attrs, 
     return result
 
 
-def _assemble(system: TwoTrackSystem, maneuver, t, Y, with_contributions, rhs=None) -> SimulationResult:
+def _assemble(system: TwoTrackSystem, maneuver, t, Y, with_contributions, rhs=None, lazy=False) -> SimulationResult:
     """Every signal on the output samples: the numpy model in one batched call, or (``rhs``, a compiled
-    right-hand side) the body signals from its derivatives and the wheels when first read."""
+    right-hand side) the body signals from its derivatives (``lazy``: when first read,
+    :class:`LazyBodySignals`) and the wheels when first read."""
     names = system.layout.names
     states = {n: Y[i].copy() for i, n in enumerate(names)}
     if len(t) == 0:
         empty4 = np.zeros((0, 4))
         return SimulationResult(t, states, {k: empty4 for k in WHEEL_QUANTITIES}, {}, {k: np.zeros(0) for k in SIGNAL_UNITS},
                                 {}, False, "")
+    if lazy and not with_contributions and getattr(rhs, "derivatives_at", None) is not None:
+        return SimulationResult(t, states, LazyWheels(system, t, Y), {}, LazyBodySignals(system, t, Y, states, rhs),
+                                {}, True, "")
     body = _body_signals(system, t, Y, states, rhs) if rhs is not None and not with_contributions else None
     if body is not None:
         wheels = LazyWheels(system, t, Y)
@@ -399,6 +408,113 @@ def _body_signals(system, t, Y, states, rhs):
     vx, vy, r = states["vx"], states["vy"], states["yaw_rate"]
     return {"ax": dy[index("vx")] - vy * r, "ay": dy[index("vy")] + vx * r,
             "Mz": dy[index("yaw_rate")] * system.vehicle.yaw_inertia_kgm2}
+
+
+#: The body signals :class:`LazyBodySignals` evaluates when first read (the others come from the states).
+BODY_SIGNALS = ("ax", "ay", "Mz")
+
+
+class LazyBodySignals(Mapping):
+    """:data:`SIGNAL_UNITS` of a compiled run: ``speed`` and ``sideslip`` from the states at once, the
+    body signals :data:`BODY_SIGNALS` from the compiled right-hand side's derivatives at every sample
+    (:func:`_body_signals`; the numpy model if a derivative is not finite) the first time one is
+    read, so that they equal a plain ``simulate``'s. :meth:`peak_abs` gives a metric's peak without
+    evaluating every sample. Pickling gives a plain dict."""
+
+    #: Candidates of :meth:`peak_abs`: samples whose estimate is within this share of the largest one.
+    PEAK_MARGIN = 0.05
+
+    def __init__(self, system, t, Y, states, rhs):
+        self._source = (system, t, Y, states, rhs)
+        self._signals = {"speed": np.hypot(states["vx"], states["vy"]),
+                         "sideslip": sideslip_law(states["vx"], states["vy"])}
+        self._body = None
+
+    def _values(self) -> dict:
+        if self._body is None:
+            system, t, Y, states, rhs = self._source
+            body = _body_signals(system, t, Y, states, rhs)
+            if body is None:                      # a derivative not finite: the numpy model says where
+                _, out = system.evaluate(t, Y, full=True)
+                body = {k: np.asarray(out[k], float) for k in BODY_SIGNALS}
+            self._body = body
+            self._source = None
+        return self._body
+
+    def __getitem__(self, key):
+        if key in BODY_SIGNALS:
+            return self._values()[key]
+        return self._signals[key]
+
+    def __iter__(self):
+        return iter(SIGNAL_UNITS)
+
+    def __len__(self):
+        return len(SIGNAL_UNITS)
+
+    def __contains__(self, key):
+        return key in SIGNAL_UNITS
+
+    def __reduce__(self):
+        return dict, (dict(self.items()),)
+
+    def __repr__(self):
+        return f"LazyBodySignals({'evaluated' if self._body is not None else 'body signals not evaluated'})"
+
+    def peak_abs(self, name: str) -> float:
+        """``max |signal|`` over the samples, equal to ``np.max(np.abs(self[name]))``; while the body
+        signals are not evaluated, the right-hand side is evaluated near the peak only.
+
+        Each inner sample's value is estimated from the states' central differences over the
+        samples (:func:`_body_estimate`). The right-hand side is evaluated at the first and last
+        sample and at the candidates: the samples whose estimate, plus four times the largest second
+        difference of the estimates around it (large where a derivative jumps, e.g. at a steer
+        step), is within :attr:`PEAK_MARGIN` of the largest estimate. The peak is the largest exact
+        value among them. Every candidate's estimate must be within a quarter of the margin of its
+        exact value (else every sample is evaluated, as with more than a quarter of the samples as
+        candidates), so the true peak lies outside the candidates only if its own estimate is off
+        by more than three quarters of the margin.
+        """
+        if self._body is not None or name not in BODY_SIGNALS:
+            return float(np.max(np.abs(self[name])))
+        system, t, Y, states, rhs = self._source
+        estimate = _body_estimate(system, t, states, name)          # samples 1 .. n-2
+        if estimate is None:
+            return float(np.max(np.abs(self[name])))
+        size = np.abs(estimate)
+        wiggle = np.zeros(size.size + 2)
+        wiggle[2:-2] = np.abs(estimate[2:] - 2.0 * estimate[1:-1] + estimate[:-2])
+        wiggle = np.maximum(np.maximum(wiggle[2:], wiggle[:-2]), wiggle[1:-1])     # and its neighbours'
+        top = float(size.max())
+        margin = self.PEAK_MARGIN * top + 1e-12
+        inner = np.flatnonzero(size + 4.0 * wiggle >= top - margin)
+        if inner.size > t.size // 4:
+            return float(np.max(np.abs(self[name])))
+        picked = np.concatenate(([0], inner + 1, [t.size - 1]))
+        exact = _body_signals(system, t[picked], Y[:, picked], {k: v[picked] for k, v in states.items()}, rhs)
+        if exact is None or not np.max(np.abs(exact[name][1:-1] - estimate[inner])) <= 0.25 * margin:
+            return float(np.max(np.abs(self[name])))
+        return float(np.max(np.abs(exact[name])))
+
+
+def _body_estimate(system, t, states, name):
+    """Body signal ``name`` at the inner samples (1 to n - 2) estimated from the states' central
+    differences over the samples (``dvx, dvy, dr`` in the inverted :func:`~vehsim.vehicle.laws.body_law`,
+    as :func:`_body_signals`), or None (fewer than three strictly increasing samples, not finite)."""
+    if t.size < 3:
+        return None
+    dt = t[2:] - t[:-2]
+    if not dt.min() > 0.0:
+        return None
+    vx, vy, r = states["vx"], states["vy"], states["yaw_rate"]
+    with np.errstate(all="ignore"):
+        if name == "ax":
+            out = (vx[2:] - vx[:-2]) / dt - vy[1:-1] * r[1:-1]
+        elif name == "ay":
+            out = (vy[2:] - vy[:-2]) / dt + vx[1:-1] * r[1:-1]
+        else:
+            out = (r[2:] - r[:-2]) / dt * system.vehicle.yaw_inertia_kgm2
+    return out if np.isfinite(out).all() else None
 
 
 class LazyWheels(Mapping):
