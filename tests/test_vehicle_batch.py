@@ -168,4 +168,17 @@ def test_stacked_input_values_equal_each_cars_own_packing(multi, name, variants,
     for system, p in zip(own, prepared):
         shared = own[0].with_maneuver(p)
         assert shared.layout == system.layout
+        assert shared.maneuver is p and shared.record(1) is own[0].record(1)      # the constants shared
         np.testing.assert_array_equal(shared.initial_state(p.initial_speed_mps), system.initial_state(p.initial_speed_mps))
+
+
+def test_with_maneuver_rebuilds_the_layout_for_other_controller_states(multi):
+    """A manoeuvre with other controller states gets its own layout, as a system built for it."""
+    from vehsim.vehicle.road import resolve_road
+    from vehsim.vehicle.two_track import TwoTrackSystem
+    vehicle, road = VehicleParams(), resolve_road(None, multi)
+    steer = make_maneuver("sine-steer").prepare(vehicle, road)
+    slip = make_maneuver("brake", mode="slip_control", target_slip=-0.2).prepare(vehicle, road)
+    other = TwoTrackSystem(vehicle, road, steer).with_maneuver(slip)
+    assert other.layout == TwoTrackSystem(vehicle, road, slip).layout
+    assert other.layout.size == TwoTrackSystem(vehicle, road, steer).layout.size + 4

@@ -54,7 +54,7 @@ evaluation, on all its wheels at once.
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass, field
+from dataclasses import InitVar, dataclass, field, replace
 from typing import NamedTuple
 
 import numpy as np
@@ -259,27 +259,31 @@ class TwoTrackSystem:
     layout: StateLayout = field(init=False)
     _groups: tuple = field(init=False, repr=False)
     _consts: dict = field(init=False, repr=False)
+    #: Derived constants of a system with the same vehicle and road (:meth:`with_maneuver`), reused
+    #: when the manoeuvre has the same controller states; not a field.
+    shared: InitVar["TwoTrackSystem | None"] = None
 
-    def __post_init__(self):
+    def __post_init__(self, shared=None):
         v = self.vehicle
-        layout = StateLayout(tuple(self.maneuver.controller_states), v.relaxation_length_m > 0, bool(v.load_transfer))
+        controller = tuple(self.maneuver.controller_states)
+        if shared is not None and shared.layout.controller == controller:
+            layout, groups, consts = shared.layout, shared._groups, shared._consts
+        else:
+            layout = StateLayout(controller, v.relaxation_length_m > 0, bool(v.load_transfer))
+            if len(self.road.surfaces) > 2:
+                raise ValueError(f"a road blends one or two surfaces under a wheel, got {len(self.road.surfaces)}")
+            groups = tuple(_tire_groups(s) for s in self.road.surfaces)
+            consts = {ndim: vehicle_record(v, ndim) for ndim in (1, 2)}
         object.__setattr__(self, "layout", layout)
-        if len(self.road.surfaces) > 2:
-            raise ValueError(f"a road blends one or two surfaces under a wheel, got {len(self.road.surfaces)}")
-        object.__setattr__(self, "_groups", tuple(_tire_groups(s) for s in self.road.surfaces))
-        object.__setattr__(self, "_consts", {ndim: vehicle_record(v, ndim) for ndim in (1, 2)})
+        object.__setattr__(self, "_groups", groups)
+        object.__setattr__(self, "_consts", consts)
 
     def with_maneuver(self, maneuver) -> "TwoTrackSystem":
-        """The same vehicle and road with another prepared manoeuvre, sharing this system's constants
-        (layout, tire groups, vehicle records) when the manoeuvre has the same controller states: the
-        cars of a batch (:mod:`vehsim.vehicle.batch`) without rebuilding them per car."""
-        if tuple(maneuver.controller_states) != self.layout.controller:
-            return TwoTrackSystem(self.vehicle, self.road, maneuver)
-        other = object.__new__(TwoTrackSystem)
-        for name, value in (("vehicle", self.vehicle), ("road", self.road), ("maneuver", maneuver),
-                            ("layout", self.layout), ("_groups", self._groups), ("_consts", self._consts)):
-            object.__setattr__(other, name, value)
-        return other
+        """The same vehicle and road with another prepared manoeuvre (``dataclasses.replace``), sharing
+        this system's constants (layout, tire groups, vehicle records) when the manoeuvre has the same
+        controller states: the cars of a batch (:mod:`vehsim.vehicle.batch`) without rebuilding them
+        per car."""
+        return replace(self, maneuver=maneuver, shared=self)
 
     def record(self, ndim: int = 1) -> VehicleRecord:
         """The vehicle's constants as the right-hand side reads them (states of ``ndim`` dimensions)."""
