@@ -33,7 +33,8 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
 
-#: What one fresh process runs; prints one JSON line.
+#: What one fresh process runs: the sine steer once (compile or load), then one timed run per line
+#: "run" read from stdin, each printed as one JSON line; "best" prints the summary and ends it.
 CHILD = r"""
 import json, sys, time
 sys.path.insert(0, {here!r})
@@ -48,7 +49,10 @@ result = simulate(maneuver, tire=tire, contributions=False, rtol={rtol})
 first = time.perf_counter() - start
 counting = Counters.available()
 runs = []
-for _ in range({repeats}):
+
+
+def once():
+    global result
     counters = Counters() if counting else None
     wall, cpu = time.perf_counter(), time.thread_time()
     if counters is None:
@@ -61,39 +65,95 @@ for _ in range({repeats}):
         row.update(counters.values)
         counters.close()
     runs.append(row)
+    return row
+
+
+print(json.dumps({{"ready": True}}), flush=True)
+for line in sys.stdin:
+    if line.strip() != "run":
+        break
+    print(json.dumps(once()), flush=True)
 best = min(runs, key=lambda r: r["cpu_s"])
 print(json.dumps({{"first_call_s": first, "best_wall_s": min(r["wall_s"] for r in runs), "best_cpu_s": best["cpu_s"],
                   "instructions": best.get("instructions"), "cycles": best.get("cycles"),
                   "task_clock_ns": best.get("task_clock_ns"), "nfev": result.nfev,
-                  "engine": result.attrs["engine"]}}))
+                  "engine": result.attrs["engine"], "runs_cpu_s": [r["cpu_s"] for r in runs]}}), flush=True)
 """
 
 
+def _start(code, env):
+    proc = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT)
+    line = proc.stdout.readline()
+    if not line:
+        raise RuntimeError(f"a fresh process failed: {proc.stderr.read()[-2000:]}")
+    return proc
+
+
+def _ask(proc, command):
+    proc.stdin.write(command + "\n")
+    proc.stdin.flush()
+    line = proc.stdout.readline()
+    if not line:
+        raise RuntimeError(f"a fresh process failed: {proc.stderr.read()[-2000:]}")
+    return json.loads(line)
+
+
 def run(processes: int = 5, repeats: int = 8, rtol: float = 1e-6, fresh_cache_first: bool = True,
-        progress=None) -> dict:
-    """Run the sine steer in ``processes`` fresh processes; figures per process and their spreads."""
-    code = CHILD.format(here=str(HERE), rtol=rtol, repeats=repeats)
+        progress=None, interleaved: bool = True) -> dict:
+    """Run the sine steer in ``processes`` fresh processes; figures per process and their spreads.
+
+    ``interleaved`` (default): the processes are started one after the other (the first compiles),
+    then take turns, one timed run each per round for ``repeats`` rounds, so that a change of the
+    machine's state (another job's memory traffic, the clock) during the measurement falls on every
+    process alike. Otherwise each process runs its ``repeats`` runs before the next one starts (as
+    before round 4: then the processes are also compared across time)."""
+    code = CHILD.format(here=str(HERE), rtol=rtol)
     rows = []
     with tempfile.TemporaryDirectory() as fresh:
-        for k in range(processes):
+        def env_of(k):
             env = dict(os.environ)
             env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "src"), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
             if fresh_cache_first and k == 0:
                 env["VEHSIM_CACHE_DIR"] = fresh          # empty: this process compiles
-            proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=ROOT)
-            if proc.returncode != 0:
-                raise RuntimeError(f"process {k} failed: {proc.stderr[-2000:]}")
-            row = json.loads(proc.stdout.strip().splitlines()[-1])
+            return env
+
+        def summary(k, proc):
+            row = _ask(proc, "best")
+            proc.wait(timeout=60)
             row["kernel"] = "compiled fresh" if (fresh_cache_first and k == 0) else "from the cache"
-            rows.append(row)
             if progress:
                 progress(k, row)
+            return row
+
+        if interleaved:
+            procs = [_start(code, env_of(k)) for k in range(processes)]
+            try:
+                for _ in range(repeats):
+                    for proc in procs:
+                        _ask(proc, "run")
+                rows = [summary(k, proc) for k, proc in enumerate(procs)]
+            finally:
+                for proc in procs:
+                    if proc.poll() is None:
+                        proc.kill()
+        else:
+            for k in range(processes):
+                proc = _start(code, env_of(k))
+                try:
+                    for _ in range(repeats):
+                        _ask(proc, "run")
+                    rows.append(summary(k, proc))
+                finally:
+                    if proc.poll() is None:
+                        proc.kill()
 
     def spread(key):
         values = [r[key] for r in rows if r.get(key)]
         return max(values) / min(values) if values else None
 
-    out = {"processes": rows, "repeats": repeats, "rtol": rtol, "spread_best_wall": spread("best_wall_s"),
+    out = {"processes": rows, "repeats": repeats, "rtol": rtol, "interleaved": interleaved,
+           "spread_best_wall": spread("best_wall_s"),
            "spread_best_cpu": spread("best_cpu_s"), "spread_instructions": spread("instructions"),
            "spread_cycles": spread("cycles"), "target_spread": 1.2}
     ghz = [r["cycles"] / r["task_clock_ns"] for r in rows if r.get("cycles") and r.get("task_clock_ns")]
@@ -104,7 +164,7 @@ def run(processes: int = 5, repeats: int = 8, rtol: float = 1e-6, fresh_cache_fi
 
 def report(out: dict) -> str:
     lines = [f"10 s multi sine steer (rtol {out['rtol']:g}), {len(out['processes'])} fresh processes, best of "
-             f"{out['repeats']} each:",
+             f"{out['repeats']} each" + (" (taking turns):" if out.get("interleaved") else " (one after the other):"),
              "  process  kernel          best wall [ms]  best CPU [ms]  instructions [M]  cycles [M]  IPC"]
     for k, r in enumerate(out["processes"]):
         ins = r.get("instructions")
@@ -126,8 +186,10 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", type=int, default=8)
     parser.add_argument("--rtol", type=float, default=1e-6)
     parser.add_argument("--json", default=None)
+    parser.add_argument("--sequential", action="store_true",
+                        help="each process's runs before the next process starts (not taking turns)")
     args = parser.parse_args(argv)
-    out = run(args.processes, args.repeats, args.rtol,
+    out = run(args.processes, args.repeats, args.rtol, interleaved=not args.sequential,
               progress=lambda k, r: print(f"  process {k}: {1e3 * r['best_wall_s']:.2f} ms", file=sys.stderr))
     text = report(out)
     print(text)
