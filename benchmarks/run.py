@@ -415,15 +415,19 @@ def issue19_sweep(cases: int, workers: int, batch: int = 500, serial_cases: int 
     with tempfile.TemporaryDirectory() as tmp:
         report = run_sweep(spec, Path(tmp) / "sweep.h5", workers=workers, progress=False, batch_size=min(batch, cases))
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    # core time of the sweep: this process and its (finished, reaped) workers
-    core_s = (time.process_time() - parent) + (after.ru_utime - children.ru_utime) + (after.ru_stime - children.ru_stime)
+    # core time of the sweep: this process (planning, storing) and its (finished, reaped) workers
+    parent_s = time.process_time() - parent
+    workers_s = (after.ru_utime - children.ru_utime) + (after.ru_stime - children.ru_stime)
+    core_s = parent_s + workers_s
     per_case = report.wall_s / report.total
     # what the wall time per case would be with the workers' cores to themselves: core time / workers
     per_case_cpu = core_s / report.total / max(report.workers, 1)
     serial_cpu_s = float(np.mean(serial_cpu))
     limit_cpu_s = float(np.mean(evaluations)) * cost["rhs_cpu_ns"] * 1e-9
     return {"cases": report.total, "workers": report.workers, "batch": min(batch, cases), "wall_s": report.wall_s,
-            "core_s": core_s, "failed": report.failed, "per_case_s": per_case, "per_case_cpu_s": per_case_cpu,
+            "core_s": core_s, "parent_cpu_s": parent_s, "workers_cpu_s": workers_s,
+            # the share of the sweep's wall time x cores that went to work (1: both cores busy throughout)
+            "cores_busy": core_s / (report.wall_s * max(report.workers, 1)), "failed": report.failed, "per_case_s": per_case, "per_case_cpu_s": per_case_cpu,
             "serial_simulate_s": serial_s, "serial_simulate_cpu_s": serial_cpu_s,
             "serial_cases": len(picked), "rhs_evaluations_per_case": float(np.mean(evaluations)),
             "rhs_ns": cost["rhs_ns"], "rhs_cpu_ns": cost["rhs_cpu_ns"], "rhs_limit_s": limit_s,
@@ -486,6 +490,9 @@ def issue19_table(r: dict) -> list:
                  f"{1e3 * s['per_case_s']:.3f} ms/case{failed}")
     lines.append(f"    core time {s['core_s']:.1f} s: {1e3 * s['per_case_cpu_s']:.3f} ms/case per worker (the wall time per case "
                  "with the cores to themselves)")
+    if "parent_cpu_s" in s:
+        lines.append(f"    of it the coordinating process {s['parent_cpu_s']:.1f} s (plan, store), the workers "
+                     f"{s['workers_cpu_s']:.1f} s; cores busy {s['cores_busy']:.2f} of the wall time x {s['workers']}")
     lines.append(f"    vs one serial compiled simulate ({1e3 * s['serial_simulate_s']:.2f} ms wall, "
                  f"{1e3 * s['serial_simulate_cpu_s']:.2f} ms CPU; mean of {s['serial_cases']}): {s['ratio_to_serial']:.3f}x wall, "
                  f"{s['ratio_to_serial_cpu']:.3f}x CPU (goal <= {s['goal_ratio_to_serial']:g}x)")

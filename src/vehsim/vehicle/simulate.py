@@ -412,6 +412,8 @@ def _body_signals(system, t, Y, states, rhs):
 
 #: The body signals :class:`LazyBodySignals` evaluates when first read (the others come from the states).
 BODY_SIGNALS = ("ax", "ay", "Mz")
+#: The states :func:`_body_signals` reads besides the derivatives.
+BODY_STATES = ("vx", "vy", "yaw_rate")
 
 
 class LazyBodySignals(Mapping):
@@ -491,7 +493,7 @@ class LazyBodySignals(Mapping):
         if inner.size > t.size // 4:
             return float(np.max(np.abs(self[name])))
         picked = np.concatenate(([0], inner + 1, [t.size - 1]))
-        exact = _body_signals(system, t[picked], Y[:, picked], {k: v[picked] for k, v in states.items()}, rhs)
+        exact = _body_signals(system, t[picked], Y[:, picked], {k: states[k][picked] for k in BODY_STATES}, rhs)
         if exact is None or not np.max(np.abs(exact[name][1:-1] - estimate[inner])) <= 0.25 * margin:
             return float(np.max(np.abs(self[name])))
         return float(np.max(np.abs(exact[name])))
