@@ -476,7 +476,9 @@ def simulate_batch(maneuvers, tire=None, vehicle: VehicleParams | None = None, r
     Each result is what :func:`~vehsim.vehicle.simulate` returns for that manoeuvre alone (same
     samples, signals, events, attributes and metrics, the latter from the manoeuvre's own
     ``metrics`` on the car's own trajectory), computed from one ``solve_ivp`` over the stacked
-    state (one per segment between cars' stops, module docstring).
+    state (one per segment between cars' stops, module docstring). On the compiled loop a car's
+    body signals and per-wheel arrays are evaluated when first read, and a metric's peak of a body
+    signal near the peak only (:class:`~vehsim.vehicle.simulate.LazyBodySignals`: the same values).
 
     Parameters
     ----------

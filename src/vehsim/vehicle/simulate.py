@@ -48,8 +48,10 @@ class SimulationResult:
     contributions : dict of str -> (Fx, Fy)
         Each tire effect's share of the forces, arrays (n, 4) [N]; they add up to ``Fx, Fy``
         (zero on wheels whose tire lacks the effect).
-    signals : dict of str -> ndarray (n,)
-        Body accelerations ``ax, ay`` (CG, body axes), yaw moment, speed, side slip.
+    signals : mapping of str -> ndarray (n,)
+        Body accelerations ``ax, ay`` (CG, body axes), yaw moment, speed, side slip (a
+        :class:`LazyBodySignals` for a car of a compiled :func:`~vehsim.vehicle.batch.simulate_batch`:
+        the same values, evaluated when first read).
     metrics : dict of str -> float
     success : bool
     message : str
