@@ -29,6 +29,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+import numpy as np
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
@@ -152,7 +154,10 @@ def run(processes: int = 5, repeats: int = 8, rtol: float = 1e-6, fresh_cache_fi
         values = [r[key] for r in rows if r.get(key)]
         return max(values) / min(values) if values else None
 
+    for row in rows:
+        row["median_cpu_s"] = float(np.median(row["runs_cpu_s"]))
     out = {"processes": rows, "repeats": repeats, "rtol": rtol, "interleaved": interleaved,
+           "spread_median_cpu": spread("median_cpu_s"),
            "spread_best_wall": spread("best_wall_s"),
            "spread_best_cpu": spread("best_cpu_s"), "spread_instructions": spread("instructions"),
            "spread_cycles": spread("cycles"), "target_spread": 1.2}
@@ -172,6 +177,7 @@ def report(out: dict) -> str:
         lines.append(f"  {k:>7}  {r['kernel']:<14}  {1e3 * r['best_wall_s']:>14.2f}  {1e3 * r['best_cpu_s']:>13.2f}"
                      + (f"  {ins / 1e6:>16.2f}  {cyc / 1e6:>10.2f}  {ins / cyc:.2f}" if ins and cyc else ""))
     lines.append(f"  spread (max/min): wall {out['spread_best_wall']:.3f}, CPU {out['spread_best_cpu']:.3f}"
+                 + (f" (median CPU {out['spread_median_cpu']:.3f})" if out.get("spread_median_cpu") else "")
                  + (f", instructions {out['spread_instructions']:.4f}, cycles {out['spread_cycles']:.3f}"
                     if out.get("spread_instructions") else "")
                  + f" (target <= {out['target_spread']})")

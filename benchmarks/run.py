@@ -512,6 +512,7 @@ def issue19_table(r: dict) -> list:
     lines.append(f"  five fresh processes (sine steer, best of {f['repeats']} each): "
                  + ", ".join(f"{1e3 * row['best_wall_s']:.2f}" for row in f["processes"])
                  + f" ms wall, spread {f['spread_best_wall']:.3f}; CPU spread {f['spread_best_cpu']:.3f}"
+                 + (f" (of the median run {f['spread_median_cpu']:.3f})" if f.get("spread_median_cpu") else "")
                  + (f", instructions {f['spread_instructions']:.4f}" if f.get("spread_instructions") else "")
                  + f" (goal <= {f['target_spread']:g})")
     return lines + [""]
