@@ -251,6 +251,9 @@ class TwoTrackSystem:
         Tires per wheel (and their blending along the road).
     maneuver : Maneuver
         Already ``prepare``-d for this vehicle and road.
+    shared : TwoTrackSystem, optional
+        Reuse its layout, tire groups and vehicle records (same vehicle and road objects, same
+        controller states; otherwise they are built): what :meth:`with_maneuver` passes.
     """
 
     vehicle: VehicleParams
@@ -259,14 +262,15 @@ class TwoTrackSystem:
     layout: StateLayout = field(init=False)
     _groups: tuple = field(init=False, repr=False)
     _consts: dict = field(init=False, repr=False)
-    #: Derived constants of a system with the same vehicle and road (:meth:`with_maneuver`), reused
-    #: when the manoeuvre has the same controller states; not a field.
+    #: A system whose derived constants are reused (:meth:`with_maneuver`) when it has the very same
+    #: vehicle and road objects and the manoeuvre the same controller states; not a field.
     shared: InitVar["TwoTrackSystem | None"] = None
 
     def __post_init__(self, shared=None):
         v = self.vehicle
         controller = tuple(self.maneuver.controller_states)
-        if shared is not None and shared.layout.controller == controller:
+        if (shared is not None and shared.vehicle is v and shared.road is self.road
+                and shared.layout.controller == controller):
             layout, groups, consts = shared.layout, shared._groups, shared._consts
         else:
             layout = StateLayout(controller, v.relaxation_length_m > 0, bool(v.load_transfer))
