@@ -82,6 +82,25 @@ def test_snow_layer_is_physical():
     assert np.all(np.diff(P.bulldozing_per_slip(loads)) > 0)
 
 
+def test_generator_snow_braking_is_the_hand_worked_eq_5_8_to_5_16(monkeypatch):
+    """The generator's sinkage and step force on the linear snow sigma_c = 1e7 Pa/m * h that
+    ``tests/test_effects.py`` works by hand: Fz = 3641.95 N sinks 12.0 mm, F_b = 73.81 N."""
+    monkeypatch.setattr(P, "plate_sigma", lambda h: 1e7 * np.clip(np.asarray(h, float), 0.0, None))
+    assert P.sinkage(3641.95)[0] == pytest.approx(0.012, rel=1e-4)      # midpoint rules of 200 nodes
+    assert P.snow_braking_magnitude(3641.95)[0] == pytest.approx(73.81, rel=5e-4)
+
+
+def test_generator_and_vehsim_snow_braking_agree_on_d7():
+    """Both read Fig. 2.2 through all the appendix's points (docs/tires.md, "Snow braking written
+    twice"); they still interpolate between them differently (power law here, PCHIP in vehsim)."""
+    from vehsim.tires import SnowBraking
+    from vehsim.tires.kinematics import wheel_kinematics
+    loads = np.array([1000.0, 2000.0, 4000.0, 6000.0])
+    ours = P.snow_braking_magnitude(loads)
+    theirs = -SnowBraking(snow="D7", depth_m=0.025).forces(wheel_kinematics(0.0, 0.0, loads, 10.0))[0]
+    assert np.abs(ours / theirs - 1).max() < 0.03       # measured 1.3, 0.9, 2.3, 0.6 %
+
+
 def _perturbed(rows, seed=1):
     rng = np.random.default_rng(seed)
     return {k: (v * (1 + 1e-9 * rng.standard_normal(v.shape)) if v.dtype.kind == "f" and k != "sweep" else v)

@@ -38,6 +38,35 @@ class TestSnowBraking:
     def test_no_snow_no_force(self):
         assert SnowBraking(snow="D7", depth_m=0.0).forces(kin())[0] == 0.0
 
+    def test_force_matches_eq_5_8_to_5_16_worked_by_hand(self):
+        """Snow braking on a snow whose plate curve is linear, sigma_c(h) = k h, k = 1e7 Pa/m, where
+        every integral of Sec. 5.3 is closed-form (geometry of the appendix: L = 0.16 m, b = 0.175 m,
+        R = 0.3215 m, H = 8.5 mm, r_vc = 0.1875), at a sinkage h0 = 12 mm > H (both terms on).
+
+        Eq. (5.8)-(5.12), support: over the leading-edge arc ``int_0^l h(xi) dxi`` with ``h(xi) =
+        sqrt(R^2 - xi^2) - (R - h0)`` and ``l = sqrt(2 R h0 - h0^2)`` is the half circular segment
+        ``S(h0) = (R^2 asin(l / R) - l (R - h0)) / 2``:
+          blocks: l = sqrt(2 * 0.3215 * 0.012 - 0.012^2) = 0.0870172 m, S = 6.98779e-4 m^2;
+                  L b k h0 = 0.028 * 1e7 * 0.012 = 3360.0 N; b cos45 k S = 0.123744 * 1e7 * 6.98779e-4
+                  = 864.69 N; together 4224.69 N;
+          voids (compression h0 - H = 3.5 mm): l = 0.0473101 m, S = 1.10511e-4 m^2;
+                  0.028 * 1e7 * 0.0035 = 980.0 N; 0.123744 * 1e7 * 1.10511e-4 = 136.75 N; together 1116.75 N;
+          Fz = 0.8125 * 4224.69 + 0.1875 * 1116.75 = 3641.95 N.
+        Eq. (5.13)-(5.16), the step: ``F_b = b cos45 [(1 - r_vc) k h0^2 / 2 + r_vc k (h0 - H)^2 / 2]``
+          = 0.123744 * (0.8125 * 1e7 * 0.012^2 / 2 + 0.1875 * 1e7 * 0.0035^2 / 2)
+          = 0.123744 * (585.0 + 11.484) = 73.81 N.
+        So at Fz = 3641.95 N the tire sinks 12.0 mm and the step holds it back with 73.81 N.
+        """
+        from vehsim.snow import SnowMaterial
+        from vehsim.tires.penetration import solve_penetration_depth
+        linear = SnowMaterial("linear", cohesion_Pa=17.3e3, friction_angle_rad=0.335, density_kg_m3=398.0,
+                              penetration_h_m=(0.0, 0.04), penetration_sigma_Pa=(0.0, 4e5))
+        Fz_by_hand, h0_by_hand, Fb_by_hand = 3641.95, 0.012, 73.81
+        assert_allclose(solve_penetration_depth(Fz_by_hand, linear, GEOM, 0.04), h0_by_hand, rtol=2e-5)
+        Fx, Fy = SnowBraking(snow=linear, depth_m=0.04).forces(kin(Fz=Fz_by_hand, vx=10.0))
+        assert_allclose(-Fx, Fb_by_hand, rtol=2e-4)       # the table of 4097 loads interpolates to ~1e-6
+        assert Fy == 0.0
+
     def test_soft_deep_snow_brakes_more_than_hard_packed(self):
         soft = SnowBraking(snow="D1", depth_m=0.04).forces(kin())[0]
         hard = SnowBraking(snow="D7", depth_m=0.04).forces(kin())[0]

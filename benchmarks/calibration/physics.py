@@ -45,9 +45,20 @@ CLAW_ANGLE = np.deg2rad(5.0)
 EXCAVATION_LENGTH = 0.03     # l_e [m]
 #: Table 2.1, D7: cohesion [Pa], tan(phi); appendix density [kg/m^3].
 D7_COHESION, D7_TAN_PHI, D7_DENSITY = 17.3e3, 0.348, 398.0
-#: D7 plate loading (Fig. 2.2 as read by the appendix, ``sigma_h_block``): penetration [m] -> sigma_c [Pa].
-D7_PLATE_H = np.array([0.005, 0.010, 0.020, 0.025, 0.040])
-D7_PLATE_SIGMA = np.array([0.1695, 0.7455, 3.083, 4.19215, 8.0935]) * KGF_CM2
+#: D7 plate loading, Fig. 2.2 as the appendix MATLAB reads it off [mm, kgf/cm^2], all three sets:
+#: ``sigma_h_block`` at the snow depth (5, 10, 20, 25, 40 mm), ``sigma_h_void`` at depth - H (11.5, 16.5,
+#: 31.5 mm) and the (``h0``, ``sigma_h_penetration_block``) pairs (0.8-9.3 mm). Two readings are dropped
+#: because they contradict the rest: sigma_h_void at 1.5 mm (0.2106, above sigma_c(5 mm) = 0.1695) and
+#: the second reading at 8.6 mm (0.48, where another case reads 0.525). The 11.5 and 16.5 mm points
+#: matter: between 10 and 20 mm D7's curve rises fourfold, and a tire on 25 mm of D7 works there.
+_D7_PLATE_MM_KGF = (
+    (0.8, 0.006), (1.3, 0.012), (1.8, 0.015), (2.5, 0.03), (2.8, 0.033), (3.1, 0.0615), (3.6, 0.08),
+    (4.1, 0.108), (4.8, 0.165), (5.0, 0.1695), (7.3, 0.37), (8.4, 0.51), (8.6, 0.525), (9.3, 0.595),
+    (10.0, 0.7455), (11.5, 1.01075), (16.5, 2.2375), (20.0, 3.083), (25.0, 4.19215), (31.5, 5.846),
+    (40.0, 8.0935))
+#: The same as penetration [m] -> sigma_c [Pa].
+D7_PLATE_H = np.array([h for h, _ in _D7_PLATE_MM_KGF]) * 1e-3
+D7_PLATE_SIGMA = np.array([s for _, s in _D7_PLATE_MM_KGF]) * KGF_CM2
 
 
 # -- kinematics ----------------------------------------------------------------------------------
@@ -135,8 +146,9 @@ def snow_brush(pressure="parabolic", mu=SNOW_NORDIC[0], Cx=SNOW_NORDIC[1], Cy=SN
 
 # -- snow layer: sinkage, snow braking, bulldozing, digging -------------------------------------------
 def plate_sigma(h):
-    """Plate-loading pressure sigma_c(h) of D7 [Pa]: log-log interpolation of Fig. 2.2's points,
-    the power law of the first two continued down to 0 (no compression, no pressure)."""
+    """Plate-loading pressure sigma_c(h) of D7 [Pa]: log-log interpolation of Fig. 2.2's points (a
+    power law between neighbours), the power law of the first two continued down to 0 (no
+    compression, no pressure)."""
     h = np.asarray(h, float)
     lh, ls = np.log(D7_PLATE_H), np.log(D7_PLATE_SIGMA)
     n0 = (ls[1] - ls[0]) / (lh[1] - lh[0])
