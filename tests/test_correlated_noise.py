@@ -119,3 +119,37 @@ def test_noise_floor_includes_the_slow_rig_oscillation(rig):
     assert np.mean(white) < 0.87                 # what the floor left out before
     assert abs(np.mean(with_error) - np.mean(floor)) < 0.05
     assert 0.95 < np.mean(white_only) < 1.08     # the clip at 0 biases it up by a few %
+
+
+def test_noise_floor_without_zero_slip_angle_sweeps_from_the_tires_symmetry(rig):
+    # only slip-angle sweeps (6 of 60 samples, 2/4/6 kN): no channel whose true force is zero. A tire
+    # made here (Fy odd in alpha plus a 150 N conicity, Fx even; both follow a recorded load that
+    # oscillates by 2 %) with white noise of 40 N and an oscillation of amplitude 40 N in both
+    # channels: the even part of Fy and the odd part of Fx at mirrored angles are noise alone
+    from vehsim.analysis.noise import white_noise_level
+    from vehsim.analysis.residuals import rig_noise_floor
+    rng = np.random.default_rng(5)
+    i = np.arange(N)
+    alpha = np.deg2rad(rig["slip_angle_deg"][-N:])
+    floor, white, white_only = [], [], []
+    for _ in range(30):
+        columns = {k: rig[k] for k in rig.columns}
+        load = np.concatenate([2000.0 * (1 + k % 3) * (1 + 0.02 * np.sin(2 * np.pi * i / 23 + rng.uniform(0, 6.3)))
+                               for k in range(SWEEPS)])
+        a = np.tile(alpha, SWEEPS)
+        columns.update(test=np.array(["lateral"] * SWEEPS * N), slip_ratio=np.zeros(SWEEPS * N),
+                       slip_angle_deg=np.rad2deg(a), Fz_N=load)
+        clean_y = -0.5 * load * np.tanh(8 * a) + 150.0
+        clean_x = -0.02 * load - 0.3 * load * a**2
+        ex, ey = 40.0 * rig_noise(rng, white=1.0, slow=1.0), 40.0 * rig_noise(rng, white=1.0, slow=1.0)
+        data = validate_columns(dict(columns, Fx_N=clean_x + ex, Fy_N=clean_y + ey), "test rig")
+        truth = np.sqrt(np.mean(ey**2))                    # a perfect model's error in the compared Fy
+        floor.append(rig_noise_floor(data, ey) / truth)
+        white.append(white_noise_level(ey, SWEEP_IDS) / truth)
+        wx, wy = 40.0 * rng.standard_normal((2, SWEEPS * N))
+        data = validate_columns(dict(columns, Fx_N=clean_x + wx, Fy_N=clean_y + wy), "test rig")
+        white_only.append(rig_noise_floor(data, wy) / np.sqrt(np.mean(wy**2)))
+    # measured: 0.983 +- 0.054 (white alone 0.820); white noise only 1.014 +- 0.032
+    assert 0.9 < np.mean(floor) < 1.1 and np.std(floor) < 0.1
+    assert np.mean(white) < 0.87
+    assert 0.95 < np.mean(white_only) < 1.08

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["noise_floor", "white_noise_level", "oscillation_share", "correlation_length", "autocorrelation",
-           "projection_inflation"]
+__all__ = ["noise_floor", "white_noise_level", "oscillation_share", "mirrored_oscillation_share",
+           "correlation_length", "autocorrelation", "projection_inflation"]
 
 
 def noise_floor(residual, sweep_ids, oscillation_share: float = 0.0) -> float:
@@ -50,6 +50,85 @@ def oscillation_share(force, sweep_ids, min_samples: int = 8) -> float:
     if weight <= 0:
         return 0.0
     return float(np.clip((about - white) / weight, 0.0, 1.0))
+
+
+def mirrored_oscillation_share(Fx, Fy, slip_angle, slip_ratio, load, sweep_ids, min_pairs: int = 8) -> float:
+    """Variance of the slow noise over the white noise's, from the symmetry of a tire in slip angle.
+
+    A tire (no camber) has ``Fy(s, -alpha) = -Fy(s, alpha) + 2 F_0`` (``F_0`` conicity and ply-steer
+    force, constant along a sweep) and ``Fx(s, -alpha) = Fx(s, alpha)``. So in every sweep the samples at
+    mirrored slip angles (``alpha_j = -alpha_i != 0``, the same slip ratio) give sequences whose true
+    value is a constant: the even part ``(Fy_i + Fy_j) / 2`` and the odd part ``(Fx_i - Fx_j) / 2``.
+    Where the recorded load differs between the two samples, the force's change with load adds about
+    ``(z_i - z_j) / z_mean`` times the pair's other part ``(Fy_i - Fy_j) / 2`` (``(Fx_i + Fx_j) / 2``)
+    times a load exponent; that product is a regressor per sweep, its coefficient fitted (1 for a
+    force proportional to the load). What varies beyond is noise: white, ``w^2 / 2``
+    of the force's, and the part of a slow oscillation that is even (Fy) or odd (Fx) about the
+    sweep's middle, on average half of it (``sin(w T) / (w T)`` of it more or less for a period
+    near the sweep's length T). ``c`` is then :func:`oscillation_share`'s formula over these
+    sequences (ordered by ``|alpha|``; the white level from their second differences), pooled over
+    sweeps and both forces, less the degrees of freedom of the fitted constant and load term.
+
+    A ply steer that shifts the curve in slip angle (``Fy(alpha + delta)``, not a force offset) adds
+    ``delta dFy/dalpha`` to the even part, which this counts as oscillation. Sweeps without mirrored
+    pairs (within 1e-3 of the sweep's largest angle) give nothing; none in the file: 0.
+    """
+    Fx, Fy, a, s, z, ids = (np.asarray(v, float if k < 5 else None) for k, v in
+                            enumerate((Fx, Fy, slip_angle, slip_ratio, load, sweep_ids)))
+    about, white, weight = 0.0, 0.0, 0.0
+    for j in np.unique(ids):
+        idx = np.flatnonzero(ids == j)
+        i, k = _mirrored_pairs(a[idx], s[idx])
+        if i.size < min_pairs:
+            continue
+        i, k = idx[i], idx[k]
+        zbar = float(np.mean(z[idx]))
+        if not (zbar > 0 and np.all(z[i] > 0) and np.all(z[k] > 0)):
+            continue
+        dz = (z[i] - z[k]) / zbar
+        for f, sign in ((Fy, 1.0), (Fx, -1.0)):
+            h = 0.5 * (f[i] + sign * f[k])                  # constant for a symmetric tire at one load
+            if not np.all(np.isfinite(h)):
+                continue
+            basis = [np.ones(h.size)]
+            if np.ptp(dz) > 1e-9:                           # F(alpha, z_i) - F(alpha, z_k) ~ dF/dz (z_i - z_k)
+                basis.append(0.5 * (f[i] - sign * f[k]) * dz)
+            X = np.column_stack(basis)
+            fit = h - X @ np.linalg.lstsq(X, h, rcond=None)[0]
+            w2 = white_noise_level(fit, np.zeros(h.size)) ** 2
+            about += float(fit @ fit)
+            white += (h.size - X.shape[1]) * w2
+            weight += h.size * w2
+    if weight <= 0:
+        return 0.0
+    return float(np.clip((about - white) / weight, 0.0, 1.0))
+
+
+def _mirrored_pairs(alpha, slip_ratio):
+    """Indices ``(i, k)`` of sample pairs with ``alpha_i > 0`` and ``alpha_k = -alpha_i`` (within 1e-3
+    of the largest |alpha|) at the same slip ratio (within 1e-3 of the largest |s|, or 1e-6), each
+    sample used once, ordered by ``alpha_i``."""
+    top = float(np.max(np.abs(alpha))) if alpha.size else 0.0
+    if top <= 0:
+        return np.zeros(0, int), np.zeros(0, int)
+    tol = 1e-3 * top
+    tol_s = max(1e-3 * float(np.max(np.abs(slip_ratio))), 1e-6)
+    pos = np.flatnonzero(alpha > tol)
+    neg = np.flatnonzero(alpha < -tol)
+    if pos.size == 0 or neg.size == 0:
+        return np.zeros(0, int), np.zeros(0, int)
+    pos = pos[np.argsort(alpha[pos], kind="stable")]
+    order = np.argsort(-alpha[neg], kind="stable")
+    mirror = -alpha[neg][order]                                     # ascending
+    at = np.clip(np.searchsorted(mirror, alpha[pos]), 1, mirror.size - 1) if mirror.size > 1 else np.zeros(pos.size, int)
+    lo = np.clip(at - 1, 0, mirror.size - 1)
+    best = np.where(np.abs(mirror[lo] - alpha[pos]) <= np.abs(mirror[at] - alpha[pos]), lo, at)
+    k = neg[order][best]
+    ok = (np.abs(alpha[k] + alpha[pos]) <= tol) & (np.abs(slip_ratio[k] - slip_ratio[pos]) <= tol_s)
+    i, k = pos[ok], k[ok]
+    _, first = np.unique(k, return_index=True)                      # each mirror sample once
+    keep = np.sort(first)
+    return i[keep], k[keep]
 
 
 def white_noise_level(residual, sweep_ids) -> float:

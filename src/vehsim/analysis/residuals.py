@@ -29,7 +29,7 @@ from ..plots import save_figure
 from ..tires.brush import BrushEffect
 from ..tires.kinematics import theoretical_slip
 from ..tires.params import RUBBER_SNOW
-from .noise import autocorrelation, noise_floor, oscillation_share, white_noise_level
+from .noise import autocorrelation, mirrored_oscillation_share, noise_floor, oscillation_share, white_noise_level
 from .verdict import combine, decide
 
 __all__ = ["residual_regions", "residual_structure", "sliding_mask", "plot_fit", "plot_residuals",
@@ -236,11 +236,17 @@ def rig_noise_floor(data: TireMeasurements, residual) -> float:
     force, from a channel whose true force is known: ``Fy_N`` of the slip-ratio sweeps at zero slip
     angle, zero for a tire by symmetry up to a constant per sweep (conicity, ply steer)
     (:func:`vehsim.analysis.noise.oscillation_share`). No such sweeps (lateral or combined tests
-    only): the white noise alone. The same figure whatever the models compared.
+    only): from the tire's symmetry in slip angle, the even part of ``Fy`` and the odd part of ``Fx``
+    at mirrored slip angles (:func:`vehsim.analysis.noise.mirrored_oscillation_share`); no mirrored
+    angles either: the white noise alone. The same figure whatever the models compared.
     """
     sweeps = np.asarray(data.sweep_ids())
     zero = (data["test"] == "longitudinal") & (np.abs(data.slip_angle) < 1e-9)
-    share = oscillation_share(data["Fy_N"][zero], sweeps[zero]) if zero.any() else 0.0
+    if zero.any():
+        share = oscillation_share(data["Fy_N"][zero], sweeps[zero])
+    else:
+        share = mirrored_oscillation_share(data["Fx_N"], data["Fy_N"], data.slip_angle, data["slip_ratio"],
+                                           data["Fz_N"], sweeps)
     return noise_floor(residual, sweeps, share)
 
 
