@@ -3,17 +3,20 @@
     nice -n 10 /work/venv/bin/python benchmarks/discovery_confirmation.py [--out DIR] [--osc-seeds N]
 
 The candidates' confirmation divides F by the noise's variance inflation along the fitted change
-(``correlated_f_test``); discovery's confirmation used the iid F-test. Each case here runs
-``diagnose(..., candidates=[], discover=True)`` once with the F-test the code has, and records for
-every finalist both p-values (the iid one and the correlated one on the same fits) next to the
-F-test limit ``alpha / M``. The fits, folds and every other decision are the same either way, so a
+(``correlated_f_test``); discovery's confirmation used the iid F-test until this benchmark decided
+it (now ``diagnosis.confirmation_f_test``, the correlated one). Each case here runs
+``diagnose(..., candidates=[], discover=True)`` once, deciding with the iid test (default) or the
+correlated one (``--correlated``), and records for every F-tested finalist both p-values on the
+same fits next to the F-test limit ``alpha / M``. (Laws that replace a base brush get no F-test:
+they are judged by CV and BIC; only the added force laws are F-tested.) The fits, folds and every other decision are the same either way, so a
 case's verdict can differ between the two only where a finalist's two p-values fall on opposite
 sides of the limit; such cases are listed (``flips``) and re-run with the other F-test.
 
 Cases: the hidden laws and controls of ``tests/test_discovery.py`` (tests/discovery_rig.py, white
 noise 30 N, 15 points per sweep, 3 folds), the CLI test's file, and controls with a slow rig
-oscillation made here (white 30 N plus an oscillation of amplitude 30 N and a period of 1-2 sweeps,
-random phase per sweep, in both channels) where the iid test is expected to pass too often.
+oscillation made here (white 30 N plus an oscillation of amplitude ``--amplitude``, 30 N by default,
+and a period of 1-2 sweeps, random phase per sweep, in both channels) where the iid test is expected
+to pass too often.
 Every case writes ``DIR/<case>.json`` when done and is skipped when that file exists (resumable);
 progress lines go to ``DIR/progress.txt``.
 """
@@ -41,14 +44,15 @@ CONTROL_DESIGNS = {"plain": {}, "noisy": {"noise_N": 60.0}, "one_speed": {"speed
                    "one_depth": {"depths": (0.025,)}, "longitudinal_only": {"tests": ("longitudinal",)}}
 
 
-def cases(osc_seeds: int):
+def cases(osc_seeds: int, amplitude: float = 30.0):
     out = [(f"law_{law}", dict(law=law, seed=3), 0.0) for law in LAWS]
     out.append(("law_mu_load_cli", dict(law="mu_load", seed=8), 0.0))
     out += [(f"control_{name}", dict(law=None, seed=40 + len(str(design)), **design), 0.0)
             for name, design in CONTROL_DESIGNS.items()]
-    out += [(f"control_osc_{k}", dict(law=None, seed=200 + k), 30.0) for k in range(osc_seeds)]
-    out += [(f"law_osc_{law}_{k}", dict(law=law, seed=300 + k), 30.0) for law in ("mu_load", "force_at_sliding")
-            for k in range(max(osc_seeds // 4, 1))]
+    tag = "" if amplitude == 30.0 else f"{amplitude:g}N_"
+    out += [(f"control_osc_{tag}{k}", dict(law=None, seed=200 + k), amplitude) for k in range(osc_seeds)]
+    out += [(f"law_osc_{tag}{law}_{k}", dict(law=law, seed=300 + k), amplitude)
+            for law in ("mu_load", "force_at_sliding") for k in range(max(osc_seeds // 4, 1))]
     return out
 
 
@@ -82,14 +86,14 @@ def run_case(name, spec, osc, folder, correlated):
         record.append({"p_iid": p_iid, "p_correlated": p_corr})
         return p_corr if correlated else p_iid
 
-    saved = D.nested_f_test
-    D.nested_f_test = both            # the name discovery's confirmation calls (diagnosis.confirm)
+    saved = D.confirmation_f_test
+    D.confirmation_f_test = lambda smaller, larger, _sweeps: both(smaller, larger)  # what confirm calls
     try:
         t0 = time.process_time()
         result = D.diagnose(data, "double", candidates=[], starts=2, folds=FOLDS, discover=True)
         cpu = time.process_time() - t0
     finally:
-        D.nested_f_test = saved
+        D.confirmation_f_test = saved
     d = result.discovery
     limit = 0.01 / d.laws_tried if d.laws_tried else None
     finalists = [{"effect": r["effect"], "replaces": r["replaces"], "significance": r["significance"],
@@ -106,12 +110,13 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="benchmarks/results/discovery_confirmation")
     ap.add_argument("--osc-seeds", type=int, default=8)
+    ap.add_argument("--amplitude", type=float, default=30.0, help="oscillation amplitude [N] (white noise 30 N)")
     ap.add_argument("--correlated", action="store_true", help="decide with the correlated F-test")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     tag = "corr" if args.correlated else "iid"
-    for name, spec, osc in cases(args.osc_seeds):
+    for name, spec, osc in cases(args.osc_seeds, args.amplitude):
         path = out / f"{name}_{tag}.json"
         if path.exists():
             continue
@@ -123,7 +128,7 @@ def main(argv=None):
             f.write(f"{name} [{tag}]: discovered {res['discovered']}; {len(res['f_tests'])} F-tests, "
                     f"{len(res['flips'])} flips; {res['cpu_s']:.0f} s CPU\n")
         print(name, res["discovered"], len(res["flips"]), flush=True)
-    rows = [json.loads(p.read_text()) for p in sorted(out.glob(f"*_{tag}.json"))]
+    rows = [json.loads(p.read_text()) for p in sorted(out.glob(f"*_{tag}.json")) if not p.name.startswith("summary")]
     summary = {"cases": len(rows),
                "controls_with_discovery": [r["case"] for r in rows if r["law"] is None and r["discovered"]],
                "laws_without_discovery": [r["case"] for r in rows if r["law"] is not None and not r["discovered"]],

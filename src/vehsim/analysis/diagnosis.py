@@ -524,6 +524,14 @@ def correlated_stderr(fit: FitResult, sweeps) -> dict:
     return out
 
 
+def confirmation_f_test(smaller: FitResult, larger: FitResult, sweeps) -> float:
+    """The F-test of discovery's confirmation: :func:`correlated_f_test`, as for the candidates, at
+    discovery's ``alpha / M`` (docs/diagnosis.md, "Discovering a law"; the choice measured by
+    ``benchmarks/discovery_confirmation.py``). A module-level name, so the benchmark can record the
+    iid test beside it."""
+    return correlated_f_test(smaller, larger, sweeps)
+
+
 def correlated_f_test(smaller: FitResult, larger: FitResult, sweeps) -> float:
     """:func:`nested_f_test` with its F divided by the noise's variance inflation along the fitted
     change ``d`` = smaller's minus larger's residual (:func:`vehsim.analysis.noise.projection_inflation`,
@@ -708,7 +716,8 @@ def diagnose(data: TireMeasurements, base="double", candidates=None, effects=(),
             bar.refresh()
             law_rows, law_fits, _ = candidate_loop(
                 laws, lambda c: fit_candidate(c, 1), cross_validate_candidate, base_fit=base_fit, base_cv=base_cv,
-                base_held=base_held, blocks=blocks, f_test=nested_f_test, alpha=alpha_m,
+                base_held=base_held, blocks=blocks, f_test=lambda small, large: confirmation_f_test(small, large, sweeps),
+                alpha=alpha_m,
                 min_improvement=min_improvement, t_crit=t_crit_m, cv_key="cv_rmse_N", rmse_key="rmse_N",
                 fold_rmse=lambda held: _fold_rmse(held, fold), plausible_of=plausible_of,
                 stderr_of=lambda fit: correlated_stderr(fit, sweeps))

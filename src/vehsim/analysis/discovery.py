@@ -30,7 +30,8 @@ jointly with the base is 4-6x slower than needed and names the same law; the sea
    that would tell them apart.
 
 Rule against false discoveries: M laws are tried (every screened law and every expansion). The
-screen's F-test and the confirmation's F-test are Bonferroni-corrected over M (``alpha / M``),
+screen's F-test and the confirmation's F-test are Bonferroni-corrected over M (``alpha / M``; the
+confirmation's is the candidates' correlated-noise form, ``diagnosis.confirmation_f_test``),
 and the held-out block t must pass the one-sided ``1 - 0.05 / M`` quantile instead of 0.95; a law
 is reported only when all confirmation decisions pass on the held-out folds.
 """

@@ -76,8 +76,9 @@ def mirrored_oscillation_share(Fx, Fy, slip_angle, slip_ratio, load, sweep_ids, 
     Fx, Fy, a, s, z, ids = (np.asarray(v, float if k < 5 else None) for k, v in
                             enumerate((Fx, Fy, slip_angle, slip_ratio, load, sweep_ids)))
     about, white, weight = 0.0, 0.0, 0.0
-    for j in np.unique(ids):
-        idx = np.flatnonzero(ids == j)
+    order = np.argsort(ids, kind="stable")                  # each sweep's rows in file order
+    _, starts = np.unique(ids[order], return_index=True)
+    for idx in np.split(order, starts[1:]):
         i, k = _mirrored_pairs(a[idx], s[idx])
         if i.size < min_pairs:
             continue
