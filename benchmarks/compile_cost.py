@@ -68,7 +68,8 @@ def _loop_calls(rhs, system):
                                    np.zeros((2, 8)))
 
     def grid():
-        return loops["ros2_grid"](y0, P, 0.01, 21, 2, 2, 1.0 - 1.0 / np.sqrt(2.0), 1e-6, np.zeros((n, 21)))
+        return loops["ros2_grid"](y0, P, 0.01, 21, 2, 2, 1.0 - 1.0 / np.sqrt(2.0), 1e-6, np.zeros((n, 21)), 0,
+                                  np.zeros((1, n, n)), np.zeros((1, n), np.int64), np.zeros((1, n)))
 
     def grid_batch():
         return loops["ros2_grid_batch"](np.stack([y0, y0]), np.stack([P, P]), 0.01, 21, 2, 2, 1.0 - 1.0 / np.sqrt(2.0),

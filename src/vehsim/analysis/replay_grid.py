@@ -27,10 +27,12 @@ integration error at the default (5 ms on 10 ms samples) is measured against LSO
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 __all__ = ["replay_on_grid", "replay_many_on_grid", "SUBSTEPS", "GAMMA", "grid_substeps", "brake_law_substeps",
-           "grid_outcome"]
+           "grid_outcome", "FrozenSteps", "replay_copies_on_grid"]
 
 #: Integration steps per input sample (5 ms on 10 ms samples).
 SUBSTEPS = 2
@@ -124,27 +126,142 @@ def brake_law_substeps(test) -> int:
     return max(1, int(np.ceil(step * brake / (v.brake_smoothing_radps * v.wheel_inertia_kgm2))))
 
 
-def _ros2_numpy(f, jac, y, step, n_out, substeps, gamma):
-    """The ROS2 loop in Python (numpy engine): states (n, n_out) and the number of good samples."""
+def _ros2_numpy(f, jac, y, step, n_out, substeps, gamma, store=False):
+    """The ROS2 loop in Python (numpy engine): states (n, n_out), the number of good samples and, with
+    ``store``, the :class:`FrozenSteps` of the replay (its matrices ``W`` and time derivatives, as
+    the compiled loop's ``store``), else None."""
     n = y.size
     h = step / substeps
     eye = np.eye(n)
+    every = jacobian_every(substeps)
     Y = np.empty((n, n_out))
     Y[:, 0] = y
+    y0 = y
+    Ws, FT = [], []
     for k in range(1, n_out):
         for j in range(substeps):
             t = (k - 1) * step + j * h
             f0 = f(t, y)
             ft = (f(t + 0.5 * h, y) - f0) / (0.5 * h)
-            if j % jacobian_every(substeps) == 0:
+            if j % every == 0:
                 W = eye - gamma * h * jac(t, y, f0)
+                Ws.append(W)
+            FT.append(ft)
             k1 = np.linalg.solve(W, f0 + gamma * h * ft)
             k2 = np.linalg.solve(W, f(t + h, y + h * k1) - 2.0 * k1 - gamma * h * ft)
             y = y + h * (1.5 * k1 + 0.5 * k2)
         if not np.all(np.isfinite(y)):
-            return Y, k
+            return Y, k, None
         Y[:, k] = y
-    return Y, n_out
+    frozen = FrozenSteps(np.array(Ws), None, np.array(FT), y0.copy(), step, n_out, substeps, "numpy") if store else None
+    return Y, n_out, frozen
+
+
+def _ros2_numpy_frozen(fs, Y0, frozen, gamma):
+    """:func:`vehsim.vehicle.ode_compiled.ros2_grid_frozen` on the numpy engine, the copies in
+    lockstep: ``fs[c]`` the right-hand side of copy ``c``, ``Y0`` its start (n, copies); the two
+    solves of a step take every copy's right-hand side at once. Returns the states (copies, n,
+    n_out) and each copy's good samples."""
+    n, m = Y0.shape
+    step, n_out, substeps = frozen.step, frozen.n_out, frozen.substeps
+    h = step / substeps
+    every = jacobian_every(substeps)
+    Y = np.empty((m, n, n_out))
+    Y[:, :, 0] = Y0.T
+    good = np.full(m, n_out, np.int64)
+    y = Y0.copy()
+    F0, F1 = np.empty((n, m)), np.empty((n, m))
+    w = -1
+    for k in range(1, n_out):
+        for j in range(substeps):
+            t = (k - 1) * step + j * h
+            s = (k - 1) * substeps + j
+            if j % every == 0:
+                w += 1
+            W, ft = frozen.LU[w], frozen.FT[s][:, None]
+            for c, f in enumerate(fs):
+                F0[:, c] = f(t, y[:, c])
+            k1 = np.linalg.solve(W, F0 + gamma * h * ft)
+            yp = y + h * k1
+            for c, f in enumerate(fs):
+                F1[:, c] = f(t + h, yp[:, c])
+            k2 = np.linalg.solve(W, F1 - 2.0 * k1 - gamma * h * ft)
+            y = y + h * (1.5 * k1 + 0.5 * k2)
+        bad = ~np.all(np.isfinite(y), axis=0) & (good == n_out)
+        good[bad] = k
+        if np.all(good < n_out):
+            break
+        failed = good < n_out
+        y[:, failed] = Y[failed, :, k - 1].T        # a failed copy is held at its last good state, unread
+        Y[:, :, k] = y.T
+    return Y, good
+
+
+@dataclass
+class FrozenSteps:
+    """The step matrices of one fixed-grid replay, kept for its sensitivity copies
+    (:func:`vehsim.vehicle.ode_compiled.ros2_grid_frozen`).
+
+    ``LU[m]`` is the ``m``-th ``W = I - gamma h J`` of the replay (its LU factors with pivots ``PIV[m]``
+    on the compiled engine; ``W`` itself and ``PIV`` None on numpy), ``FT[s]`` the time derivative
+    of step ``s``; ``y0`` the replay's start and ``step``, ``n_out``, ``substeps`` its grid. A copy run
+    with them is a sensitivity, never a replay of its own parameters (module docstring).
+    """
+
+    LU: np.ndarray
+    PIV: np.ndarray | None
+    FT: np.ndarray
+    y0: np.ndarray
+    step: float
+    n_out: int
+    substeps: int
+    engine: str
+
+
+def frozen_arrays(n: int, n_out: int, substeps: int):
+    """Empty ``(LU, PIV, FT)`` for a compiled replay of ``n`` states that keeps its matrices
+    (``ros2_grid(..., store=1)``): one ``W`` per Jacobian update (:func:`jacobian_every`), one ``f_t``
+    per step."""
+    steps = (n_out - 1) * substeps
+    updates = (n_out - 1) * -(-substeps // jacobian_every(substeps))
+    return np.zeros((max(updates, 1), n, n)), np.zeros((max(updates, 1), n), np.int64), np.zeros((max(steps, 1), n))
+
+
+def ros2_compiled(loops, y0, P, step, n_out, substeps, store=False):
+    """One compiled grid replay (``ros2_grid``): ``(Y, good, frozen)``, ``frozen`` the
+    :class:`FrozenSteps` with ``store`` (None if not asked or the replay failed)."""
+    n = y0.size
+    Y = np.zeros((n, n_out))
+    if store:
+        LU, PIV, FT = frozen_arrays(n, n_out, substeps)
+    else:
+        LU, PIV, FT = _NOT_STORED.get(n) or _NOT_STORED.setdefault(
+            n, (np.zeros((1, n, n)), np.zeros((1, n), np.int64), np.zeros((1, n))))
+    good = int(loops["ros2_grid"](y0, P, step, n_out, substeps, jacobian_every(substeps), GAMMA, JAC_STEP, Y,
+                                  int(store), LU, PIV, FT))
+    frozen = FrozenSteps(LU, PIV, FT, y0.copy(), step, n_out, substeps, "numba") if store and good == n_out else None
+    return Y, good, frozen
+
+
+#: The (never written) matrix arrays of a compiled replay that does not keep them, per state size.
+_NOT_STORED = {}
+
+
+def ros2_compiled_copies(loops, frozen, P):
+    """The sensitivity copies ``P[c]`` (rows) of the compiled replay that kept ``frozen``, in one
+    call across the cores (``ros2_grid_frozen_batch``; one copy: ``ros2_grid_frozen``): states
+    ``(copies, n, n_out)`` and each copy's good samples."""
+    P = np.ascontiguousarray(P, np.float64)
+    m, n = P.shape[0], frozen.y0.size
+    Y = np.zeros((m, n, frozen.n_out))
+    args = (frozen.step, frozen.n_out, frozen.substeps, jacobian_every(frozen.substeps), GAMMA, frozen.LU,
+            frozen.PIV, frozen.FT)
+    if m == 1:
+        good = np.array([loops["ros2_grid_frozen"](frozen.y0, P[0], *args, Y[0])], np.int64)
+    else:
+        good = np.zeros(m, np.int64)
+        loops["ros2_grid_frozen_batch"](np.ascontiguousarray(np.tile(frozen.y0, (m, 1))), P, *args, Y, good)
+    return Y, good
 
 
 _COMPILED_LOOP = []
@@ -239,6 +356,13 @@ def replay_on_grid(test, tire, *, engine: str = "auto", substeps: int | None = N
     (``attrs["engine"]`` and ``attrs["method"] = "ros2-grid"``); ``success`` is False with the
     time of the first non-finite state.
     """
+    return replay_on_grid_kept(test, tire, engine=engine, substeps=substeps, keep=False)[0]
+
+
+def replay_on_grid_kept(test, tire, *, engine: str = "auto", substeps: int | None = None, keep: bool = True):
+    """:func:`replay_on_grid` and, with ``keep``, the replay's :class:`FrozenSteps` for its
+    sensitivity copies (:func:`replay_copies_on_grid`; None if the replay failed): ``(result,
+    frozen)``. Keeping the matrices changes no number of the replay."""
     from ..vehicle.simulate import finish_result, run_attrs  # lazy: the vehicle engines load only when a replay runs
     system, prepared, f, jac, name = _system(test, tire, engine)
     substeps = grid_substeps(test) if substeps is None else int(substeps)
@@ -247,19 +371,62 @@ def replay_on_grid(test, tire, *, engine: str = "auto", substeps: int | None = N
     y0 = system.initial_state(prepared.initial_speed_mps)
     if name == "numba":
         # the compiled ROS2 loop (vehsim.vehicle.ode_compiled, shared by every model), given this module's rhs
-        Y = np.zeros((y0.size, n_out))
-        good = f.loops["ros2_grid"](y0, f.arrays[0], step, n_out, substeps, jacobian_every(substeps), GAMMA, JAC_STEP,
-                                    Y)
+        Y, good, frozen = ros2_compiled(f.loops, y0, f.arrays[0], step, n_out, substeps, store=keep)
     else:
-        Y, good = _ros2_numpy(f, jac, y0, step, n_out, substeps, GAMMA)
+        Y, good, frozen = _ros2_numpy(f, jac, y0, step, n_out, substeps, GAMMA, store=keep)
     ok, message = grid_outcome(good, n_out, step)
     Y = Y[:, :good]
     t_out = np.arange(good) * step
     attrs = run_attrs(prepared, test.vehicle, tire, None, "ros2-grid", step / substeps, 0.0)
     attrs["engine"] = name
     # on the compiled engine the body signals come from its derivatives at the samples (as simulate's)
-    return finish_result(system, prepared, t_out, Y, {}, ok, message, attrs, contributions=False,
-                         rhs=f if name == "numba" else None)
+    result = finish_result(system, prepared, t_out, Y, {}, ok, message, attrs, contributions=False,
+                           rhs=f if name == "numba" else None)
+    return result, frozen
+
+
+def replay_copies_on_grid(test, tires, frozen: FrozenSteps, *, engine: str = "auto") -> list:
+    """The sensitivity copies of ``test`` with each tire of ``tires``, integrated with the matrices
+    ``frozen`` of a base replay of ``test`` (:func:`replay_on_grid_kept`, same engine): each copy is
+    an order-2 integration of its own system on the base's grid, and ``(copy - base) / dp`` the
+    derivative of the base's discrete scheme with its matrices held (module docstring,
+    :func:`vehsim.vehicle.ode_compiled.ros2_grid_frozen`). One result per tire, ``attrs["method"] =
+    "ros2-grid-copy"``: a sensitivity, not a replay of that tire (which differs from it by O(h^2)).
+    On the compiled engine all copies run in one call across the cores when their tires share the
+    base's generated module; on numpy in lockstep (one solve per stage for all copies)."""
+    from ..vehicle.compiled import _pack  # lazy: the vehicle engines load only when a replay runs
+    from ..vehicle.simulate import finish_result, run_attrs  # lazy: the vehicle engines load only when a replay runs
+    tires = list(tires)
+    setups = [_system(test, tire, engine) for tire in tires]
+    names = {s[4] for s in setups}
+    if names != {frozen.engine}:
+        raise ValueError(f"sensitivity copies on the {'/'.join(sorted(names))} engine cannot use matrices kept by "
+                         f"a {frozen.engine} replay: replay the base on the same engine")
+    n_out, step = frozen.n_out, frozen.step
+    if frozen.engine == "numba":
+        f0 = setups[0][2]
+        buffers = []
+        for system, *_ in setups:
+            reason, packed = _pack(system)
+            if reason or packed[0] != f0.source:
+                raise ValueError("sensitivity copies need tires of one structure (one generated module); "
+                                 f"{reason or 'another module'}")
+            buffers.append(packed[2][0])
+        Y, good = ros2_compiled_copies(f0.loops, frozen, np.stack(buffers))
+    else:
+        Y, good = _ros2_numpy_frozen([s[2] for s in setups], np.tile(frozen.y0[:, None], (1, len(tires))), frozen,
+                                     GAMMA)
+    from ..vehicle.batch import _CarSamples  # lazy: the vehicle engines load only when a replay runs
+    results = []
+    for k, ((system, prepared, f, _, name), tire) in enumerate(zip(setups, tires)):
+        g = int(good[k])
+        ok, message = grid_outcome(g, n_out, step)
+        attrs = run_attrs(prepared, test.vehicle, tire, None, "ros2-grid-copy", step / frozen.substeps, 0.0)
+        attrs["engine"] = name
+        rhs = _CarSamples(f._jac.samples, buffers[k]) if name == "numba" else None
+        results.append(finish_result(system, prepared, np.arange(g) * step, Y[k][:, :g], {}, ok, message, attrs,
+                                     contributions=False, rhs=rhs))
+    return results
 
 
 def replay_many_on_grid(test, tires, *, engine: str = "auto", substeps: int | None = None) -> list:
@@ -293,8 +460,7 @@ def replay_many_on_grid(test, tires, *, engine: str = "auto", substeps: int | No
     Y = np.zeros((len(tires), Y0.shape[1], n_out))
     good = np.zeros(len(tires), np.int64)
     P = np.ascontiguousarray(np.stack(buffers))
-    f0.loops["ros2_grid_batch"](Y0, P, step, n_out, substeps,
-                                jacobian_every(substeps), GAMMA, JAC_STEP, Y, good)
+    f0.loops["ros2_grid_batch"](Y0, P, step, n_out, substeps, jacobian_every(substeps), GAMMA, JAC_STEP, Y, good)
     from ..vehicle.batch import _CarSamples  # lazy: the vehicle engines load only when a replay runs
     results = []
     for (system, prepared, *_), tire, Yc, g, row in zip(setups, tires, Y, good, P):

@@ -127,30 +127,52 @@ class GridReplayPlan:
         more, ``ros2_grid_batch``, else ``ros2_grid``, as ``replay_on_grid`` / ``replay_many_on_grid``);
         one result per buffer with the states, the body signals (``success``, ``message`` and
         ``attrs["engine"]`` set; no metrics, no run attributes)."""
-        from ..vehicle.batch import _CarSamples  # lazy: the vehicle engines load only when a replay runs
-        from ..vehicle.simulate import _assemble  # lazy: the vehicle engines load only when a replay runs
-        from .replay_grid import GAMMA, JAC_STEP, grid_outcome  # lazy: the grid rules live with the grid integrator
+        from .replay_grid import GAMMA, JAC_STEP, ros2_compiled  # lazy: the grid rules live with the grid integrator
 
         loops, n, ns = self.rhs.loops, len(buffers), self.y0.size
         if n == 1:
             P = np.ascontiguousarray(buffers[0], np.float64)[None, :]
-            Y = np.zeros((1, ns, self.n_out))
-            good = [loops["ros2_grid"](self.y0, P[0], self.step, self.n_out, self.substeps, self.every, GAMMA,
-                                       JAC_STEP, Y[0])]
+            Y, good, _ = ros2_compiled(loops, self.y0, P[0], self.step, self.n_out, self.substeps)
+            Y, good = Y[None], [good]
         else:
             P = np.ascontiguousarray(np.stack(buffers), np.float64)
             Y = np.zeros((n, ns, self.n_out))
             good = np.zeros(n, np.int64)
             loops["ros2_grid_batch"](np.ascontiguousarray(np.tile(self.y0, (n, 1))), P, self.step, self.n_out,
                                      self.substeps, self.every, GAMMA, JAC_STEP, Y, good)
+        return self._results(Y, good, P, "ros2-grid")
+
+    def replay_kept(self, buffer):
+        """:meth:`replay` of one buffer, keeping the replay's matrices for its sensitivity copies:
+        ``(result, frozen)`` (:class:`~vehsim.analysis.replay_grid.FrozenSteps`, None if it failed);
+        the result is :meth:`replay`'s, bit for bit."""
+        from .replay_grid import ros2_compiled  # lazy: the grid rules live with the grid integrator
+        P = np.ascontiguousarray(buffer, np.float64)[None, :]
+        Y, good, frozen = ros2_compiled(self.rhs.loops, self.y0, P[0], self.step, self.n_out, self.substeps, store=True)
+        return self._results(Y[None], [good], P, "ros2-grid")[0], frozen
+
+    def copies(self, frozen, buffers) -> list:
+        """The sensitivity copies of the run with each buffer, on the matrices ``frozen`` of a base
+        replay (:meth:`replay_kept`; ``ros2_grid_frozen_batch``, one call across the cores): results
+        as :meth:`replay`'s, ``attrs["method"] = "ros2-grid-copy"``: sensitivities, not replays of
+        those buffers (:func:`~vehsim.analysis.replay_grid.replay_copies_on_grid`)."""
+        from .replay_grid import ros2_compiled_copies  # lazy: the grid rules live with the grid integrator
+        P = np.ascontiguousarray(np.stack(buffers), np.float64)
+        Y, good = ros2_compiled_copies(self.rhs.loops, frozen, P)
+        return self._results(Y, good, P, "ros2-grid-copy")
+
+    def _results(self, Y, good, P, method):
+        from ..vehicle.batch import _CarSamples  # lazy: the vehicle engines load only when a replay runs
+        from ..vehicle.simulate import _assemble  # lazy: the vehicle engines load only when a replay runs
+        from .replay_grid import grid_outcome  # lazy: the grid rules live with the grid integrator
         samples = self.rhs._jac.samples
         results = []
-        for k in range(n):
+        for k in range(len(P)):
             g = int(good[k])
             result = _assemble(self.system, self.prepared, np.arange(g) * self.step, Y[k][:, :g], False,
                                _CarSamples(samples, P[k]))
             result.success, result.message = grid_outcome(g, self.n_out, self.step)
-            result.attrs = {"engine": "numba", "method": "ros2-grid"}
+            result.attrs = {"engine": "numba", "method": method}
             results.append(result)
         return results
 

@@ -80,12 +80,28 @@ class VehicleFitProblem:
         docs/vehicle-diagnosis.md section 3).
     rtol : float, optional
         Tolerance of the ``"lsoda"`` replay (default the replay's 1e-5).
+    sensitivities : str
+        How :func:`solve_vehicle` and :func:`refit_chord` take their Jacobians on the grid:
+        ``"copies"`` (default): each column from a sensitivity copy integrated with the base
+        replay's step matrices (:meth:`copy_predictions`); ``"replays"``: from an independent
+        replay of each column's point (:meth:`prefetch`; the way before issue 19, kept to measure
+        the difference, docs/vehicle-diagnosis.md section 3). The ``"lsoda"`` integrator always
+        replays.
+
+    Notes
+    -----
+    The replay cache (:meth:`predict_run`) holds real replays only: a sensitivity copy at a point
+    is not the replay at that point (it differs by O(h^2), the change of ROS2's error constant
+    with its matrix) and is never stored or returned as a prediction.
     """
 
     def __init__(self, tests, builder, fixed=None, engine: str = "auto", integrator: str = "grid",
-                 rtol: float | None = None):
+                 rtol: float | None = None, sensitivities: str = "copies"):
         if integrator not in ("grid", "lsoda"):
             raise ValueError(f"integrator must be 'grid' or 'lsoda', got {integrator!r}")
+        if sensitivities not in ("copies", "replays"):
+            raise ValueError(f"sensitivities must be 'copies' or 'replays', got {sensitivities!r}")
+        self.sensitivities = sensitivities if integrator == "grid" else "replays"
         self.integrator = integrator
         self.rtol = rtol
         self.tests = list(tests)
@@ -114,10 +130,12 @@ class VehicleFitProblem:
         self.y = np.concatenate([self._measured(t) for t in self.tests])
         self.run_of = np.concatenate([np.full(len(t.compared) * len(t), i) for i, t in enumerate(self.tests)])
         self.replays = 0
+        self.copies = 0              # sensitivity copies integrated (copy_predictions), not replays
         self.replay_seconds = 0.0
         self.engines = set()
         self._cache = {}
         self._plans = {}
+        self._kept = {}              # run -> (cache key, prediction, FrozenSteps) of its latest kept replay
         self._fit_names = {}         # condition -> (its base model, the model's fittable parameter names)
 
     @staticmethod
@@ -152,18 +170,29 @@ class VehicleFitProblem:
         if key in self._cache:
             return self._cache[key]
         start = time.perf_counter()
+        frozen = None
         if self.integrator == "grid":
-            tire = self.model(test.condition, values)
-            planned = self._planned(i, [tire])
-            if planned is not None:
-                result = planned[0]
-            else:
-                from .replay_grid import replay_on_grid  # lazy: the grid integrator (and numba) only for replays
-                result = replay_on_grid(test, tire, engine=self.engine)
+            # a single replay keeps its step matrices (no number changes) when copies take the Jacobians:
+            # the Jacobian of an iteration is taken at the point just replayed
+            result, frozen = self._replay_kept(i, self.model(test.condition, values), self.sensitivities == "copies")
         else:
             result = replay(test, self.model(test.condition, values), engine=self.engine, rtol=self.rtol)
         self.replay_seconds += time.perf_counter() - start
-        return self._store(i, key, values, result)
+        out = self._store(i, key, values, result)
+        if frozen is not None:
+            self._kept[i] = (key, out, frozen)
+        return out
+
+    def _replay_kept(self, i, tire, keep):
+        """The grid replay of run ``i`` with ``tire`` (through its plan where it applies) and, with
+        ``keep``, its :class:`~vehsim.analysis.replay_grid.FrozenSteps`: ``(result, frozen)``."""
+        test = self.tests[i]
+        planned = self._plan(i, [tire])
+        if planned is not None:
+            plan, (buffer,) = planned
+            return plan.replay_kept(buffer) if keep else (plan.replay([buffer])[0], None)
+        from .replay_grid import replay_on_grid_kept  # lazy: the grid integrator (and numba) only for replays
+        return replay_on_grid_kept(test, tire, engine=self.engine, keep=keep)
 
     @staticmethod
     def _key(i, values):
@@ -171,17 +200,22 @@ class VehicleFitProblem:
         return i, tuple(sorted((k, float(v)) for k, v in (values or {}).items()))
 
     def _store(self, i, key, values, result):
-        test = self.tests[i]
         self.replays += 1
-        self.engines.add(result.attrs.get("engine"))
-        if not result.success:
-            raise ValueError(f"replay of {test.name} failed with parameters {values}: {result.message}")
-        sim = simulated_signals(test, result)
-        out = np.concatenate([sim[c] / test.noise[c] for c in test.compared])
+        out = self._signals(i, values, result)
         if len(self._cache) > 4096:
             self._cache.clear()
         self._cache[key] = out
         return out
+
+    def _signals(self, i, values, result):
+        """The normalised compared signals of run ``i``'s ``result`` (a failed one refused)."""
+        test = self.tests[i]
+        self.engines.add(result.attrs.get("engine"))
+        if not result.success:
+            what = "sensitivity copy" if result.attrs.get("method") == "ros2-grid-copy" else "replay"
+            raise ValueError(f"{what} of {test.name} failed with parameters {values}: {result.message}")
+        sim = simulated_signals(test, result)
+        return np.concatenate([sim[c] / test.noise[c] for c in test.compared])
 
     def prefetch(self, values_list, runs=None):
         """Replay every run (or ``runs``) for each parameter set of ``values_list`` (the columns of a
@@ -214,6 +248,13 @@ class VehicleFitProblem:
         :class:`~vehsim.analysis.replay_plan.GridReplayPlan` (set up once per run: the same states and
         signals as ``replay_on_grid``, bit for bit), or None where the plan does not apply (numpy
         engine, a tire of another structure): then the caller replays them in full."""
+        planned = self._plan(i, tires)
+        return None if planned is None else planned[0].replay(planned[1])
+
+    def _plan(self, i, tires):
+        """``(plan, buffers)``: run ``i``'s :class:`~vehsim.analysis.replay_plan.GridReplayPlan` and the
+        buffers of ``tires`` if it replays every one, else None (numpy engine, a tire of another
+        structure)."""
         if self.engine == "numpy":
             return None
         plan = self._plans.get(i)
@@ -225,9 +266,45 @@ class VehicleFitProblem:
         if plan is False:
             return None
         buffers = [plan.buffer(tire) for tire in tires]
-        if any(b is None for b in buffers):
-            return None
-        return plan.replay(buffers)
+        return None if any(b is None for b in buffers) else (plan, buffers)
+
+    def copy_predictions(self, values, points, runs=None):
+        """The base prediction at ``values`` and the sensitivity copies at each of ``points`` (all
+        samples; the runs ``runs`` only, default all, zeros elsewhere): ``(base, [copy, ...])``, for
+        Jacobian columns ``(copy - base) / dp``.
+
+        Each copy is integrated with the step matrices of run ``i``'s replay at ``values``
+        (:func:`~vehsim.analysis.replay_grid.replay_copies_on_grid`): kept by the latest replay of
+        the run when it was at ``values`` (the point a fit just accepted), else replayed here (a real
+        replay, cached as any). ``base`` is that replay. The copies are sensitivities: they are
+        returned, never cached, and :meth:`predict_run` at a point of ``points`` replays it.
+        """
+        base = np.zeros(self.n)
+        copies = [np.zeros(self.n) for _ in points]
+        for i in (range(len(self.tests)) if runs is None else runs):
+            test = self.tests[i]
+            key = self._key(i, values)
+            kept = self._kept.get(i)
+            if kept is None or kept[0] != key:
+                start = time.perf_counter()
+                result, frozen = self._replay_kept(i, self.model(test.condition, values), True)
+                self.replay_seconds += time.perf_counter() - start
+                kept = self._kept[i] = (key, self._store(i, key, values, result), frozen)
+            start = time.perf_counter()
+            tires = [self.model(test.condition, v) for v in points]
+            planned = self._plan(i, tires)
+            if planned is not None and kept[2].engine == "numba":
+                results = planned[0].copies(kept[2], planned[1])
+            else:
+                from .replay_grid import replay_copies_on_grid  # lazy: the grid integrator only for replays
+                results = replay_copies_on_grid(test, tires, kept[2], engine=self.engine)
+            self.replay_seconds += time.perf_counter() - start
+            rows = self.run_of == i
+            base[rows] = kept[1]
+            for c, (result, v) in enumerate(zip(results, points)):
+                copies[c][rows] = self._signals(i, v, result)
+                self.copies += 1
+        return base, copies
 
     def predict(self, values=None) -> np.ndarray:
         return np.concatenate([self.predict_run(i, values) for i in range(len(self.tests))])
@@ -235,7 +312,7 @@ class VehicleFitProblem:
     def subset(self, runs) -> "VehicleFitProblem":
         """The same problem on the runs ``runs`` (indices)."""
         sub = VehicleFitProblem([self.tests[i] for i in runs], self.builder, self.fixed, self.engine,
-                                self.integrator, self.rtol)
+                                self.integrator, self.rtol, self.sensitivities)
         return sub
 
     def identifiable(self, names, values=None, min_chi2: float = 1.0):
@@ -292,10 +369,12 @@ def screen_parameters(problem: VehicleFitProblem, names, values, *, keep=(), min
     return [names[j] for j in sorted(kept)], held
 
 
-def forward_jacobian(fun, u, r, columns=None, prefetch=None):
+def forward_jacobian(fun, u, r, columns=None, prefetch=None, copies=None):
     """``d fun / d u`` by forward differences of :data:`DIFF_STEP` (backwards at the upper bound);
     ``prefetch(points)``, if given, is called first with every column's point (to replay them in one
-    call, :meth:`VehicleFitProblem.prefetch`)."""
+    call, :meth:`VehicleFitProblem.prefetch`). With ``copies(u, points) -> (f_u, [f_point, ...])``
+    (``fun``'s values from sensitivity copies, :meth:`VehicleFitProblem.copy_predictions`) the
+    columns are ``(f_point - f_u) / step`` instead, and ``fun`` is not called."""
     columns = range(u.size) if columns is None else columns
     J = np.zeros((r.size, u.size))
     points = []
@@ -304,6 +383,11 @@ def forward_jacobian(fun, u, r, columns=None, prefetch=None):
         up = u.copy()
         up[j] = u[j] + h
         points.append((j, up))
+    if copies is not None:
+        f_u, values = copies(u, [up for _, up in points])
+        for (j, up), f_up in zip(points, values):
+            J[:, j] = (f_up - f_u) / (up[j] - u[j])
+        return J
     if prefetch is not None:
         prefetch([up for _, up in points])
     for j, up in points:
@@ -402,7 +486,13 @@ def solve_vehicle(problem: VehicleFitProblem, names, start: dict, *, extra_start
     def fun(u):
         return problem.y - problem.predict(values_of(u))
 
+    def copies(u, points):
+        base, preds = problem.copy_predictions(values_of(u), [values_of(p) for p in points])
+        return problem.y - base, [problem.y - p for p in preds]
+
     def jac(u, r):
+        if problem.sensitivities == "copies":
+            return forward_jacobian(fun, u, r, copies=copies)
         return forward_jacobian(fun, u, r, prefetch=lambda points: problem.prefetch([values_of(p) for p in points]))
 
     best = None
@@ -483,7 +573,13 @@ def refit_chord(problem: VehicleFitProblem, names, values: dict, sensitivity, ru
         if first[0]:              # the chord: the full fit's Jacobian, exact for these rows at its optimum
             first[0] = False
             return -A
+        if problem.sensitivities == "copies":
+            return forward_jacobian(fun, u, r, seen, copies=copies)
         return forward_jacobian(fun, u, r, seen, prefetch=lambda points: problem.prefetch([at(p) for p in points], used))
+
+    def copies(u, points):
+        base, preds = problem.copy_predictions(at(u), [at(p) for p in points], used)
+        return y - base[rows], [y - p[rows] for p in preds]
 
     res = levenberg_marquardt(fun, jac, u, tol=tol, max_iterations=max_iterations, free=seen)
     u, iterations, converged = res.x, res.nit, bool(res.success)

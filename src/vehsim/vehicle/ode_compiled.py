@@ -807,13 +807,18 @@ def rodas_batch(rhs_jit, jac_jit, events_jit, t0, t1, Y0, P, t_out, rtol, atol, 
                     Yout[c], Y_event[c], info[c])
 
 
-def ros2_grid(rhs_jit, y0, P, step, n_out, substeps, jac_every, gamma, jac_step, Y):
+def ros2_grid(rhs_jit, y0, P, step, n_out, substeps, jac_every, gamma, jac_step, Y, store, LU, PIV, FT):
     """The fixed-grid ROS2 replay of :mod:`vehsim.analysis.replay_grid` (its docstring gives the
     method), compiled next to the right-hand side: ``Y[:, k]`` the state at ``k * step``,
     ``substeps`` steps per sample, the Jacobian by forward differences of ``jac_step *
     max(|y_j|, 1)`` every ``jac_every`` steps (at the first step of a sample when it divides
     ``substeps``). Returns the number of good samples (``n_out`` unless a state
-    became non-finite)."""
+    became non-finite).
+
+    With ``store`` true the step's matrix is kept for :func:`ros2_grid_frozen`: ``LU[m]``, ``PIV[m]``
+    the LU factors of the ``m``-th ``W = I - gamma h J`` and ``FT[s]`` the time derivative ``f_t`` of
+    step ``s`` (together the frozen matrix of the time-augmented system); else those arrays are not
+    touched (any shape). Storing changes no operation of the replay."""
     n = y0.shape[0]
     h = step / substeps
     y = y0.copy()
@@ -829,6 +834,7 @@ def ros2_grid(rhs_jit, y0, P, step, n_out, substeps, jac_every, gamma, jac_step,
     k2 = np.empty(n)
     W = np.empty((n, n))
     piv = np.zeros(n, np.int64)
+    m = -1
     for k in range(1, n_out):
         for j in range(substeps):
             t = (k - 1) * step + j * h
@@ -846,9 +852,18 @@ def ros2_grid(rhs_jit, y0, P, step, n_out, substeps, jac_every, gamma, jac_step,
                         W[r, c] = -gamma * h * ((fp[r] - f0[r]) / hc)
                     W[c, c] += 1.0
                 _lu_factor(W, piv)
+                m += 1
+                if store:
+                    for r in range(n):
+                        PIV[m, r] = piv[r]
+                        for c in range(n):
+                            LU[m, r, c] = W[r, c]
             for i in range(n):
                 ft[i] = (fh[i] - f0[i]) / (0.5 * h)
                 k1[i] = f0[i] + gamma * h * ft[i]
+            if store:
+                for i in range(n):
+                    FT[(k - 1) * substeps + j, i] = ft[i]
             _lu_solve(W, piv, k1)
             for i in range(n):
                 yp[i] = y[i] + h * k1[i]
@@ -870,16 +885,79 @@ def ros2_grid_batch(rhs_jit, Y0, P, step, n_out, substeps, jac_every, gamma, jac
     """:func:`ros2_grid` for parameter copies ``P[c]`` (and starts ``Y0[c]``) on the same grid,
     across the cores: ``Y[c]``, ``good[c]`` as one replay each (each copy bit-identical to its
     own :func:`ros2_grid` call)."""
+    n = Y0.shape[1]
+    LU = np.zeros((1, n, n))                    # not stored (store = 0): never written
+    PIV = np.zeros((1, n), np.int64)
+    FT = np.zeros((1, n))
     for c in prange(Y0.shape[0]):
-        good[c] = ros2_grid(rhs_jit, Y0[c], P[c], step, n_out, substeps, jac_every, gamma, jac_step, Y[c])
+        good[c] = ros2_grid(rhs_jit, Y0[c], P[c], step, n_out, substeps, jac_every, gamma, jac_step, Y[c], 0, LU,
+                            PIV, FT)
+
+
+def ros2_grid_frozen(rhs_jit, y0, P, step, n_out, substeps, jac_every, gamma, LU, PIV, FT, Y):
+    """A sensitivity copy: :func:`ros2_grid` of the parameters ``P`` with the matrices of another
+    replay (the base's ``LU``, ``PIV``, ``FT`` stored by ``ros2_grid(..., store=1)``) instead of its
+    own: per step 2 right-hand-side evaluations and 2 solves, no Jacobian, no factorisation (the
+    full replay: 3 evaluations, the Jacobian's ``n`` every ``jac_every`` steps, one factorisation).
+
+    ROS2 is a W-method, of order 2 whatever matrix stands in for the Jacobian (Verwer et al. 1999),
+    here for the time-augmented system ``(y, t)``, whose matrix has ``f_t`` as its last column: so
+    this is an order-2 integration of the copy's own system, and ``(copy - base) / dp`` is the
+    derivative of the base's discrete scheme with its matrices held, a smooth function of the
+    parameters (no Jacobian differences in it). The copy is a sensitivity, not a replay of ``P``:
+    ``ros2_grid`` of ``P`` differs from it by the change of the error constant with ``W``.
+    ``Y``, the return value: as :func:`ros2_grid`."""
+    n = y0.shape[0]
+    h = step / substeps
+    y = y0.copy()
+    for i in range(n):
+        Y[i, 0] = y[i]
+    f0 = np.empty(n)
+    f1 = np.empty(n)
+    yp = np.empty(n)
+    k1 = np.empty(n)
+    k2 = np.empty(n)
+    m = -1
+    for k in range(1, n_out):
+        for j in range(substeps):
+            t = (k - 1) * step + j * h
+            s = (k - 1) * substeps + j
+            if j % jac_every == 0:
+                m += 1
+            rhs_jit(t, y, P, f0)
+            for i in range(n):
+                k1[i] = f0[i] + gamma * h * FT[s, i]
+            _lu_solve(LU[m], PIV[m], k1)
+            for i in range(n):
+                yp[i] = y[i] + h * k1[i]
+            rhs_jit(t + h, yp, P, f1)
+            for i in range(n):
+                k2[i] = f1[i] - 2.0 * k1[i] - gamma * h * FT[s, i]
+            _lu_solve(LU[m], PIV[m], k2)
+            for i in range(n):
+                y[i] = y[i] + h * (1.5 * k1[i] + 0.5 * k2[i])
+        for i in range(n):
+            if not np.isfinite(y[i]):
+                return k
+        for i in range(n):
+            Y[i, k] = y[i]
+    return n_out
+
+
+def ros2_grid_frozen_batch(rhs_jit, Y0, P, step, n_out, substeps, jac_every, gamma, LU, PIV, FT, Y, good):
+    """:func:`ros2_grid_frozen` for the copies ``P[c]`` (starts ``Y0[c]``) of one base across the
+    cores: ``Y[c]``, ``good[c]``."""
+    for c in prange(Y0.shape[0]):
+        good[c] = ros2_grid_frozen(rhs_jit, Y0[c], P[c], step, n_out, substeps, jac_every, gamma, LU, PIV, FT, Y[c])
 
 
 #: The loops, in the order of their source (:func:`loop_source`), and the helpers they call.
 _LOOP_FUNCTIONS = (_lu_factor, _lu_solve, _dense, _event_arrays, _start, _finish, _crossed, _bracket,
                    _illinois_point, _illinois_update, rodas_solve, _rms, _bdf_R, _bdf_change_D, _bdf_dense, bdf_solve,
-                   bdf_batch, rodas_batch, ros2_grid, ros2_grid_batch)
+                   bdf_batch, rodas_batch, ros2_grid, ros2_grid_batch, ros2_grid_frozen, ros2_grid_frozen_batch)
 #: The entry points (:func:`bind`); the ``ros2_grid`` ones take the right-hand side only.
-LOOPS = ("rodas_solve", "bdf_solve", "rodas_batch", "bdf_batch", "ros2_grid", "ros2_grid_batch")
+LOOPS = ("rodas_solve", "bdf_solve", "rodas_batch", "bdf_batch", "ros2_grid", "ros2_grid_batch", "ros2_grid_frozen",
+         "ros2_grid_frozen_batch")
 #: Called from other loop functions (every loop function but the entry points): registered with
 #: ``numba.extending.register_jitable``.
 _CALLEES = tuple(f for f in _LOOP_FUNCTIONS if f.__name__ not in LOOPS)
@@ -935,9 +1013,14 @@ def _signature(name):
     if name.endswith("_batch") and not name.startswith("ros2"):
         return types.none(rhs, jac, events, f64, vector, matrix, matrix, vector, f64, f64, vector, vector, cube,
                           matrix, matrix)
+    imatrix = i64[:, ::1]
     if name == "ros2_grid":
-        return i64(rhs, vector, vector, f64, i64, i64, i64, f64, f64, matrix)
-    return types.none(rhs, matrix, matrix, f64, i64, i64, i64, f64, f64, cube, i64[::1])
+        return i64(rhs, vector, vector, f64, i64, i64, i64, f64, f64, matrix, i64, cube, imatrix, matrix)
+    if name == "ros2_grid_batch":
+        return types.none(rhs, matrix, matrix, f64, i64, i64, i64, f64, f64, cube, i64[::1])
+    if name == "ros2_grid_frozen":
+        return i64(rhs, vector, vector, f64, i64, i64, i64, f64, cube, imatrix, matrix, matrix)
+    return types.none(rhs, matrix, matrix, f64, i64, i64, i64, f64, cube, imatrix, matrix, cube, i64[::1])
 
 
 def compiled_loop(name):
@@ -968,7 +1051,8 @@ def compiled_loop(name):
 
 
 #: The single loop each batch runs per case.
-_BATCH_OF = {"bdf_batch": "bdf_solve", "rodas_batch": "rodas_solve", "ros2_grid_batch": "ros2_grid"}
+_BATCH_OF = {"bdf_batch": "bdf_solve", "rodas_batch": "rodas_solve", "ros2_grid_batch": "ros2_grid",
+             "ros2_grid_frozen_batch": "ros2_grid_frozen"}
 
 
 _JITTED = {}
