@@ -110,3 +110,23 @@ def test_output_samples_and_terminal_event(method):
     kept = int(info[1])
     assert kept == np.sum(t_out <= t_event)                  # the samples up to the event, no more
     assert np.max(np.abs(Y[0, :kept] - np.exp(-t_out[:kept]))) <= 1e-7
+
+
+def test_bdf_refuses_a_non_finite_first_jacobian():
+    """The first Jacobian's finite flag is used: BDF stops at t0 with status -2 (no step taken) and
+    the integration result says why."""
+    def no_events(t, y, P, g):
+        return True
+
+    def bad_jac(t, y, f0, P, J):
+        J[:] = np.nan
+        return False
+
+    functions = python_loop(oscillator, bad_jac, no_events)
+    Y, info = np.zeros((2, 2)), np.zeros(8)
+    functions["bdf_solve"](0.0, 1.0, np.array([1.0, 0.0]), np.zeros(0), np.array([0.0, 1.0]), 1e-6, 1e-9, 1.0,
+                           np.zeros(0), Y, np.zeros(2), info)
+    assert info[0] == -2 and info[4] == 0 and info[6] == 0.0
+    from vehsim.vehicle.integrate import loop_result
+    result = loop_result(info, np.array([0.0, 1.0]), Y, np.zeros(2), 0, None)
+    assert not result.success and "non-finite Jacobian" in result.message

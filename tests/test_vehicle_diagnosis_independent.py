@@ -202,3 +202,5 @@ def test_fit_on_a_locked_run_leaves_its_start(locked_single, monkeypatch):
     stalled = fit_vehicle([test], "single", **kw)
     assert not stalled.success and stalled.message.startswith("stalled near its start"), stalled.message
     assert abs(stalled.params["snow_braking.scale"] - 1.0) < 0.1 and stalled.rmse > 2 * fit.rmse
+    # the held-matrix sensitivity copies do not describe the chattering replay: its columns came from replays
+    assert stalled.problem.copies_refused == [test.name] and not fit.problem.copies_refused

@@ -23,6 +23,25 @@ time derivative of the inputs over the step (a difference over half a step: the 
 between their samples). The step is the input sample step divided by :data:`SUBSTEPS`; the
 integration error at the default (5 ms on 10 ms samples) is measured against LSODA at rtol
 1e-9 in ``benchmarks/vehicle_verdicts.py`` and documented in docs/vehicle-diagnosis.md.
+
+Sensitivity copies (issue 19)
+-----------------------------
+A fit's Jacobian column is ``(replay(p + dp) - replay(p)) / dp``. An independent replay of
+``p + dp`` builds its own ``J`` (``n`` evaluations) and factorises its own ``W`` at every update.
+A *copy* (:func:`replay_copies_on_grid`) integrates the system of ``p + dp`` with the base
+replay's matrices instead, kept by :func:`replay_on_grid_kept` (:class:`FrozenSteps`: the LU of
+each ``W`` and each step's ``f_t``, which is the last column of the time-augmented system's
+matrix): 2 evaluations and 2 solves per step, no Jacobian, no factorisation. ROS2 is a W-method,
+of order 2 for any matrix, so a copy is an order-2 integration of its own system, and ``(copy -
+base) / dp`` is the derivative of the base's discrete scheme with its matrices held: smooth in
+the parameters and the inputs (no difference of Jacobians in it), the same on both engines (the
+numpy engine runs the copies in lockstep, one solve per stage for all copies). It is not the
+derivative of the replay: that also moves ``W`` with ``p``, which for the stiff tire and wheel
+modes (``h |lambda| >> 1``) changes the step's result at first order in ``h``; the two columns
+differ by O(h), about 1 % at the default 5 ms (measured in ``benchmarks/sensitivities.py`` and
+docs/vehicle-diagnosis.md section 3). So a copy is a sensitivity, never a prediction: it differs
+from the replay at its own parameters, and :class:`~vehsim.analysis.vehicle_fit.VehicleFitProblem`
+never caches it as one.
 """
 
 from __future__ import annotations

@@ -113,14 +113,21 @@ class GridReplayPlan:
         self.n_out = len(prepared.steer_rad)
         self.y0 = np.ascontiguousarray(system.initial_state(prepared.initial_speed_mps), np.float64)
 
-    def buffer(self, tire):
+    def buffer(self, tire, known=None):
         """The packed parameter buffer of the run with ``tire``, or None if ``tire`` has another
-        structure than the plan's module."""
+        structure than the plan's module. ``known``: more laid-out effects (:meth:`layouts`), e.g. of
+        the tire whose copies ``tire`` is one of."""
         from ..vehicle.road import resolve_road  # lazy: the vehicle engines load only when a replay runs
-        found = _layout(resolve_road(None, tire), self.known)
+        found = _layout(resolve_road(None, tire), self.known if known is None else {**self.known, **known})
         if found is None or found[0] != self.structure:
             return None
         return np.concatenate((self.head, found[1]))
+
+    @staticmethod
+    def layouts(tire) -> dict:
+        """``{id(effect): (effect, layout)}`` of ``tire``'s effects, for :meth:`buffer`'s ``known``."""
+        from ..vehicle.road import resolve_road  # lazy: the vehicle engines load only when a replay runs
+        return {id(e): (e, _effect_layout(e)) for t in _distinct_tires(resolve_road(None, tire))[0] for e in t.effects}
 
     def replay(self, buffers) -> list:
         """Replay the run with each parameter buffer (one compiled call across the cores for two or

@@ -136,6 +136,8 @@ class VehicleFitProblem:
         self._cache = {}
         self._plans = {}
         self._kept = {}              # run -> (cache key, prediction, FrozenSteps) of its latest kept replay
+        self._copies_ok = {}         # run -> whether its copies describe its replays (_copies_describe)
+        self.copies_refused = []     # runs whose columns come from independent replays
         self._fit_names = {}         # condition -> (its base model, the model's fittable parameter names)
 
     @staticmethod
@@ -155,12 +157,15 @@ class VehicleFitProblem:
         return lo, hi
 
     def model(self, condition, values=None):
+        """The condition's tire with ``values`` (those of its parameters that differ from its own:
+        an effect none of whose parameters moved stays the same object, so a replay plan reuses
+        its laid-out record; the numbers are the same either way)."""
         cond = Condition(*condition)
         model = self.base_models[cond]
         known = self._fit_names.get(cond)
         if known is None or known[0] is not model:
-            known = self._fit_names[cond] = (model, frozenset(model.fit_parameters()))
-        own = {k: v for k, v in (values or {}).items() if k in known[1]}
+            known = self._fit_names[cond] = (model, {k: v for k, (v, _) in model.fit_parameters().items()})
+        own = {k: v for k, v in (values or {}).items() if k in known[1] and float(v) != known[1][k]}
         return model.with_parameters(own) if own else model
 
     def predict_run(self, i: int, values=None) -> np.ndarray:
@@ -174,7 +179,8 @@ class VehicleFitProblem:
         if self.integrator == "grid":
             # a single replay keeps its step matrices (no number changes) when copies take the Jacobians:
             # the Jacobian of an iteration is taken at the point just replayed
-            result, frozen = self._replay_kept(i, self.model(test.condition, values), self.sensitivities == "copies")
+            keep = self.sensitivities == "copies" and self._copies_ok.get(i, True)
+            result, frozen = self._replay_kept(i, self.model(test.condition, values), keep)
         else:
             result = replay(test, self.model(test.condition, values), engine=self.engine, rtol=self.rtol)
         self.replay_seconds += time.perf_counter() - start
@@ -283,6 +289,13 @@ class VehicleFitProblem:
         copies = [np.zeros(self.n) for _ in points]
         for i in (range(len(self.tests)) if runs is None else runs):
             test = self.tests[i]
+            rows = self.run_of == i
+            if self._copies_ok.get(i) is False:              # refused (_copies_describe): independent replays
+                self.prefetch([values, *points], [i])
+                base[rows] = self.predict_run(i, values)
+                for c, v in enumerate(points):
+                    copies[c][rows] = self.predict_run(i, v)
+                continue
             key = self._key(i, values)
             kept = self._kept.get(i)
             if kept is None or kept[0] != key:
@@ -291,20 +304,51 @@ class VehicleFitProblem:
                 self.replay_seconds += time.perf_counter() - start
                 kept = self._kept[i] = (key, self._store(i, key, values, result), frozen)
             start = time.perf_counter()
-            tires = [self.model(test.condition, v) for v in points]
-            planned = self._plan(i, tires)
-            if planned is not None and kept[2].engine == "numba":
-                results = planned[0].copies(kept[2], planned[1])
-            else:
+            # each copy's tire from the base's, only its moved parameters changed (the plan lays out the rest once)
+            tire = self.model(test.condition, values)
+            names = self._fit_names[Condition(*test.condition)][1]
+            tires = [tire.with_parameters({k: v for k, v in p.items() if k in names and v != values.get(k)})
+                     for p in points]
+            results = None
+            if kept[2].engine == "numba" and self.engine != "numpy":
+                plan = self._plans.get(i)
+                if plan:
+                    known = plan.layouts(tire)
+                    buffers = [plan.buffer(t, known) for t in tires]
+                    if all(b is not None for b in buffers):
+                        results = plan.copies(kept[2], buffers)
+            if results is None:
                 from .replay_grid import replay_copies_on_grid  # lazy: the grid integrator only for replays
                 results = replay_copies_on_grid(test, tires, kept[2], engine=self.engine)
             self.replay_seconds += time.perf_counter() - start
-            rows = self.run_of == i
             base[rows] = kept[1]
             for c, (result, v) in enumerate(zip(results, points)):
                 copies[c][rows] = self._signals(i, v, result)
                 self.copies += 1
+            if not self._copies_describe(i, values, points, kept[1], [c[rows] for c in copies]):
+                for c, v in enumerate(points):            # this run's columns from independent replays
+                    copies[c][rows] = self.predict_run(i, v)
         return base, copies
+
+    def _copies_describe(self, i, values, points, base, copies) -> bool:
+        """Whether run ``i``'s sensitivity copies describe its replays: checked once per run, on the
+        column of the largest copy difference, against an independent replay of its point (a real
+        replay, cached). They agree to O(h) (~1 % at the default grid) where the replay is smooth;
+        a replay whose stiff modes the grid does not resolve (a wheel chattering on its hold)
+        depends on the parameters through its matrices, which the copies hold: beyond 10 % apart
+        the run's columns come from independent replays from then on (``copies_refused``)."""
+        if i in self._copies_ok:
+            return self._copies_ok[i]
+        diffs = [np.linalg.norm(c - base) for c in copies]
+        j = int(np.argmax(diffs))
+        real = self.predict_run(i, points[j]) - base
+        copy = copies[j] - base
+        scale = max(np.linalg.norm(real), float(diffs[j]))
+        ok = bool(scale == 0.0 or np.linalg.norm(copy - real) <= 0.1 * scale)
+        self._copies_ok[i] = ok
+        if not ok:
+            self.copies_refused.append(self.tests[i].name)
+        return ok
 
     def predict(self, values=None) -> np.ndarray:
         return np.concatenate([self.predict_run(i, values) for i in range(len(self.tests))])

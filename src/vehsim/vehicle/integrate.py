@@ -242,6 +242,9 @@ def loop_result(info, t_eval, Y, y_event, n_events, rhs=None):
         message = "A termination event occurred."
     elif status == 0:
         message = "The solver successfully reached the end of the integration interval."
+    elif status == -2:
+        message = (f"non-finite Jacobian of the right-hand side at the start (t = {info[6]:.6g} s): check the "
+                   "initial state and the parameters")
     else:
         message = f"Required step size is less than spacing between numbers (at t = {info[6]:.6g} s)."
     if rhs is not None:

@@ -43,7 +43,8 @@ same steps up to rounding.
 
 Results (``info`` of :func:`rodas_solve`): ``[status, samples written, nfev, njev, steps, rejected,
 t reached, event index or -1]``; status 0 reached the end, 1 stopped at a terminal event (its state
-in ``y_event``), -1 step size underflow (a non-finite derivative that smaller steps do not cure).
+in ``y_event``), -1 step size underflow (a non-finite derivative that smaller steps do not cure),
+-2 (BDF) a non-finite Jacobian at the start.
 """
 
 from __future__ import annotations
@@ -594,6 +595,9 @@ def bdf_solve(rhs_jit, jac_jit, events_jit, t0, t1, y0, P, t_out, rtol, atol, ma
     okj = jac_jit(t, y, f, P, J)
     nfev += n
     njev += 1
+    if not okj:                  # a non-finite first Jacobian: no step can start (status -2, t0)
+        _finish(info, -2, k_out, nfev, njev, 0, 0, t, -1)
+        return
     for i in range(n):
         D[0, i] = y[i]
         D[1, i] = f[i] * h_abs
