@@ -84,9 +84,9 @@ def evaluations(sine):
     count = [0]
     original = TwoTrackSystem.evaluate
 
-    def counted(self, t, y):
+    def counted(self, t, y, **kw):
         count[0] += 1 if np.ndim(y) == 1 else np.shape(y)[1]
-        return original(self, t, y)
+        return original(self, t, y, **kw)
 
     TwoTrackSystem.evaluate = counted
     try:

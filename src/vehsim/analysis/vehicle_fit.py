@@ -11,8 +11,10 @@ parameters mapped to [0, 1] within their bounds, run until the Gauss-Newton step
 than :data:`FIT_TOL` of the cost (``least_squares``' ``trf`` crawled along bounds: 151
 evaluations for the base fit of the shipped 25 mm runs at ftol 1e-10). The replays are on a fixed
 grid (:mod:`vehsim.analysis.replay_grid`), so the residual is smooth in the parameters and the
-sensitivities, forward differences of one replay of every run per parameter, carry no solver
-noise (docs/vehicle-diagnosis.md section 3 gives the measured noise). On the compiled engine one replay
+sensitivities carry no solver noise (docs/vehicle-diagnosis.md section 3 gives the measured
+noise): forward differences whose columns are sensitivity copies, each run integrated with the
+column's parameters on the step matrices its base replay kept (:meth:`VehicleFitProblem.copy_predictions`;
+5 right-hand-side evaluations per input sample against 19 for an independent replay). On the compiled engine one replay
 of a 3-6 s run costs 20-40 ms there against 2-3 s on numpy, and
 :func:`~vehsim.vehicle.simulate_batch` (one ODE system of perturbed cars) carries one tire for
 all cars, so it cannot hold the perturbed tire parameters, and it integrates on numpy
@@ -516,7 +518,8 @@ def solve_vehicle(problem: VehicleFitProblem, names, start: dict, *, extra_start
     the cost by less than :data:`FIT_TOL` of it); ``max_nfev`` bounds its iterations (60) as a
     safeguard only, and a fit it stops has ``result.success`` False and says so in its message.
     Sensitivities are forward differences of :data:`DIFF_STEP` in the unit cube (inwards at a
-    bound), one replay of every run per parameter (:func:`forward_jacobian`).
+    bound), one sensitivity copy of every run per parameter (:func:`forward_jacobian`,
+    :meth:`VehicleFitProblem.copy_predictions`; independent replays with ``sensitivities="replays"``).
     """
     values0 = problem.defaults() | dict(start)
     if not names:
