@@ -107,20 +107,30 @@ def test_copy_columns_agree_across_engines_and_perturbed_inputs(brake, columns):
 
 
 def test_a_copy_is_never_returned_as_a_prediction(brake):
-    """copy_predictions caches the base replay only: predicting at a copy's point replays it (bit
-    for bit replay_on_grid's), which differs from the copy."""
+    """copy_predictions caches real replays only (the base, and the one independent replay that
+    checks the run's copies): every cached prediction is replay_on_grid's bit for bit, and
+    predicting at a copy's point replays it, which differs from the copy."""
     pytest.importorskip("numba")
     from vehsim.analysis.candidates import model_builder
     from vehsim.analysis.replay_grid import replay_on_grid
     from vehsim.analysis.vehicle_fit import VehicleFitProblem
     problem = VehicleFitProblem([brake], model_builder("double"))
     values = problem.defaults()
-    lo, hi = problem.table[NAME][1]
-    point = values | {NAME: values[NAME] + 1e-3 * (hi - lo)}
-    base, (copy,) = problem.copy_predictions(values, [point])
-    assert set(problem._cache) == {problem._key(0, values)}
-    np.testing.assert_array_equal(base, problem.predict(values))
-    replayed = problem.predict(point)
-    np.testing.assert_array_equal(replayed, _signals(brake, replay_on_grid(brake, problem.model(brake.condition, point))))
-    assert not np.array_equal(replayed, copy)
-    assert problem.copies == 1
+    points = []
+    for name in (NAME, "rubber_snow.stiffness_x_per_load"):
+        lo, hi = problem.table[name][1]
+        points.append(values | {name: values[name] + 1e-3 * (hi - lo)})
+    base, copies = problem.copy_predictions(values, points)
+    assert problem.copies == 2 and not problem.copies_refused
+    assert problem._key(0, values) in problem._cache and len(problem._cache) <= 2
+
+    def real(v):
+        return _signals(brake, replay_on_grid(brake, problem.model(brake.condition, v)))
+
+    for key, cached in problem._cache.items():
+        np.testing.assert_array_equal(cached, real(dict(key[1])))
+    np.testing.assert_array_equal(base, real(values))
+    for point, copy in zip(points, copies):
+        replayed = problem.predict(point)
+        np.testing.assert_array_equal(replayed, real(point))
+        assert not np.array_equal(replayed, copy)

@@ -137,7 +137,7 @@ class VehicleFitProblem:
         self.engines = set()
         self._cache = {}
         self._plans = {}
-        self._kept = {}              # run -> (cache key, prediction, FrozenSteps) of its latest kept replay
+        self._kept = {}              # run -> (key, prediction, FrozenSteps, tire, its layouts) of its latest kept replay
         self._copies_ok = {}         # run -> whether its copies describe its replays (_copies_describe)
         self.copies_refused = []     # runs whose columns come from independent replays
         self._fit_names = {}         # condition -> (its base model, the model's fittable parameter names)
@@ -182,25 +182,31 @@ class VehicleFitProblem:
             # a single replay keeps its step matrices (no number changes) when copies take the Jacobians:
             # the Jacobian of an iteration is taken at the point just replayed
             keep = self.sensitivities == "copies" and self._copies_ok.get(i, True)
-            result, frozen = self._replay_kept(i, self.model(test.condition, values), keep)
+            tire = self.model(test.condition, values)
+            result, frozen, known = self._replay_kept(i, tire, keep)
         else:
             result = replay(test, self.model(test.condition, values), engine=self.engine, rtol=self.rtol)
         self.replay_seconds += time.perf_counter() - start
         out = self._store(i, key, values, result)
         if frozen is not None:
-            self._kept[i] = (key, out, frozen)
+            self._kept[i] = (key, out, frozen, tire, known)
         return out
 
     def _replay_kept(self, i, tire, keep):
         """The grid replay of run ``i`` with ``tire`` (through its plan where it applies) and, with
-        ``keep``, its :class:`~vehsim.analysis.replay_grid.FrozenSteps`: ``(result, frozen)``."""
+        ``keep``, its :class:`~vehsim.analysis.replay_grid.FrozenSteps` and the plan's layouts of the
+        tire's effects (for its copies' buffers; None off the plan): ``(result, frozen, known)``."""
         test = self.tests[i]
-        planned = self._plan(i, [tire])
-        if planned is not None:
-            plan, (buffer,) = planned
-            return plan.replay_kept(buffer) if keep else (plan.replay([buffer])[0], None)
+        plan = self._plan_of(i)
+        if plan is not None:
+            known = plan.layouts(tire) if keep else None
+            buffer = plan.buffer(tire, known)
+            if buffer is not None:
+                if keep:
+                    return (*plan.replay_kept(buffer), known)
+                return plan.replay([buffer])[0], None, None
         from .replay_grid import replay_on_grid_kept  # lazy: the grid integrator (and numba) only for replays
-        return replay_on_grid_kept(test, tire, engine=self.engine, keep=keep)
+        return (*replay_on_grid_kept(test, tire, engine=self.engine, keep=keep), None)
 
     @staticmethod
     def _key(i, values):
@@ -263,6 +269,15 @@ class VehicleFitProblem:
         """``(plan, buffers)``: run ``i``'s :class:`~vehsim.analysis.replay_plan.GridReplayPlan` and the
         buffers of ``tires`` if it replays every one, else None (numpy engine, a tire of another
         structure)."""
+        plan = self._plan_of(i)
+        if plan is None:
+            return None
+        buffers = [plan.buffer(tire) for tire in tires]
+        return None if any(b is None for b in buffers) else (plan, buffers)
+
+    def _plan_of(self, i):
+        """Run ``i``'s :class:`~vehsim.analysis.replay_plan.GridReplayPlan` (built once), or None (numpy
+        engine, a tire or road the plan does not take)."""
         if self.engine == "numpy":
             return None
         plan = self._plans.get(i)
@@ -271,10 +286,7 @@ class VehicleFitProblem:
             test = self.tests[i]
             plan = grid_replay_plan(test, self.base_models[Condition(*test.condition)], self.engine) or False
             self._plans[i] = plan
-        if plan is False:
-            return None
-        buffers = [plan.buffer(tire) for tire in tires]
-        return None if any(b is None for b in buffers) else (plan, buffers)
+        return plan or None
 
     def copy_predictions(self, values, points, runs=None):
         """The base prediction at ``values`` and the sensitivity copies at each of ``points`` (all
@@ -302,26 +314,27 @@ class VehicleFitProblem:
             kept = self._kept.get(i)
             if kept is None or kept[0] != key:
                 start = time.perf_counter()
-                result, frozen = self._replay_kept(i, self.model(test.condition, values), True)
+                tire = self.model(test.condition, values)
+                result, frozen, known = self._replay_kept(i, tire, True)
                 self.replay_seconds += time.perf_counter() - start
-                kept = self._kept[i] = (key, self._store(i, key, values, result), frozen)
+                kept = self._kept[i] = (key, self._store(i, key, values, result), frozen, tire, known)
             start = time.perf_counter()
             # each copy's tire from the base's, only its moved parameters changed (the plan lays out the rest once)
-            tire = self.model(test.condition, values)
+            _, _, frozen, tire, known = kept
             names = self._fit_names[Condition(*test.condition)][1]
             tires = [tire.with_parameters({k: v for k, v in p.items() if k in names and v != values.get(k)})
                      for p in points]
             results = None
-            if kept[2].engine == "numba" and self.engine != "numpy":
-                plan = self._plans.get(i)
-                if plan:
-                    known = plan.layouts(tire)
+            if frozen.engine == "numba":
+                plan = self._plan_of(i)
+                if plan is not None:
+                    known = plan.layouts(tire) if known is None else known
                     buffers = [plan.buffer(t, known) for t in tires]
                     if all(b is not None for b in buffers):
-                        results = plan.copies(kept[2], buffers)
+                        results = plan.copies(frozen, buffers)
             if results is None:
                 from .replay_grid import replay_copies_on_grid  # lazy: the grid integrator only for replays
-                results = replay_copies_on_grid(test, tires, kept[2], engine=self.engine)
+                results = replay_copies_on_grid(test, tires, frozen, engine=self.engine)
             self.replay_seconds += time.perf_counter() - start
             base[rows] = kept[1]
             for c, (result, v) in enumerate(zip(results, points)):
