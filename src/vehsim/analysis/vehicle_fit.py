@@ -176,17 +176,27 @@ class VehicleFitProblem:
         key = self._key(i, values)
         if key in self._cache:
             return self._cache[key]
-        start = time.perf_counter()
-        frozen = None
         if self.integrator == "grid":
-            # a single replay keeps its step matrices (no number changes) when copies take the Jacobians:
-            # the Jacobian of an iteration is taken at the point just replayed
-            keep = self.sensitivities == "copies" and self._copies_ok.get(i, True)
-            tire = self.model(test.condition, values)
-            result, frozen, known = self._replay_kept(i, tire, keep)
-        else:
-            result = replay(test, self.model(test.condition, values), engine=self.engine, rtol=self.rtol)
+            return self._keep_replayed(i, values, *self._replayed(i, values))
+        start = time.perf_counter()
+        result = replay(test, self.model(test.condition, values), engine=self.engine, rtol=self.rtol)
         self.replay_seconds += time.perf_counter() - start
+        return self._store(i, key, values, result)
+
+    def _replayed(self, i, values):
+        """The grid replay of run ``i`` at ``values`` (keeping its step matrices when copies take the
+        Jacobians: no number changes, and the Jacobian of an iteration is taken at the point just
+        replayed): ``(result, frozen, tire, known, seconds)``; stores nothing (thread-safe)."""
+        start = time.perf_counter()
+        keep = self.sensitivities == "copies" and self._copies_ok.get(i, True)
+        tire = self.model(self.tests[i].condition, values)
+        result, frozen, known = self._replay_kept(i, tire, keep)
+        return result, frozen, tire, known, time.perf_counter() - start
+
+    def _keep_replayed(self, i, values, result, frozen, tire, known, seconds):
+        """Store a :meth:`_replayed` replay (cache, kept matrices); its prediction."""
+        self.replay_seconds += seconds
+        key = self._key(i, values)
         out = self._store(i, key, values, result)
         if frozen is not None:
             self._kept[i] = (key, out, frozen, tire, known)
@@ -366,6 +376,18 @@ class VehicleFitProblem:
         return ok
 
     def predict(self, values=None) -> np.ndarray:
+        """Every run's :meth:`predict_run`, concatenated. On the compiled engine the runs not cached
+        are replayed in two Python threads (the compiled ``ros2_grid`` releases the GIL; each
+        replay is the same as alone, and the results are stored in run order)."""
+        todo = [i for i in range(len(self.tests)) if self._key(i, values) not in self._cache]
+        if len(todo) > 1 and self.integrator == "grid" and self.engine != "numpy" and _replay_threads() > 1:
+            from concurrent.futures import ThreadPoolExecutor  # lazy: only for a fit that replays
+            for i in todo:
+                self._plan_of(i)             # built here, not in the threads
+            with ThreadPoolExecutor(_replay_threads()) as pool:
+                done = list(pool.map(lambda i: self._replayed(i, values), todo))
+            for i, replayed in zip(todo, done):
+                self._keep_replayed(i, values, *replayed)
         return np.concatenate([self.predict_run(i, values) for i in range(len(self.tests))])
 
     def subset(self, runs) -> "VehicleFitProblem":
@@ -385,6 +407,15 @@ class VehicleFitProblem:
             b = self.predict(values | {k: lo + 0.7 * (hi - lo)})
             (seen if float(np.sum((a - b) ** 2)) > min_chi2 else unseen).append(k)
         return seen, unseen
+
+
+def _replay_threads() -> int:
+    """Python threads for the runs of one prediction: 2 where there are 2 cores or more, at most the
+    batch loops' cap (:func:`vehsim.vehicle.threads.loop_threads`)."""
+    import os
+    from ..vehicle.threads import loop_threads  # lazy: the compiled engine's thread rules
+    cap = loop_threads()
+    return max(1, min(2, os.cpu_count() or 1, cap if cap is not None else 2))
 
 
 def screen_parameters(problem: VehicleFitProblem, names, values, *, keep=(), min_chi2: float = 4.0,

@@ -1049,7 +1049,9 @@ def compiled_loop(name):
             clone = _PythonFunction(function.__code__, scope, function.__name__, function.__defaults__)
             clone.__qualname__, clone.__module__ = function.__qualname__, function.__module__
             function = clone
-        options = {"cache": True, "error_model": "numpy", "parallel": name.endswith("_batch")}
+        # ros2_grid releases the GIL: a fit replays its runs at one point in Python threads (vehicle_fit.predict)
+        options = {"cache": True, "error_model": "numpy", "parallel": name.endswith("_batch"),
+                   "nogil": name == "ros2_grid"}
         _JITTED[name] = numba.njit(_signature(name), **options)(function)
     return _JITTED[name]
 
