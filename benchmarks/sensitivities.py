@@ -34,13 +34,18 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from common import machine, write_json  # noqa: E402
-from vehicle_verdicts import NAMES, perturbed  # noqa: E402
+from common import machine, write_json
+from vehicle_verdicts import NAMES, perturbed
 
-from vehsim.analysis.candidates import Condition, add_candidates, get_candidates, model_builder  # noqa: E402
-from vehsim.analysis.vehicle_fit import DIFF_STEP, VehicleFitProblem  # noqa: E402
-from vehsim.measurements.vehicle import VehicleMeasurements  # noqa: E402
-from vehsim.measurements.vehicle_tests import read_vehicle_test  # noqa: E402
+from vehsim.analysis.candidates import (
+    Condition,
+    add_candidates,
+    get_candidates,
+    model_builder,
+)
+from vehsim.analysis.vehicle_fit import DIFF_STEP, VehicleFitProblem
+from vehsim.measurements.vehicle import VehicleMeasurements
+from vehsim.measurements.vehicle_tests import read_vehicle_test
 
 DATA = HERE.parent / "src" / "vehsim" / "data" / "measurements"
 BUILDER = add_candidates(model_builder("double"), get_candidates(["snow_braking"], ()))

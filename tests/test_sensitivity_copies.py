@@ -49,7 +49,11 @@ def _columns(test, engine, substeps=None, h=1e-6):
     """``(copy column, independent forward column, central column)`` of ``NAME`` (per unit of the
     parameter's bounds) on ``substeps`` steps per sample."""
     from vehsim.analysis.candidates import Condition, model_builder
-    from vehsim.analysis.replay_grid import replay_copies_on_grid, replay_on_grid, replay_on_grid_kept
+    from vehsim.analysis.replay_grid import (
+        replay_copies_on_grid,
+        replay_on_grid,
+        replay_on_grid_kept,
+    )
     tire = model_builder("double")(Condition(*test.condition))
     v, (lo, hi) = tire.fit_parameters()[NAME]
     up, down = (tire.with_parameters({NAME: v + s * h * (hi - lo)}) for s in (1, -1))

@@ -34,6 +34,7 @@ correlated, so they are optimistic, as for a rig. The identifiability report is 
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass, field
 
@@ -412,7 +413,6 @@ class VehicleFitProblem:
 def _replay_threads() -> int:
     """Python threads for the runs of one prediction: 2 where there are 2 cores or more, at most the
     batch loops' cap (:func:`vehsim.vehicle.threads.loop_threads`)."""
-    import os
     from ..vehicle.threads import loop_threads  # lazy: the compiled engine's thread rules
     cap = loop_threads()
     return max(1, min(2, os.cpu_count() or 1, cap if cap is not None else 2))
