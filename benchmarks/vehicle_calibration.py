@@ -46,6 +46,9 @@ from calibration import summary as S  # noqa: E402  (benchmarks/ on sys.path)
 from calibration import vehicle as V  # noqa: E402
 
 STRENGTHS = (0.5, 1.0, 2.0)
+#: Further strengths in ensemble A (the effect whose block test was in question: snow-snow, whose
+#: gain sits in the wheels' sliding phases; docs/vehicle-diagnosis.md, "The block test").
+EXTRA_STRENGTHS = {"snow_snow": (0.25,)}
 #: effect -> base of vehsim and of the truth (snow_snow is tested on single: double contains it).
 EFFECT_BASE = {"snow_braking": "double", "rolling_resistance": "double", "snow_snow": "single"}
 #: vehsim's vehicle candidates per base (Bonferroni m): snow_braking, bulldozing, digging,
@@ -102,6 +105,9 @@ def cases(seeds: int, controls: int, controls_b: int, seeds_b: int):
         for s in range(n_eff):
             rounds.setdefault(s, []).extend(Case(ens, eff, k, s, EFFECT_BASE[eff]) for k in strengths
                                             for eff in EFFECT_BASE)
+            if ens == "A":
+                rounds[s].extend(Case(ens, eff, k, s, EFFECT_BASE[eff]) for eff, ks in EXTRA_STRENGTHS.items()
+                                 for k in ks)
     return [c for j in sorted(rounds) for c in rounds[j]]
 
 
@@ -126,13 +132,11 @@ def held_base(base: str) -> dict:
     return {k: v for k, (v, _) in model_builder(base)(Condition("nordic", "D7", 0.025)).fit_parameters().items()}
 
 
-def block_log_ratios(held_a, held_b, blocks) -> list:
-    """Per-block ``log(MSE_a / MSE_b)`` of held-out errors (what ``verdict.log_ratio_t`` takes the t of)."""
+def block_mse(held, blocks) -> list:
+    """Per-block held-out mean squared error (the inputs of every block statistic, recorded so that
+    another rule can be evaluated offline on the recorded cases)."""
     n = np.maximum(np.bincount(blocks), 1)
-    tiny = np.finfo(float).tiny
-    mse_a = np.maximum(np.bincount(blocks, weights=np.asarray(held_a) ** 2) / n, tiny)
-    mse_b = np.maximum(np.bincount(blocks, weights=np.asarray(held_b) ** 2) / n, tiny)
-    return [float(x) for x in np.log(mse_a / mse_b)]
+    return [float(x) for x in np.bincount(blocks, weights=np.asarray(held) ** 2) / n]
 
 
 def signed_rank_z(d) -> float:
@@ -149,23 +153,34 @@ def signed_rank_z(d) -> float:
     return float((r[d > 0].sum() - n * (n + 1) / 4) / np.sqrt(n * (n + 1) * (2 * n + 1) / 24))
 
 
+def _cv_of(mse, sizes) -> float:
+    """The CV RMSE of per-block MSEs (blocks weighted by their sample counts)."""
+    return float(np.sqrt(np.dot(mse, sizes) / np.sum(sizes)))
+
+
+def _close(a, b) -> bool:
+    return abs(a - b) <= 1e-9 * max(abs(a), abs(b), 1e-300)
+
+
 def run_case(case: Case, work: str, stamp: str, hold_base: bool = False) -> dict:
     """Make, write, read and diagnose one run set (``hold_base``: the base held at Table 5.1/5.2,
     only each candidate's own parameters fitted)."""
     from threadpoolctl import threadpool_limits
 
     from vehsim.analysis import vehicle_diagnosis as VD
+    from vehsim.analysis import verdict as VV
     from vehsim.analysis.vehicle_diagnosis import diagnose_vehicle
     from vehsim.measurements.vehicle_tests import read_vehicle_test
 
-    blocks_seen = []                               # (t, per-block log MSE ratios) of every block test
-    log_ratio_t = VD.log_ratio_t
+    blocks_seen = []                               # (z, per-block MSEs a and b, block sizes) of every block test
+    block_gain_z = VD.block_gain_z
 
     def recorded(a, b, blocks):
-        t = log_ratio_t(a, b, blocks)
-        blocks_seen.append((t, block_log_ratios(a, b, blocks)))
-        return t
-    VD.log_ratio_t = recorded                      # the module global the diagnosis looks up
+        z = block_gain_z(a, b, blocks)
+        blocks_seen.append((z, block_mse(a, blocks), block_mse(b, blocks),
+                            [int(k) for k in np.bincount(blocks)]))
+        return z
+    VD.block_gain_z = recorded                     # the module global the diagnosis looks up
     with threadpool_limits(1):
         t0 = time.perf_counter()
         folder = Path(work) / "files" / case.key
@@ -176,12 +191,24 @@ def run_case(case: Case, work: str, stamp: str, hold_base: bool = False) -> dict
         try:
             d = diagnose_vehicle(tests, case.base, engine="numba", transfer=False, starts=1, **held).to_dict()
         finally:
-            VD.log_ratio_t = log_ratio_t
+            VD.block_gain_z = block_gain_z
         t2 = time.perf_counter()
-    for c in d["candidates"]:        # the significance test's blocks: the recorded call with the row's t
-        match = [lr for t, lr in blocks_seen if float(np.clip(t, -1e9, 1e9)) == c["cv_block_t"]]
-        c["block_log_ratios"] = match[0] if match else None
-        c["block_signed_rank_z"] = signed_rank_z(np.array(match[0])) if match else None
+    base_mse = blocks_seen[0][1] if blocks_seen else None
+    for c in d["candidates"]:        # the significance test's blocks: the recorded call with the row's z
+        match = [m for m in blocks_seen if _close(_cv_of(m[1], m[3]), d["base_cv_rmse"])
+                 and _close(_cv_of(m[2], m[3]), c["cv_rmse"])]
+        if match:
+            _, mse_a, mse_b, _ = match[0]
+            base_mse = mse_a
+            x = np.log(np.maximum(mse_a, np.finfo(float).tiny) / np.maximum(mse_b, np.finfo(float).tiny))
+            c["block_mse"], c["block_log_ratios"] = mse_b, [float(v) for v in x]
+            c["block_log_ratio_t"] = float(np.clip(VV.t_stat(x), -1e9, 1e9))
+            c["block_sign_flip_p"] = VV.sign_flip_p(x)
+            c["block_signed_rank_z"] = signed_rank_z(x)
+        else:
+            c["block_mse"] = c["block_log_ratios"] = None
+    separations = [{"effects": e["effects"], "block_z": e["block_t"], "outcome": e["outcome"]}
+                   for e in d.get("separation", [])]
     alpha = FAMILY_ALPHA / N_CANDIDATES[case.base]
     return {
         "key": case.key, "fingerprint": stamp, "hold_base": hold_base, "ensemble": case.ensemble, "effect": case.effect,
@@ -192,11 +219,15 @@ def run_case(case: Case, work: str, stamp: str, hold_base: bool = False) -> dict
         "vehsim": {"class": classify(d), "missing_effect": d["missing_effect"], "ambiguous_with": d["ambiguous_with"],
                    "nothing_missing": d["nothing_missing"], "borderline": bool(d.get("borderline")),
                    "verdict": d["verdict"], "noise_floor": d["noise_floor"], "base_rmse": d["base_rmse"],
-                   "base_cv_rmse": d["base_cv_rmse"],
+                   "base_cv_rmse": d["base_cv_rmse"], "base_block_mse": base_mse,
+                   "block_sizes": blocks_seen[0][3] if blocks_seen else None, "separation": separations,
+                   "borderline_decisions": [{k: b.get(k) for k in ("effect", "name", "statistic", "threshold")}
+                                            for b in d.get("borderline", [])],
                    "candidates": [{k: c.get(k) for k in ("effect", "rmse", "cv_rmse", "f_test_p", "cv_block_t",
                                                          "cv_improvement", "explained_fraction", "significant",
                                                          "explains", "params", "not_significant_because",
-                                                         "block_log_ratios", "block_signed_rank_z")}
+                                                         "block_mse", "block_log_ratios", "block_log_ratio_t",
+                                                         "block_sign_flip_p", "block_signed_rank_z")}
                                   for c in d["candidates"]]},
         "seconds": {"make_read": t1 - t0, "diagnose": t2 - t1},
     }
@@ -239,8 +270,9 @@ def summarize(results) -> dict:
                         [bool(r["vehsim"]["missing_effect"]) and r["vehsim"]["missing_effect"] != eff for r in sel])),
                     "oracle_power": float(np.mean([r["oracle_power"] for r in sel])),
                     "classes": [r["vehsim"]["class"] for r in sel],
-                    # the true effect's block t and (where recorded) the signed-rank z of the same blocks
-                    "block_t": [_true_row(r).get("cv_block_t") for r in sel],
+                    # the true effect's block z (the rule), and the log-ratio t and signed-rank z of its blocks
+                    "block_z": [_true_row(r).get("cv_block_t") for r in sel],
+                    "block_log_ratio_t": [_true_row(r).get("block_log_ratio_t") for r in sel],
                     "block_signed_rank_z": [_true_row(r).get("block_signed_rank_z") for r in sel],
                 })
         s = S.ensemble_summary(rs, [f"control-{b}" for b in ("double", "single")] + list(EFFECT_BASE), COLUMNS)

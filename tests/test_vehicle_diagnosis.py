@@ -301,11 +301,16 @@ def test_small_set_verdict_is_the_same_on_both_engines_and_perturbed_inputs(smal
         assert r["missing_effect"] == "snow_braking" and r["ambiguous_with"] == []
         assert r["convergence"]["fits_converged"]
         # decided with margin, not at a threshold: no decision inside its band, the held-out gain's
-        # block t (per-block log MSE ratio) far beyond t_0.95 (measured 7.8 against 2.02), the CV error
-        # clear of the explain band (1.06 x the floor; borderline from 1.42)
+        # block z (verdict.block_gain_z of the per-block log MSE ratios: log-ratio t 7.8 on 6 blocks,
+        # z 3.26) far beyond the band's top (1.645 x 1.2), the CV error clear of the explain band
+        # (1.06 x the floor; borderline from 1.42)
         assert r["borderline"] == []
         block_t = next(d for d in r["decisions"] if d["effect"] == "snow_braking" and d["name"] == "block_t")
-        assert block_t["outcome"] == "yes" and block_t["statistic"] > 2 * block_t["threshold"]
+        assert block_t["outcome"] == "yes" and block_t["statistic"] > 1.5 * block_t["threshold"]
+        # plausibility is judged with the SEs corrected for the residuals' correlation (never below the fit's)
+        for c in r["candidates"]:
+            assert c["plausibility_stderr"].keys() == c["stderr"].keys()
+            assert all(c["plausibility_stderr"][k] >= (1 - 1e-12) * c["stderr"][k] for k in c["stderr"])
         best = r["candidates"][0]
         assert best["effect"] == "snow_braking" and best["cv_over_floor"] < 1.2
     first = reports[0]

@@ -16,9 +16,11 @@ runs in place of sweeps:
    the transfer to an unseen manoeuvre and does not decide.
 4. A candidate is *significant* when the nested F-test on the full fit gives ``p < alpha / m``
    (not for a replacing candidate), the per-block log ratio of the held-out mean squared errors,
-   ``log(MSE_base / MSE_cand)`` over blocks of ``block_s`` (0.5 s) of a run
-   (:func:`~vehsim.analysis.verdict.log_ratio_t`; scale-free, because a replay error grows along
-   a run), has ``t > t_0.95(B - 1)`` over the B blocks, the CV RMSE falls by ``min_improvement``
+   ``log(MSE_base / MSE_cand)`` over blocks of ``block_s`` (0.5 s) of a run (scale-free, because a
+   replay error grows along a run), passes the block test
+   :func:`~vehsim.analysis.verdict.block_gain_z` (the t-test and the exact sign-flip test of the
+   log ratios, Bonferroni-combined, as a normal score ``z > 1.645``: an effect that shows only in
+   some manoeuvre phases caps the t, not the sign-flip test), the CV RMSE falls by ``min_improvement``
    (2 %) and BIC falls; it *explains* the residual when its CV error is within ``noise_factor``
    (:data:`VEHICLE_NOISE_FACTOR`, 1.5) of the noise floor (about 1: the residuals are in units of
    sensor noise). The loop and the verdict (margins, ties, borderline decisions) are the rig
@@ -42,20 +44,19 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import stats
 
 from ..measurements.replay import replay
 from ..options import check_count
 from .candidates import Condition, add_candidates, applicable_candidates, get_candidates, model_builder
-from .diagnosis import _without_effect, f_test_p, separation_advice, signature_separator
+from .diagnosis import _without_effect, correlated_stderr, f_test_p, separation_advice, signature_separator
 from .fit import check_parameter_values
 from .noise import noise_floor
-from .verdict import EXPLAIN_FACTOR, candidate_loop, judge, log_ratio_t, plausible_bounds
+from .verdict import BLOCK_Z_CRIT, EXPLAIN_FACTOR, block_gain_z, candidate_loop, judge, plausible_bounds
 from .vehicle_fit import (FIT_TOL, REFIT_TOL, VehicleFitProblem, refit_chord, result_from, screen_parameters,
                           solve_vehicle)
 
 __all__ = ["diagnose_vehicle", "VehicleDiagnosis", "time_block_folds", "run_folds", "run_blocks", "vehicle_variety",
-           "separating_run"]
+           "separating_run", "correlated_vehicle_stderr"]
 
 #: CV / noise floor within which a candidate explains the runs: the rig's
 #: (:data:`vehsim.analysis.verdict.EXPLAIN_FACTOR`, 1.5), one stated factor now that the folds lie
@@ -128,6 +129,23 @@ def _signal_ids(problem):
             out.append(np.full(len(test), k))
             k += 1
     return np.concatenate(out)
+
+
+def correlated_vehicle_stderr(fit, jac, series) -> dict:
+    """A vehicle fit's standard errors corrected for correlated residuals, as the rig's
+    (:func:`vehsim.analysis.diagnosis.correlated_stderr`): ``SE_k sqrt(d_k^T R d_k / d_k^T d_k)``
+    with ``d_k`` row ``k`` of the pseudo-inverse of the fit's Jacobian ``jac`` (unit-cube columns in
+    the order of ``fit.params``) and ``R`` the residual's autocorrelation within each of ``series``
+    (one time series per run and compared signal, :func:`_signal_ids`). A replay's residual is
+    correlated along a run (sensor noise is white, but a misfit of the base or of an integrated
+    state is smooth), and a smooth effect's parameter moves with it far more than with white noise
+    of the same power; the white-noise SE would call such a parameter implausible too readily.
+    Without a Jacobian (``jac`` None, or of the wrong shape) the fit's own SEs are kept.
+    """
+    from types import SimpleNamespace
+
+    return correlated_stderr(SimpleNamespace(jacobian_u=jac, params=fit.params, stderr=fit.stderr,
+                                             residual=fit.residual), series)
 
 
 def vehicle_variety(problem: VehicleFitProblem, values) -> dict[str, bool]:
@@ -318,18 +336,18 @@ def diagnose_vehicle(tests, base="double", candidates=None, effects=(), *, base_
     base_cv, base_held = _cross_validate(base_problem, fold, base_names, base_start, res, bar.update)
     base_transfer, base_transfer_runs = _transfer(base_problem, run_fold, base_names, base_start, res)
     blocks = run_blocks(base_problem, block_s)
-    n_blocks = int(blocks.max()) + 1
     series = _signal_ids(base_problem)
 
     present = base_problem.base_models[next(iter(base_problem.base_models))].effect_names
     cands, skipped = applicable_candidates(cands, present, base_name)
     bar.total += len(cands) * (1 + K)
     bar.refresh()
-    t_crit = float(stats.t.ppf(0.95, max(n_blocks - 1, 1)))
+    t_crit = BLOCK_Z_CRIT
     replays = [base_problem.replays]
     condition = Condition(*tests[0].condition)
     problems = [base_problem]
     transfers = {}
+    corrected = {}                     # id(fit) -> SEs corrected for correlated residuals (plausibility)
 
     def fit_candidate(cand):
         problem = VehicleFitProblem(tests, add_candidates(base_builder, [cand]), _without_effect(fixed, cand.replaces),
@@ -348,6 +366,7 @@ def diagnose_vehicle(tests, base="double", candidates=None, effects=(), *, base_
         extra = [cstart | dict(zip(own, lo + f * (hi - lo))) for f in (0.15, 0.5)][:max(starts - 1, 0)]
         cvalues, cres = solve_vehicle(problem, names, cstart, extra_starts=extra, max_nfev=max_nfev)
         fit = result_from(problem, names, cvalues, cres, {}, time.perf_counter(), identifiability=False)
+        corrected[id(fit)] = correlated_vehicle_stderr(fit, None if cres is None else cres.jac, series)
         bar.update()
         return fit, (problem, names, cvalues, cres)
 
@@ -366,7 +385,8 @@ def diagnose_vehicle(tests, base="double", candidates=None, effects=(), *, base_
         cands, fit_candidate, cross_validate_candidate, base_fit=base_fit, base_cv=base_cv, base_held=base_held,
         blocks=blocks, f_test=f_test, alpha=alpha, min_improvement=min_improvement, t_crit=t_crit,
         cv_key="cv_rmse", rmse_key="rmse", fold_rmse=lambda held: _fold_rmse(held, fold),
-        plausible_of=lambda cand: plausible_bounds(cand.effect(condition)), gain_t=log_ratio_t)
+        plausible_of=lambda cand: plausible_bounds(cand.effect(condition)), gain_t=block_gain_z,
+        block_label="block z", stderr_of=lambda fit: corrected.get(id(fit), fit.stderr))
     skipped += more_skipped
     for r in rows:
         r.update(transfers.get(r["effect"], {}))
@@ -383,8 +403,8 @@ def diagnose_vehicle(tests, base="double", candidates=None, effects=(), *, base_
     judgement = judge(rows, base_cv=base_cv, floor=floor, cv_key="cv_rmse", unit=" x sensor noise",
                       data_word="the runs", t_crit=t_crit, min_improvement=min_improvement, structure=None,
                       structure_after=lambda row: None, settle_more="repeat the runs",
-                      separate=signature_separator(cands, condition, blocks, advise, gain_t=log_ratio_t), within_factor=noise_factor,
-                      fits_text="replays the runs")
+                      separate=signature_separator(cands, condition, blocks, advise, gain_t=block_gain_z),
+                      within_factor=noise_factor, fits_text="replays the runs", block_label="block z")
     runs = [{"name": t.name, "kind": t.kind, "samples": len(t), "condition": list(t.condition),
              "transfer_fold": None if run_fold is None else int(run_fold[i]), "compared": t.compared,
              "sensor_noise": t.noise} for i, t in enumerate(tests)]

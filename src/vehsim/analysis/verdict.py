@@ -30,7 +30,8 @@ import numpy as np
 
 __all__ = ["MARGIN", "TIE_RTOL", "EXPLAIN_FACTOR", "BIC_MARGIN", "PLAUSIBLE_Z", "Decision", "decide", "combine",
            "significance", "reasons", "plausibility", "plausible_bounds", "candidate_loop",
-           "rank_with_ties", "judge", "fmt", "paired_gain_t", "log_ratio_t", "t_stat", "Judgement"]
+           "rank_with_ties", "judge", "fmt", "paired_gain_t", "log_ratio_t", "block_log_ratios", "sign_flip_p",
+           "block_gain_z", "BLOCK_Z_CRIT", "BLOCK_Z_FLOOR", "SIGN_FLIP_EXACT_MAX", "t_stat", "Judgement"]
 
 #: Relative half-width of the borderline band around every threshold (a statistic within 20 %).
 MARGIN = 0.2
@@ -53,19 +54,96 @@ def paired_gain_t(held_out_a, held_out_b, blocks) -> float:
     return t_stat(per_block)
 
 
+def block_log_ratios(held_out_a, held_out_b, blocks) -> np.ndarray:
+    """Per-block log ratio ``log(MSE_a / MSE_b)`` of the held-out errors (positive where b predicts better)."""
+    n = np.maximum(np.bincount(blocks), 1)
+    tiny = np.finfo(float).tiny
+    mse_a = np.maximum(np.bincount(blocks, weights=np.asarray(held_out_a) ** 2) / n, tiny)
+    mse_b = np.maximum(np.bincount(blocks, weights=np.asarray(held_out_b) ** 2) / n, tiny)
+    return np.log(mse_a / mse_b)
+
+
 def log_ratio_t(held_out_a, held_out_b, blocks) -> float:
     """t statistic of the per-block log ratio ``log(MSE_a / MSE_b)`` of the held-out errors, blocks as units.
 
     Positive when b predicts the held-out data better. Scale-free: every block counts by its
     *relative* gain, so a replay error that grows along a run (an integrated speed error grows
     with time) does not let the last blocks' scatter swamp a gain seen in every block, as it does
-    in :func:`paired_gain_t`. The vehicle diagnosis uses it (docs/vehicle-diagnosis.md).
+    in :func:`paired_gain_t`. One half of the vehicle diagnosis's block test, :func:`block_gain_z`.
     """
-    n = np.maximum(np.bincount(blocks), 1)
-    tiny = np.finfo(float).tiny
-    mse_a = np.maximum(np.bincount(blocks, weights=np.asarray(held_out_a) ** 2) / n, tiny)
-    mse_b = np.maximum(np.bincount(blocks, weights=np.asarray(held_out_b) ** 2) / n, tiny)
-    return t_stat(np.log(mse_a / mse_b))
+    return t_stat(block_log_ratios(held_out_a, held_out_b, blocks))
+
+
+#: Up to this many blocks the sign-flip p-value is exact (all 2^B sign vectors, counted half against half).
+SIGN_FLIP_EXACT_MAX = 40
+#: One-sided 5 % point of the standard normal: the limit of :func:`block_gain_z`.
+BLOCK_Z_CRIT = 1.6448536269514722
+#: :func:`block_gain_z` is reported no lower than minus this (p = 1: no block gains; a finite figure).
+BLOCK_Z_FLOOR = 5.0
+
+
+def sign_flip_p(d) -> float:
+    """One-sided p-value of the sign-flip (randomisation) test of ``sum(d) > 0``.
+
+    Under the null each block's value is as likely ``+|d_b|`` as ``-|d_b|``, independently, whatever
+    its size: ``p = #{s in {-1, 1}^B : sum(s |d|) >= sum(d)} / 2^B`` (Fisher 1935, section 21;
+    Pesarin 2001). It conditions on the magnitudes, so blocks of very different gains (an effect
+    that shows only while the wheels slide) do not widen its null distribution as they widen a t's;
+    its resolution is ``2^-B`` (``B`` = 6 blocks that all gain: p = 1/64). Exact for
+    ``B <= SIGN_FLIP_EXACT_MAX`` (the 2^(B/2) partial sums of each half sorted and counted against
+    the other's), beyond it the normal limit ``sum(d) / sqrt(sum(d^2))``. Sums within 1e-9 of
+    ``sum |d|`` of the observed one count as ties (in the p), so blocks where the two models agree
+    to rounding carry no evidence.
+    """
+    d = np.asarray(d, float).ravel()
+    if d.size == 0:
+        return 1.0
+    observed = float(d.sum())
+    mag = np.abs(d)
+    tol = 1e-9 * float(mag.sum())
+    if d.size > SIGN_FLIP_EXACT_MAX:
+        from scipy import stats
+        scale = float(np.sqrt(np.sum(d**2)))
+        return float(stats.norm.sf(observed / scale)) if scale > 0 else 1.0
+    half = d.size // 2
+    left, right = _signed_sums(mag[:half]), np.sort(_signed_sums(mag[half:]))
+    # pairs with left + right >= observed - tol
+    count = right.size - np.searchsorted(right, observed - tol - left, side="left")
+    return float(count.sum()) / 2.0**d.size
+
+
+def _signed_sums(mag) -> np.ndarray:
+    """All ``2^n`` sums ``sum(s * mag)``, ``s`` in ``{-1, 1}^n``."""
+    sums = np.zeros(1)
+    for m in mag:
+        sums = np.concatenate([sums + m, sums - m])
+    return sums
+
+
+def block_gain_z(held_out_a, held_out_b, blocks) -> float:
+    """The vehicle diagnosis's block test of the held-out gain of model b over model a, as a normal score.
+
+    Two tests of the per-block log ratios ``x_b = log(MSE_a,b / MSE_b,b)`` (:func:`block_log_ratios`),
+    combined by Bonferroni: ``p = min(1, 2 min(p_t, p_flip))``, ``z = Phi^-1(1 - p)``, against
+    :data:`BLOCK_Z_CRIT` (1.645, a 5 % test) with the margin rule. ``p_t`` is the t-test's
+    (:func:`log_ratio_t`, ``t_(B-1)``): it has power from few blocks of even gains, but its scatter
+    includes the gain's own unevenness, so an effect that shows in a few manoeuvre phases caps it
+    near 2 whatever its size. ``p_flip`` is the exact sign-flip test's (:func:`sign_flip_p`): it
+    holds whatever the blocks' sizes and its power grows with the number of blocks that gain, not
+    with their evenness, but it cannot fall below ``2^-B``. Each covers the other's blind spot; the
+    factor 2 keeps the combined test's level at 5 % (docs/vehicle-diagnosis.md, "The block test").
+    Reported no lower than ``-BLOCK_Z_FLOOR`` (-5: p = 1, the candidate gains in no block); fewer
+    than 2 blocks give 0.
+    """
+    from scipy import stats
+
+    x = block_log_ratios(held_out_a, held_out_b, blocks)
+    if x.size < 2:
+        return 0.0
+    t = t_stat(x)
+    p_t = float(stats.t.sf(t, x.size - 1)) if np.isfinite(t) else (0.0 if t > 0 else 1.0)
+    p = min(1.0, 2.0 * min(p_t, sign_flip_p(x)))
+    return float(np.clip(stats.norm.isf(max(p, 1e-300)), -BLOCK_Z_FLOOR, np.inf))
 
 
 def t_stat(d) -> float:
@@ -123,16 +201,17 @@ def combine(decisions) -> str:
     return "no" if "no" in outcomes else ("borderline" if "borderline" in outcomes else "yes")
 
 
-def significance(p_value, p_limit, t, t_crit, gain, min_improvement, delta_bic) -> list[Decision]:
+def significance(p_value, p_limit, t, t_crit, gain, min_improvement, delta_bic, block_label="block t") -> list[Decision]:
     """The four significance decisions of a candidate (module docstring of ``diagnosis``).
 
-    ``p_value`` is ``None`` for a candidate that is not nested in the base (no F-test).
+    ``p_value`` is ``None`` for a candidate that is not nested in the base (no F-test); ``block_label``
+    names the block statistic in the text (``"block z"`` for the vehicle's :func:`block_gain_z`).
     """
     out = []
     if p_value is not None:
         lp = -np.log10(max(float(p_value), 1e-300))
         out.append(decide("f_test", lp, -np.log10(p_limit), f"F-test p = {p_value:.2g} (limit {p_limit:.2g})"))
-    out.append(decide("block_t", max(float(t), 0.0), t_crit, f"block t = {t:.2f} (limit {t_crit:.2f})"))
+    out.append(decide("block_t", max(float(t), 0.0), t_crit, f"{block_label} = {t:.2f} (limit {t_crit:.2f})"))
     out.append(decide("cv_gain", max(float(gain), 0.0), min_improvement,
                       f"CV error falls by {100 * gain:.1f} % (limit {100 * min_improvement:.0f} %)"))
     bic_outcome = "borderline" if abs(delta_bic) < BIC_MARGIN else ("yes" if delta_bic < 0 else "no")
@@ -212,7 +291,7 @@ def plausibility(effect_name: str, params: dict, stderr: dict, bounds: dict) -> 
 
 def candidate_loop(candidates, fit_candidate, cross_validate, *, base_fit, base_cv, base_held, blocks, f_test,
                    alpha, min_improvement, t_crit, cv_key, rmse_key, fold_rmse, plausible_of,
-                   gain_t=paired_gain_t, held_out_t=None, stderr_of=None):
+                   gain_t=paired_gain_t, held_out_t=None, stderr_of=None, block_label="block t"):
     """Fit, cross-validate and test every candidate against the base.
 
     Parameters
@@ -246,6 +325,8 @@ def candidate_loop(candidates, fit_candidate, cross_validate, *, base_fit, base_
     stderr_of : callable, optional
         ``stderr_of(fit) -> {name: SE}``, the standard errors that judge plausibility (the rig's, corrected
         for correlated noise: :func:`vehsim.analysis.diagnosis.correlated_stderr`); default ``fit.stderr``.
+    block_label : str
+        The block statistic's name in the texts (``"block z"`` for :func:`block_gain_z`).
 
     Returns
     -------
@@ -270,7 +351,7 @@ def candidate_loop(candidates, fit_candidate, cross_validate, *, base_fit, base_
         else:
             t, crit = held_out_t(base_held, held)
         gain = 1.0 - cv / base_cv if base_cv > 0 else 0.0
-        tests = significance(p_value, alpha / m, t, crit, gain, min_improvement, fit.bic - base_fit.bic)
+        tests = significance(p_value, alpha / m, t, crit, gain, min_improvement, fit.bic - base_fit.bic, block_label)
         sig = combine(tests)
         own = lambda d: {k: v for k, v in d.items() if k.startswith(cand.name + ".")}  # noqa: E731
         se = stderr_of(fit) if stderr_of is not None else fit.stderr
@@ -279,7 +360,7 @@ def candidate_loop(candidates, fit_candidate, cross_validate, *, base_fit, base_
             "effect": cand.name, "replaces": cand.replaces, "model": getattr(fit, "model", cand.name),
             "source": cand.source, "description": cand.description,
             rmse_key: float(getattr(fit, rmse_key)), cv_key: float(cv),
-            "params": own(fit.params), "stderr": own(fit.stderr),
+            "params": own(fit.params), "stderr": own(fit.stderr), "plausibility_stderr": own(se),
             "base_params": {k: v for k, v in fit.params.items() if not k.startswith(cand.name + ".")},
             "n_params": fit.n_params, "aic": fit.aic, "bic": fit.bic, "delta_bic": fit.bic - base_fit.bic,
             "f_test_p": p_value, "cv_block_t": float(np.clip(t, -1e9, 1e9)), "cv_block_t_limit": float(crit),
@@ -325,7 +406,7 @@ class Judgement:
 
 def judge(rows, *, base_cv, floor, cv_key, unit, data_word, t_crit, min_improvement, structure, structure_after,
           separate, settle_more, within_factor=EXPLAIN_FACTOR, base_label="the base model",
-          fits_text="matches the data") -> Judgement:
+          fits_text="matches the data", block_label="block t") -> Judgement:
     """Rank the candidate rows (ties explicit) and make the verdict's decisions with their margins.
 
     Parameters
@@ -349,6 +430,8 @@ def judge(rows, *, base_cv, floor, cv_key, unit, data_word, t_crit, min_improvem
         item, the critical value of that block t (otherwise ``t_crit``).
     settle_more : str
         The measurement that settles a borderline statistic ("repeat the sweeps", "repeat the runs").
+    block_label : str
+        The block statistic's name in the texts (``"block z"`` for :func:`block_gain_z`).
     """
     groups = rank_with_ties(rows, cv_key)
     decisions: list[dict] = []
@@ -401,7 +484,7 @@ def judge(rows, *, base_cv, floor, cv_key, unit, data_word, t_crit, min_improvem
             t, sigs, suggestion, *own_crit = separate(top, r)
             crit = float(own_crit[0]) if own_crit else t_crit
             rel = r[cv_key] / top[cv_key] - 1.0
-            parts = [decide("separable_t", max(t, 0.0), crit, f"block t = {t:.2f} (limit {crit:.2f})"),
+            parts = [decide("separable_t", max(t, 0.0), crit, f"{block_label} = {t:.2f} (limit {crit:.2f})"),
                      decide("separable_gain", max(rel, 0.0), min_improvement,
                             f"CV error {100 * rel:.1f} % higher (limit {100 * min_improvement:.0f} %)")]
             if r["effect"] in tied:
@@ -430,7 +513,7 @@ def judge(rows, *, base_cv, floor, cv_key, unit, data_word, t_crit, min_improvem
         what = (f"{top['effect']} in place of {top['replaces']} ({top['model']})" if top["replaces"]
                 else top["effect"])
         test = f"F-test p = {top['f_test_p']:.2g}, " if top["f_test_p"] is not None else "not nested, no F-test; "
-        figures = (f"CV RMSE {fmt(base_cv)}{unit} -> {fmt(top[cv_key])}{unit}, {test}block t = "
+        figures = (f"CV RMSE {fmt(base_cv)}{unit} -> {fmt(top[cv_key])}{unit}, {test}{block_label} = "
                    f"{top['cv_block_t']:.1f}; noise floor {fmt(floor)}{unit}")
         implausible = [d["text"] for d in top["plausible_ranges"] if d["outcome"] == "no"]
         unsure_p = [d["text"] for d in top["plausible_ranges"] if d["outcome"] == "borderline"]
@@ -458,7 +541,7 @@ def judge(rows, *, base_cv, floor, cv_key, unit, data_word, t_crit, min_improvem
         loose = [e for e in separation if e["outcome"] == "borderline"]
         if loose:
             lead += "; borderline look-alike " + ", ".join(
-                f"{e['effects'][1]} (block t = {e['block_t']:.2f})" for e in loose) + ": " + "; ".join(
+                f"{e['effects'][1]} ({block_label} = {e['block_t']:.2f})" for e in loose) + ": " + "; ".join(
                 dict.fromkeys(e["suggestion"] for e in loose))
         if refused:
             lead += "; refused as unphysical: " + ", ".join(
