@@ -114,7 +114,7 @@ def test_heterogeneous_independent_set_is_diagnosed_right(independent_verdicts):
         # the fitted scale is the truth's: vehsim's compaction force and the generator's (both
         # Eq. 5.8-5.17, written twice) agree to ~15 % at 4 kN on D7
         assert best["params"]["snow_braking.scale"] == pytest.approx(STRENGTH, rel=0.25)
-        # with margin: the block t far above its threshold (t_0.95 ~ 1.7), the base far from the
+        # with margin: the block z (verdict.block_gain_z) far above its band (up to 1.645 x 1.2), the base far from the
         # noise, the look-alike rolling resistance far worse (the 10 mm braking run separates the two)
         assert best["cv_block_t"] > 2 * 1.7 and r["base_cv_rmse"] > 3 * best["cv_rmse"]
         rr = next(c for c in r["candidates"] if c["effect"] == "rolling_resistance")
