@@ -4,7 +4,7 @@ right effect on run sets from an independent car, how often it names one that is
 Every case is a set of five runs, each a different manoeuvre (sine steer, step steer, braking on
 10 mm of snow, a locked-wheel stop, a drive-off, the others on 25 mm), made by ``benchmarks/calibration/vehicle.py`` (an independent
 two-track and brush; it does not import vehsim) with one effect at 50, 100 and 200 % of its
-reference size (``vehicle.REFERENCE``) or none (controls). Ensemble A's truth contacts have the
+reference size (``vehicle.REFERENCE``; snow-snow also at 25 %, :data:`EXTRA_STRENGTHS`) or none (controls). Ensemble A's truth contacts have the
 thesis's parabolic pressure (vehsim's base can represent them), ensemble B's a flatter one (it
 cannot). Each set is read with ``read_vehicle_test`` and diagnosed with ``diagnose_vehicle`` at
 its defaults on the numba engine, except ``transfer=False`` (leave-one-run-out is reported, never

@@ -42,6 +42,7 @@ from __future__ import annotations
 import sys
 import time
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -142,8 +143,6 @@ def correlated_vehicle_stderr(fit, jac, series) -> dict:
     of the same power; the white-noise SE would call such a parameter implausible too readily.
     Without a Jacobian (``jac`` None, or of the wrong shape) the fit's own SEs are kept.
     """
-    from types import SimpleNamespace
-
     return correlated_stderr(SimpleNamespace(jacobian_u=jac, params=fit.params, stderr=fit.stderr,
                                              residual=fit.residual), series)
 

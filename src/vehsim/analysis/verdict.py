@@ -27,6 +27,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import stats
 
 __all__ = ["MARGIN", "TIE_RTOL", "EXPLAIN_FACTOR", "BIC_MARGIN", "PLAUSIBLE_Z", "Decision", "decide", "combine",
            "significance", "reasons", "plausibility", "plausible_bounds", "candidate_loop",
@@ -102,7 +103,6 @@ def sign_flip_p(d) -> float:
     mag = np.abs(d)
     tol = 1e-9 * float(mag.sum())
     if d.size > SIGN_FLIP_EXACT_MAX:
-        from scipy import stats
         scale = float(np.sqrt(np.sum(d**2)))
         return float(stats.norm.sf(observed / scale)) if scale > 0 else 1.0
     half = d.size // 2
@@ -135,8 +135,6 @@ def block_gain_z(held_out_a, held_out_b, blocks) -> float:
     Reported no lower than ``-BLOCK_Z_FLOOR`` (-5: p = 1, the candidate gains in no block); fewer
     than 2 blocks give 0.
     """
-    from scipy import stats
-
     x = block_log_ratios(held_out_a, held_out_b, blocks)
     if x.size < 2:
         return 0.0
