@@ -375,7 +375,8 @@ def signature_separator(candidates, condition: Condition, blocks, advise, sweeps
     The block t of the best row's held-out gain over the other's (``_held``), both signatures
     (:func:`signature` at the fitted values, probed at ``condition``) and ``advise(sig_best, sig_other)``,
     the measurement that would separate them. ``gain_t`` is the block statistic
-    (:func:`~vehsim.analysis.verdict.log_ratio_t` for vehicle runs).
+    (:func:`~vehsim.analysis.verdict.block_gain_z` for vehicle runs, a z against
+    :data:`~vehsim.analysis.verdict.BLOCK_Z_CRIT`).
     """
     by_name = {c.name: c for c in candidates}
     cache = {}
