@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from vehicle_inputs import perturbed
 
 from vehsim.measurements.vehicle_tests import read_vehicle_test
 
@@ -21,15 +22,6 @@ def _short(test, seconds):
     n = int(np.sum(test.time <= seconds))
     cols = {k: np.asarray(v)[:n] for k, v in test.data.columns.items()}
     torque = None if test.torque is None else test.torque[:, :n]
-    return dataclasses.replace(test, data=VehicleMeasurements(cols, test.data.source), torque=torque)
-
-
-def _perturbed(test, seed):
-    from vehsim.measurements.vehicle import VehicleMeasurements
-    rng = np.random.default_rng(seed)
-    cols = {k: (np.asarray(v, float) * (1 + 1e-9 * rng.standard_normal(len(v))) if k != "time_s" else v)
-            for k, v in test.data.columns.items()}
-    torque = None if test.torque is None else test.torque * (1 + 1e-9 * rng.standard_normal(test.torque.shape))
     return dataclasses.replace(test, data=VehicleMeasurements(cols, test.data.source), torque=torque)
 
 
@@ -107,7 +99,7 @@ def test_copy_columns_agree_across_engines_and_perturbed_inputs(brake, columns):
     2e-5 across engines, 1e-6 under the perturbation."""
     short = _short(brake, 0.3)
     assert _rel(_columns(short, "numpy")[0], _columns(short, "numba")[0]) < 2e-5
-    assert _rel(_columns(_perturbed(brake, 3), "numba")[0], columns[2][0]) < 1e-6
+    assert _rel(_columns(perturbed(brake, 3), "numba")[0], columns[2][0]) < 1e-6
 
 
 def test_a_copy_is_never_returned_as_a_prediction(brake):

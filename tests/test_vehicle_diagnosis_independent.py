@@ -12,7 +12,6 @@ The run length is the shortest at which the verdict holds with margin (docs/vehi
 """
 
 import ast
-import dataclasses
 import subprocess
 import sys
 from pathlib import Path
@@ -25,6 +24,7 @@ sys.path.insert(0, str(BENCH))
 
 from calibration import physics as P  # noqa: E402
 from calibration import vehicle as V  # noqa: E402
+from vehicle_inputs import perturbed  # noqa: E402
 
 #: Run length [s] of the diagnosed set (see the module docstring).
 DURATION_S = 1.5
@@ -66,15 +66,6 @@ def test_locked_wheel_stop_holds_the_wheels_and_decelerates_at_the_friction_limi
     assert np.median(tr.signals["ax_mps2"][held]) == pytest.approx(-mu * 9.81, rel=0.01)
 
 
-def _perturbed(test, seed):
-    from vehsim.measurements.vehicle import VehicleMeasurements
-    rng = np.random.default_rng(seed)
-    cols = {k: (np.asarray(v, float) * (1 + 1e-9 * rng.standard_normal(len(v))) if k != "time_s" else v)
-            for k, v in test.data.columns.items()}
-    torque = None if test.torque is None else test.torque * (1 + 1e-9 * rng.standard_normal(test.torque.shape))
-    return dataclasses.replace(test, data=VehicleMeasurements(cols, test.data.source), torque=torque)
-
-
 @pytest.fixture(scope="module")
 def independent_verdicts(tmp_path_factory):
     """The heterogeneous independent set (truth double + snow braking x 2), diagnosed with base
@@ -95,7 +86,7 @@ def independent_verdicts(tmp_path_factory):
     tests = [read_vehicle_test(p) for p in paths]
     out = {"info": info, "kinds": [t.kind for t in tests]}
     held = VC.held_base("double")
-    for label, runs in (("as_read", tests), ("perturbed", [_perturbed(t, 40 + i) for i, t in enumerate(tests)])):
+    for label, runs in (("as_read", tests), ("perturbed", [perturbed(t, 40 + i) for i, t in enumerate(tests)])):
         out[label] = diagnose_vehicle(runs, "double", base_params=held, fit_base=False, starts=1, engine="numba",
                                       transfer=False).to_dict()
     return out
