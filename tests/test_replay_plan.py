@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from vehicle_inputs import first_seconds
 
 from vehsim.measurements.vehicle_tests import read_vehicle_test
 from vehsim.tires import make_tire
@@ -16,22 +17,13 @@ from vehsim.tires.base import TireModel, _same_contract
 DATA = Path(__file__).resolve().parents[1] / "src" / "vehsim" / "data" / "measurements"
 
 
-def _short(test, seconds):
-    """The first ``seconds`` of a run (as test_vehicle_diagnosis: the same compiled structure)."""
-    from vehsim.measurements.vehicle import VehicleMeasurements
-    n = int(np.sum(test.time <= seconds))
-    cols = {k: np.asarray(v)[:n] for k, v in test.data.columns.items()}
-    torque = None if test.torque is None else test.torque[:, :n]
-    return dataclasses.replace(test, data=VehicleMeasurements(cols, test.data.source), torque=torque)
-
-
 @pytest.fixture(scope="module")
 def problem():
     pytest.importorskip("numba")
     from vehsim.analysis.candidates import model_builder
     from vehsim.analysis.vehicle_fit import VehicleFitProblem
     brakes = [t for t in (read_vehicle_test(p) for p in sorted(DATA.glob("vt_*.csv"))) if t.kind == "braking"]
-    return VehicleFitProblem([_short(t, 1.6) for t in brakes], model_builder("double"))
+    return VehicleFitProblem([first_seconds(t, 1.6) for t in brakes], model_builder("double"))
 
 
 def _signals(test, result):

@@ -4,12 +4,11 @@ inputs perturbed by (1 + 1e-9 e), and a copy is never taken for a replay of its 
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 
 import numpy as np
 import pytest
-from vehicle_inputs import perturbed
+from vehicle_inputs import first_seconds, perturbed
 
 from vehsim.measurements.vehicle_tests import read_vehicle_test
 
@@ -17,18 +16,10 @@ DATA = Path(__file__).resolve().parents[1] / "src" / "vehsim" / "data" / "measur
 NAME = "rubber_snow.mu_kinetic"
 
 
-def _short(test, seconds):
-    from vehsim.measurements.vehicle import VehicleMeasurements
-    n = int(np.sum(test.time <= seconds))
-    cols = {k: np.asarray(v)[:n] for k, v in test.data.columns.items()}
-    torque = None if test.torque is None else test.torque[:, :n]
-    return dataclasses.replace(test, data=VehicleMeasurements(cols, test.data.source), torque=torque)
-
-
 @pytest.fixture(scope="module")
 def brake():
     """The shipped 10 mm braking run's first 1.2 s (wheels slip under the brake: stiff tire modes)."""
-    return _short(read_vehicle_test(DATA / "vt_brake_10mm.csv"), 1.2)
+    return first_seconds(read_vehicle_test(DATA / "vt_brake_10mm.csv"), 1.2)
 
 
 def _signals(test, result):
@@ -97,7 +88,7 @@ def test_copy_columns_agree_across_engines_and_perturbed_inputs(brake, columns):
     replays' columns do (1.7e-6: the engines' replays differ by rounding, divided by the step);
     the column of inputs times (1 + 1e-9 e) moves by 5e-8 (rounding is not amplified). Asserted:
     2e-5 across engines, 1e-6 under the perturbation."""
-    short = _short(brake, 0.3)
+    short = first_seconds(brake, 0.3)
     assert _rel(_columns(short, "numpy")[0], _columns(short, "numba")[0]) < 2e-5
     assert _rel(_columns(perturbed(brake, 3), "numba")[0], columns[2][0]) < 1e-6
 

@@ -18,3 +18,12 @@ def perturbed(test, seed):
             for k, v in test.data.columns.items()}
     torque = None if test.torque is None else test.torque * (1 + 1e-9 * rng.standard_normal(test.torque.shape))
     return dataclasses.replace(test, data=VehicleMeasurements(cols, test.data.source), torque=torque)
+
+
+def first_seconds(test, seconds):
+    """The first ``seconds`` of a vehicle test (its inputs, measurements and torques cut alike)."""
+    from vehsim.measurements.vehicle import VehicleMeasurements  # lazy: collected before vehsim is needed
+    n = int(np.sum(test.time <= seconds))
+    cols = {k: np.asarray(v)[:n] for k, v in test.data.columns.items()}
+    torque = None if test.torque is None else test.torque[:, :n]
+    return dataclasses.replace(test, data=VehicleMeasurements(cols, test.data.source), torque=torque)
