@@ -432,14 +432,15 @@ def test_a_killed_dask_scheduler_is_one_line_and_records_nothing_bogus(tmp_path,
     from vehsim.cli import main
 
     monkeypatch.setattr(runner_module, "DASK_CONNECT_TIMEOUT_S", 2.0)     # also the reconnection timeout
+    # the subject is the scheduler's death, not how fast a worker starts: on a machine at load 9-10 the
+    # worker process (importing distributed and vehsim) took over the sweep's 60 s to join (twice, issue 19)
+    monkeypatch.setattr(runner_module, "DASK_WORKER_TIMEOUT_S", 300.0)
     address = f"tcp://127.0.0.1:{_free_port()}"
     port = address.rsplit(":", 1)[1]
     scheduler = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
                                   "--port", port, "--no-dashboard"], stdout=subprocess.DEVNULL,
                                  stderr=subprocess.DEVNULL)
-    worker = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1",
-                               "--no-dashboard", "--death-timeout", "5"], stdout=subprocess.DEVNULL,
-                              stderr=subprocess.DEVNULL)
+    worker = None
     spec_path = tmp_path / "slow.toml"
     spec_path.write_text(SLOW_SPEC)
     out = tmp_path / "r.h5"
@@ -447,9 +448,14 @@ def test_a_killed_dask_scheduler_is_one_line_and_records_nothing_bogus(tmp_path,
         import threading
 
         _wait_for_listener("127.0.0.1", int(port), scheduler)   # a loaded machine starts it in > 2 s
+        # the worker only once the scheduler listens: its 5 s death timeout (which ends it after the kill)
+        # would otherwise end it while a loaded machine still starts the scheduler
+        worker = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1",
+                                   "--no-dashboard", "--death-timeout", "5"], stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.DEVNULL)
 
         def kill_when_started():
-            deadline = time.monotonic() + 60
+            deadline = time.monotonic() + 300
             while committed(out) < 1 and time.monotonic() < deadline:
                 time.sleep(0.05)
             scheduler.kill()
@@ -461,9 +467,10 @@ def test_a_killed_dask_scheduler_is_one_line_and_records_nothing_bogus(tmp_path,
         killer.join()
     finally:
         scheduler.kill()
-        worker.kill()
         scheduler.wait()
-        worker.wait()
+        if worker is not None:
+            worker.kill()
+            worker.wait()
     err = capsys.readouterr().err
     assert rc == 2 and err.startswith("vehsim: error: lost the Dask scheduler at") and err.count("\n") == 1, err
     stored = read_results(out)
