@@ -12,13 +12,14 @@
    and on a heterogeneous set (7 runs, every one a different manoeuvre: mild, hard and
    locked-wheel braking, a drive-off, sine steers at 1 and 2 Hz, a step steer; truth base single
    plus the snow-snow brush; base single, default candidates), on the numba engine as read and
-   with perturbed inputs, and with ``--numpy`` also on the numpy engine (~30x slower; hours for
+   with perturbed inputs (with ``--blas-threads 1,2`` each with 1 and with 2 BLAS threads), and with
+   ``--numpy`` also on the numpy engine (~30x slower; hours for
    these sets on a shared machine). The heterogeneous set is made by
    :func:`vehsim.analysis.vehicle_synthetic.make_vehicle_tests`, i.e. with vehsim's own
    two-track and brush (not an independent generator: see the issue-14 report).
 
     /work/venv/bin/python benchmarks/vehicle_verdicts.py [--skip-noise] [--numpy | --engines numba,numpy]
-        [--sets shipped,heterogeneous] [--progress FILE.jsonl]
+        [--sets shipped,heterogeneous] [--progress FILE.jsonl] [--blas-threads 1,2]
 """
 
 from __future__ import annotations
@@ -103,9 +104,22 @@ def summary(report, seconds):
             "replays": report["replays"], "seconds": round(seconds, 1)}
 
 
-def verdicts(name, tests, base, engines, progress=None, label_filter=("as_read", "perturbed")):
-    """Diagnose ``tests`` per engine as read and perturbed; with ``progress`` (a JSON-lines file) each
-    finished diagnosis is appended and skipped on a rerun (the run is resumable)."""
+def blas_limit(threads):
+    """A context limiting every loaded BLAS to ``threads`` threads (None: the process's own count).
+    The fits' own algebra runs under :func:`vehsim.analysis.blas_threads.single_blas_thread` either way;
+    this sets the count for everything else (the numpy engine's solves, the verdict's statistics)."""
+    import contextlib
+    if threads is None:
+        return contextlib.nullcontext()
+    from threadpoolctl import ThreadpoolController
+    return ThreadpoolController().limit(limits=int(threads), user_api="blas")
+
+
+def verdicts(name, tests, base, engines, progress=None, label_filter=("as_read", "perturbed"), blas=(None,)):
+    """Diagnose ``tests`` per engine as read and perturbed, with each BLAS thread count of ``blas``
+    (key ``engine/label`` for the process's own count, ``engine/label/blasN`` for N threads); with
+    ``progress`` (a JSON-lines file) each finished diagnosis is appended and skipped on a rerun (the
+    run is resumable)."""
     done = {}
     if progress is not None and Path(progress).exists():
         for line in Path(progress).read_text().splitlines():
@@ -113,14 +127,15 @@ def verdicts(name, tests, base, engines, progress=None, label_filter=("as_read",
             done[entry["set"], entry["key"]] = entry["summary"]
     out = {}
     for engine in engines:
-        for label in label_filter:
-            key = f"{engine}/{label}"
+        for label, threads in [(lb, th) for lb in label_filter for th in blas]:
+            key = f"{engine}/{label}" + ("" if threads is None else f"/blas{threads}")
             if (name, key) in done:
                 out[key] = done[name, key]
                 continue
             runs = tests if label == "as_read" else [perturbed(t, 101 + i) for i, t in enumerate(tests)]
             start = time.perf_counter()
-            report = diagnose_vehicle(runs, base, starts=1, engine=engine).to_dict()
+            with blas_limit(threads):
+                report = diagnose_vehicle(runs, base, starts=1, engine=engine).to_dict()
             out[key] = summary(report, time.perf_counter() - start)
             print(name, key, json.dumps(out[key]), flush=True)
             if progress is not None:
@@ -140,7 +155,10 @@ def main():
     parser.add_argument("--sets", default="shipped,heterogeneous")
     parser.add_argument("--engines", default=None, help="comma-separated engines (overrides --numpy)")
     parser.add_argument("--progress", default=None, help="JSON-lines file: finished diagnoses, skipped on a rerun")
+    parser.add_argument("--blas-threads", default="", help="comma-separated BLAS thread counts, e.g. 1,2 "
+                        "(default: the process's own)")
     args = parser.parse_args()
+    blas = tuple(int(x) for x in args.blas_threads.split(",") if x) or (None,)
     engines = args.engines.split(",") if args.engines else ["numba"] + (["numpy"] if args.numpy else [])
     result = {"machine": machine()}
     if not args.skip_noise:
@@ -148,13 +166,13 @@ def main():
     sets = args.sets.split(",")
     if "shipped" in sets:
         shipped = [read_vehicle_test(p) for p in sorted(DATA.glob("vt_*.csv"))]
-        result["shipped"] = verdicts("shipped", shipped, "double", engines, args.progress)
+        result["shipped"] = verdicts("shipped", shipped, "double", engines, args.progress, blas=blas)
     if "heterogeneous" in sets:
         with tempfile.TemporaryDirectory() as tmp:
             paths = make_vehicle_tests(tmp, "snow_snow", None, base="single", runs=HETEROGENEOUS_RUNS, seed=14,
                                        prefix="h_")
             tests = [read_vehicle_test(p) for p in paths]
-        result["heterogeneous"] = verdicts("heterogeneous", tests, "single", engines, args.progress)
+        result["heterogeneous"] = verdicts("heterogeneous", tests, "single", engines, args.progress, blas=blas)
     print(json.dumps(result, indent=1))
 
 
