@@ -146,3 +146,35 @@ def test_digging_takes_the_rubber_values_from_the_law_that_replaces_rubber_snow(
     digging = next(e for e in tire.effects if isinstance(e, Digging))
     assert digging.mu == pytest.approx(0.4) and isinstance(brush.params, BrushParams)
     assert digging.limit_slip_x == pytest.approx(3 * 0.4 / brush.params.stiffness_x_per_load)
+
+
+def test_confirmation_separates_look_alikes_as_the_candidates_do(monkeypatch):
+    """Discovery's confirmation tells two finalists apart with the candidates' separation statistic:
+    the held-out gain t over blocks of the best's residual correlation length within sweeps, with
+    its own critical value (``signature_separator(..., sweeps)``), not the t over the plain folds'
+    blocks. Two built-in candidates stand in for the finalists
+    (the search is replaced by one that confirms them), on a file where both are significant; the
+    separation figures must be those of the candidates' own judgement."""
+    import vehsim.analysis.discovery as discovery
+    from types import SimpleNamespace
+
+    from vehsim.analysis.candidates import get_candidates
+    from vehsim.analysis.synthetic import make_synthetic
+
+    data = make_synthetic("double", "snow_braking", tests=("longitudinal",), loads_N=(2000.0, 4000.0, 6000.0),
+                          n_per_sweep=60, seed=4)
+    names = ["snow_braking", "offset"]
+    own = diagnose(data, "double", candidates=names, starts=1, folds=FOLDS)
+    seen = {}
+
+    def search(data, base_builder, base_fit, *, confirm, alpha, **kw):
+        seen["rows"], _, seen["judgement"] = confirm(get_candidates(names, ()), alpha, 1.0)
+        return SimpleNamespace(discovered=[])
+
+    monkeypatch.setattr(discovery, "discover", search)
+    diagnose(data, "double", candidates=[], starts=1, folds=FOLDS, discover=True)
+    assert len(own.separation) == 1 and own.separation[0]["block_t"] != 0.0
+    confirmed = seen["judgement"].separation
+    assert [e["effects"] for e in confirmed] == [e["effects"] for e in own.separation]
+    assert confirmed[0]["block_t"] == pytest.approx(own.separation[0]["block_t"], rel=1e-9)
+    assert confirmed[0]["outcome"] == own.separation[0]["outcome"]

@@ -727,7 +727,8 @@ def diagnose(data: TireMeasurements, base="double", candidates=None, effects=(),
                 law_rows, base_cv=base_cv, floor=floor, cv_key="cv_rmse_N", unit=" N", data_word="the data",
                 t_crit=t_crit_m, min_improvement=min_improvement, structure=structure,
                 structure_after=structure_after, settle_more="repeat the sweeps",
-                separate=signature_separator(laws, condition, blocks, lambda a, b: separating_measurement(a, b, data)),
+                separate=signature_separator(laws, condition, blocks,
+                                                 lambda a, b: separating_measurement(a, b, data), sweeps),
                 within_factor=noise_factor)
             return law_rows, law_fits, law_judgement
 
