@@ -9,7 +9,7 @@ import itertools
 import numpy as np
 import pytest
 
-from vehsim.analysis.verdict import BLOCK_Z_CRIT, MARGIN, block_gain_z, log_ratio_t, sign_flip_p
+from vehsim.analysis.verdict import BLOCK_Z_CRIT, MARGIN, block_gain_z, block_ratio_z, log_ratio_t, sign_flip_p
 
 CLEAR = BLOCK_Z_CRIT * (1 + MARGIN)          # above: a clear pass
 FAIL = BLOCK_Z_CRIT / (1 + MARGIN)           # below: a clear fail
@@ -116,3 +116,89 @@ def test_vehicle_plausibility_standard_errors_carry_the_residuals_correlation():
     # without a Jacobian the fit's own SEs are kept
     assert correlated_vehicle_stderr(SimpleNamespace(params=params, stderr=se, residual=ar1(0.8)), None,
                                      series) == se
+
+
+def _ar1_runs(rng, n_runs, n_blocks, rho, spread=1.5):
+    """Per-block values made here: a Gaussian AR(1) series (lag-1 correlation ``rho``) in each run,
+    every block times its own scale ``exp(spread N(0, 1))``."""
+    out = []
+    for _ in range(n_runs):
+        e = rng.standard_normal(n_blocks)
+        for k in range(1, n_blocks):
+            e[k] = rho * e[k - 1] + np.sqrt(1 - rho**2) * e[k]
+        out.append(np.exp(spread * rng.standard_normal(n_blocks)) * e)
+    return np.concatenate(out), np.repeat(np.arange(n_runs), n_blocks)
+
+
+def test_block_correlation_recovers_an_ar1_law_whatever_the_blocks_scales():
+    """Neighbouring blocks of a run on the same side of the median: ``P = 1/2 + arcsin(rho) / pi`` for
+    a Gaussian AR(1) law, read back from the signs, so blocks whose scales differ by decades count
+    alike. 7 runs of 30 blocks (measured over 30 draws: median 0.73 at rho = 0.8, 0.28 at 0.3, 0 for
+    independent blocks, whose 95th percentile is 0.12); centring at the sample median reads a little
+    low."""
+    from vehsim.analysis.verdict import block_correlation
+    rng = np.random.default_rng(5)
+    for rho, low, high in ((0.8, 0.6, 0.85), (0.3, 0.15, 0.4), (0.0, 0.0, 0.1)):
+        est = [block_correlation(*_ar1_runs(rng, 7, 30, rho)) for _ in range(15)]
+        assert low <= np.median(est) < high, est
+    # only neighbours within a run count: two runs each on one side of the median, alternating inside
+    x = np.array([1.0, 1.2, 1.1, 1.3, -1.0, -1.2, -1.1, -1.3])
+    assert block_correlation(x, np.repeat([0, 1], 4)) == pytest.approx(0.95)
+    assert block_correlation(x, np.arange(8)) == 0.0
+
+
+def test_block_inflation_is_the_variance_of_a_sum_of_ar1_blocks():
+    """``f = 1' Sigma 1 / B`` with ``Sigma_ij = rho^|i - j|`` within a run and 0 across runs."""
+    from scipy.linalg import block_diag, toeplitz
+
+    from vehsim.analysis.verdict import block_inflation
+    for rho in (0.0, 0.3, 0.8):
+        sizes = (3, 6, 1)
+        sigma = block_diag(*[toeplitz(rho ** np.arange(n)) for n in sizes])
+        runs = np.repeat(np.arange(len(sizes)), sizes)
+        assert block_inflation(rho, runs) == pytest.approx(sigma.sum() / runs.size, rel=1e-12)
+    assert block_inflation(0.5, np.arange(5)) == 1.0              # every block its own run
+
+
+def test_correlated_blocks_are_not_counted_as_independent_evidence():
+    """Five runs of six blocks, each run one slow drift (a ramp from 0.3 to 2, four up and one down):
+    as 30 independent blocks the gain is clear (z 2.45), as five drifts it is not (neighbours lie on
+    one side of the median along every run, rho read as 0.88, f = 4.7: z 0.76)."""
+    ramp = np.linspace(0.3, 2.0, 6)
+    x = np.concatenate([s * ramp * (1 + 0.1 * k) for k, s in enumerate((1, 1, 1, 1, -1))])
+    runs = np.repeat(np.arange(5), 6)
+    assert block_ratio_z(x) > 1.2 * CLEAR
+    assert block_ratio_z(x, runs) < FAIL / 1.5
+
+
+def test_independent_blocks_keep_the_independent_rule():
+    """When neighbours are no more often on one side of the median than chance the rule is the
+    independent one exactly; on independent draws (5 runs of 3 blocks, as the calibration's sets,
+    and 4 runs of 6, as the shipped set) the runs never raise the z, and the decision (pass, band,
+    fail) is the same in at least 90 % of draws (measured: 98 % in both; the z is identical in 80 %)."""
+    rng = np.random.default_rng(13)
+    x = np.array([0.4, -0.1, 0.5, -0.2, 0.3, 0.6, 0.2, 0.5, -0.3])       # alternating about the median
+    runs = np.repeat(np.arange(3), 3)
+    assert block_ratio_z(x, runs) == block_ratio_z(x)
+
+    def decision(z):
+        return 1 if z > CLEAR else (-1 if z < FAIL else 0)
+
+    for shape in ((5, 3), (4, 6)):
+        same = 0
+        for _ in range(300):
+            x, runs = _ar1_runs(rng, *shape, 0.0)
+            old, new = block_ratio_z(x), block_ratio_z(x, runs)
+            assert new <= max(old, 0.0) + 1e-12
+            same += decision(old) == decision(new)
+        assert same >= 0.9 * 300
+
+
+def test_the_calibrations_uneven_gain_stays_clear_with_its_runs():
+    """The held-base calibration's A-snow_snow-50-s1 (5 runs of 3 blocks: before the manoeuvre, then
+    two manoeuvre blocks): the block before each manoeuvre gains nothing, so neighbours agree about
+    the median only a little more often than chance (6 of 10 pairs: rho read as 0.31, f = 1.48) and
+    the z, 2.92 as independent blocks, is 2.30: still clear of the band (up to 1.97)."""
+    x = np.array([-0.0005, 0.4497, 0.6128, -0.0012, 0.2326, 0.1367, -0.0001, 0.498, 0.8029, 0.0, 5.831, 5.8831,
+                  0.0, 0.2597, 0.5041])
+    assert block_ratio_z(x, np.repeat(np.arange(5), 3)) > 1.1 * CLEAR

@@ -32,7 +32,8 @@ from scipy import stats
 __all__ = ["MARGIN", "TIE_RTOL", "EXPLAIN_FACTOR", "BIC_MARGIN", "PLAUSIBLE_Z", "Decision", "decide", "combine",
            "significance", "reasons", "plausibility", "plausible_bounds", "candidate_loop",
            "rank_with_ties", "judge", "fmt", "paired_gain_t", "log_ratio_t", "block_log_ratios", "sign_flip_p",
-           "block_gain_z", "BLOCK_Z_CRIT", "BLOCK_Z_FLOOR", "SIGN_FLIP_EXACT_MAX", "t_stat", "Judgement"]
+           "block_gain_z", "block_ratio_z", "block_correlation", "block_inflation", "BLOCK_Z_CRIT", "BLOCK_Z_FLOOR",
+           "SIGN_FLIP_EXACT_MAX", "t_stat", "Judgement"]
 
 #: Relative half-width of the borderline band around every threshold (a statistic within 20 %).
 MARGIN = 0.2
@@ -120,7 +121,44 @@ def _signed_sums(mag) -> np.ndarray:
     return sums
 
 
-def block_gain_z(held_out_a, held_out_b, blocks) -> float:
+def block_correlation(x, runs) -> float:
+    """Lag-1 correlation of block values within runs, from their signs about the median, in ``[0, 0.95]``.
+
+    ``a`` is the share of neighbouring blocks of one run (``runs[b] == runs[b + 1]``) on the same
+    side of the median of ``x`` (a block at the median counts half); for a Gaussian AR(1) series
+    ``P(same side) = 1/2 + arcsin(rho) / pi`` (Sheppard 1899), so ``rho = sin(pi (a - 1/2))``. Signs
+    make it scale-free: blocks whose log ratios differ by decades (an effect that shows only while
+    the wheels slide, a run of tiny gains) count alike, where a product-moment estimate follows the
+    few largest. Clipped at 0 (no correction for a negative correlation, which only lowers the
+    variance of a sum) and 0.95; 0 without neighbours.
+    """
+    x = np.asarray(x, float)
+    runs = np.asarray(runs)
+    same = runs[1:] == runs[:-1]
+    if x.size < 2 or not same.any():
+        return 0.0
+    side = np.sign(x - np.median(x))
+    a = 0.5 * (1.0 + float(np.mean((side[1:] * side[:-1])[same])))
+    return float(np.clip(np.sin(np.pi * (a - 0.5)), 0.0, 0.95))
+
+
+def block_inflation(rho: float, runs) -> float:
+    """Variance of a sum of blocks over its value for independent blocks, AR(1) with ``rho`` within runs.
+
+    ``f = sum_runs (n + 2 sum_{k=1}^{n-1} (n - k) rho^k) / B`` for runs of ``n`` blocks, ``B`` in all
+    (blocks of equal scale); ``B / f`` is the effective number of blocks. 1 at ``rho = 0``.
+    """
+    _, sizes = np.unique(np.asarray(runs), return_counts=True)
+    if rho <= 0.0:
+        return 1.0
+    total = 0.0
+    for n in sizes:
+        k = np.arange(1, n)
+        total += n + 2.0 * float(np.sum((n - k) * rho**k))
+    return total / float(np.sum(sizes))
+
+
+def block_gain_z(held_out_a, held_out_b, blocks, runs=None) -> float:
     """The vehicle diagnosis's block test of the held-out gain of model b over model a, as a normal score.
 
     Two tests of the per-block log ratios ``x_b = log(MSE_a,b / MSE_b,b)`` (:func:`block_log_ratios`),
@@ -132,15 +170,35 @@ def block_gain_z(held_out_a, held_out_b, blocks) -> float:
     holds whatever the blocks' sizes and its power grows with the number of blocks that gain, not
     with their evenness, but it cannot fall below ``2^-B``. Each covers the other's blind spot; the
     factor 2 keeps the combined test's level at 5 % (docs/vehicle-diagnosis.md, "The block test").
-    Reported no lower than ``-BLOCK_Z_FLOOR`` (-5: p = 1, the candidate gains in no block); fewer
-    than 2 blocks give 0.
+
+    Both assume independent blocks. With ``runs`` (the run of every block, blocks of a run in time
+    order) neighbouring blocks of a run may be correlated: ``rho`` is estimated from the blocks
+    (:func:`block_correlation`) and both halves are deflated by the AR(1) variance inflation ``f``
+    (:func:`block_inflation`): ``t / sqrt(f)`` on ``B / f - 1`` degrees of freedom, and the sign-flip
+    test's normal score ``Phi^-1(1 - p_flip) / sqrt(f)``. When the estimate is 0 (neighbours on the
+    same side of the median no more often than chance) ``f = 1`` and the test is the independent
+    one exactly; ``runs=None`` takes every block as independent. Reported no lower than
+    ``-BLOCK_Z_FLOOR`` (-5: p = 1, the candidate gains in no block); fewer than 2 blocks give 0.
     """
-    x = block_log_ratios(held_out_a, held_out_b, blocks)
+    return block_ratio_z(block_log_ratios(held_out_a, held_out_b, blocks), runs)
+
+
+def block_ratio_z(x, runs=None) -> float:
+    """:func:`block_gain_z` of given per-block log ratios ``x`` (``runs``: the run of every block)."""
+    x = np.asarray(x, float).ravel()
     if x.size < 2:
         return 0.0
+    f = 1.0 if runs is None else block_inflation(block_correlation(x, runs), runs)
     t = t_stat(x)
-    p_t = float(stats.t.sf(t, x.size - 1)) if np.isfinite(t) else (0.0 if t > 0 else 1.0)
-    p = min(1.0, 2.0 * min(p_t, sign_flip_p(x)))
+    p_flip = sign_flip_p(x)
+    if f > 1.0:
+        t = t / np.sqrt(f)
+        df = max(x.size / f - 1.0, 1.0)
+        p_flip = float(stats.norm.sf(stats.norm.isf(p_flip) / np.sqrt(f)))
+    else:
+        df = x.size - 1
+    p_t = float(stats.t.sf(t, df)) if np.isfinite(t) else (0.0 if t > 0 else 1.0)
+    p = min(1.0, 2.0 * min(p_t, p_flip))
     return float(np.clip(stats.norm.isf(max(p, 1e-300)), -BLOCK_Z_FLOOR, np.inf))
 
 
