@@ -33,9 +33,9 @@ from common import machine  # benchmarks/common.py (the script's folder is on sy
 from vehsim.analysis.verdict import BLOCK_Z_CRIT, MARGIN, block_correlation, block_ratio_z
 
 CLEAR = BLOCK_Z_CRIT * (1 + MARGIN)
-SHAPES = [(5, 3), (4, 6), (7, 5), (2, 10), (1, 12), (1, 30)]   # (runs, blocks per run)
+SHAPES = [(5, 3), (4, 6), (6, 5), (2, 10), (1, 12), (1, 30)]   # (runs, blocks per run)
 RHOS = [0.0, 0.3, 0.5, 0.8]
-POWER_SHAPES = [(5, 3), (4, 6), (7, 5)]
+POWER_SHAPES = [(5, 3), (4, 6), (6, 5)]
 POWER_RHOS = [0.0, 0.5]
 GAINS = [0.5, 1.0, 2.0]
 
