@@ -145,6 +145,10 @@ def test_block_correlation_recovers_an_ar1_law_whatever_the_blocks_scales():
     x = np.array([1.0, 1.2, 1.1, 1.3, -1.0, -1.2, -1.1, -1.3])
     assert block_correlation(x, np.repeat([0, 1], 4)) == pytest.approx(0.95)
     assert block_correlation(x, np.arange(8)) == 0.0
+    # blocks where the models agree to rounding sit at the median, whatever the rounding's sign
+    x = np.array([0.0, 1e-15, -1e-15, 0.0, 0.3, 0.5, 0.0, -2e-15, 0.4])
+    runs = np.repeat(np.arange(3), 3)
+    assert block_correlation(x, runs) == block_correlation(np.where(np.abs(x) < 1e-12, -x + 1e-16, x), runs)
 
 
 def test_block_inflation_is_the_variance_of_a_sum_of_ar1_blocks():

@@ -129,7 +129,9 @@ def block_correlation(x, runs) -> float:
     ``P(same side) = 1/2 + arcsin(rho) / pi`` (Sheppard 1899), so ``rho = sin(pi (a - 1/2))``. Signs
     make it scale-free: blocks whose log ratios differ by decades (an effect that shows only while
     the wheels slide, a run of tiny gains) count alike, where a product-moment estimate follows the
-    few largest. Clipped at 0 (no correction for a negative correlation, which only lowers the
+    few largest. A block within 1e-9 of ``sum |x|`` of the median is at the median (as the ties of
+    :func:`sign_flip_p`), so blocks where the two models agree to rounding do not take a side by
+    rounding. Clipped at 0 (no correction for a negative correlation, which only lowers the
     variance of a sum) and 0.95; 0 without neighbours.
     """
     x = np.asarray(x, float)
@@ -137,7 +139,8 @@ def block_correlation(x, runs) -> float:
     same = runs[1:] == runs[:-1]
     if x.size < 2 or not same.any():
         return 0.0
-    side = np.sign(x - np.median(x))
+    c = x - np.median(x)
+    side = np.where(np.abs(c) > 1e-9 * float(np.sum(np.abs(x))), np.sign(c), 0.0)
     a = 0.5 * (1.0 + float(np.mean((side[1:] * side[:-1])[same])))
     return float(np.clip(np.sin(np.pi * (a - 0.5)), 0.0, 0.95))
 
