@@ -175,8 +175,8 @@ def run_case(case: Case, work: str, stamp: str, hold_base: bool = False) -> dict
     blocks_seen = []                               # (z, per-block MSEs a and b, block sizes) of every block test
     block_gain_z = VD.block_gain_z
 
-    def recorded(a, b, blocks, **kw):
-        z = block_gain_z(a, b, blocks, **kw)
+    def recorded(a, b, blocks):
+        z = block_gain_z(a, b, blocks)
         blocks_seen.append((z, block_mse(a, blocks), block_mse(b, blocks),
                             [int(k) for k in np.bincount(blocks)]))
         return z

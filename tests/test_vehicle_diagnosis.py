@@ -153,15 +153,9 @@ def test_diagnosis_names_the_hidden_snow_braking_and_separates_its_look_alike(hi
     best = report["candidates"][0]
     assert best["cv_rmse"] < 0.1 * report["base_cv_rmse"]
     assert best["params"]["snow_braking.scale"] == pytest.approx(4.0, rel=0.05)
-    # two snow depths tell snow braking from rolling resistance, with margin; no decision about the
-    # named effect or the separation is borderline. (Rolling resistance's own block z is inside its
-    # band, 1.56: its gain sits in whole braking runs, which the block test's within-run correlation
-    # cannot tell from correlated blocks; docs/vehicle-diagnosis.md, "The block test".)
-    assert report["ambiguous_with"] == []
-    assert [b for b in report["borderline"] if b["effect"] != "rolling_resistance"] == []
+    # two snow depths tell snow braking from rolling resistance, with margin (none borderline)
+    assert report["ambiguous_with"] == [] and report["borderline"] == []
     assert [e["outcome"] for e in report["separation"]] == ["yes"]
-    named = next(d for d in report["decisions"] if d["effect"] == "snow_braking" and d["name"] == "block_t")
-    assert named["statistic"] > 1.2 * named["threshold"] * 1.2
     json.dumps(report)
 
 

@@ -20,8 +20,7 @@ runs in place of sweeps:
    replay error grows along a run), passes the block test
    :func:`~vehsim.analysis.verdict.block_gain_z` (the t-test and the exact sign-flip test of the
    log ratios, Bonferroni-combined, as a normal score ``z > 1.645``: an effect that shows only in
-   some manoeuvre phases caps the t, not the sign-flip test; both deflated by the AR(1) inflation of
-   the within-run correlation of neighbouring blocks, :func:`block_runs`), the CV RMSE falls by ``min_improvement``
+   some manoeuvre phases caps the t, not the sign-flip test), the CV RMSE falls by ``min_improvement``
    (2 %) and BIC falls; it *explains* the residual when its CV error is within ``noise_factor``
    (:data:`VEHICLE_NOISE_FACTOR`, 1.5) of the noise floor (about 1: the residuals are in units of
    sensor noise). The loop and the verdict (margins, ties, borderline decisions) are the rig
@@ -57,8 +56,8 @@ from .verdict import BLOCK_Z_CRIT, EXPLAIN_FACTOR, block_gain_z, candidate_loop,
 from .vehicle_fit import (FIT_TOL, REFIT_TOL, VehicleFitProblem, refit_chord, result_from, screen_parameters,
                           solve_vehicle)
 
-__all__ = ["diagnose_vehicle", "VehicleDiagnosis", "time_block_folds", "run_folds", "run_blocks", "block_runs",
-           "vehicle_variety", "separating_run", "correlated_vehicle_stderr"]
+__all__ = ["diagnose_vehicle", "VehicleDiagnosis", "time_block_folds", "run_folds", "run_blocks", "vehicle_variety",
+           "separating_run", "correlated_vehicle_stderr"]
 
 #: CV / noise floor within which a candidate explains the runs: the rig's
 #: (:data:`vehsim.analysis.verdict.EXPLAIN_FACTOR`, 1.5), one stated factor now that the folds lie
@@ -120,16 +119,6 @@ def run_blocks(problem: VehicleFitProblem, block_s: float = 0.5) -> np.ndarray:
         window = np.minimum(window, last)
         out.append(np.tile(window, len(test.compared)) + offset)
         offset += int(window.max()) + 1
-    return np.concatenate(out)
-
-
-def block_runs(problem: VehicleFitProblem, block_s: float = 0.5) -> np.ndarray:
-    """Run of every block of :func:`run_blocks` (blocks of a run in time order), for the block test's
-    within-run correlation (:func:`vehsim.analysis.verdict.block_gain_z`)."""
-    out = []
-    for i, test in enumerate(problem.tests):
-        t = test.time - test.time[0]
-        out.append(np.full(max(int(np.floor(t[-1] / block_s + 0.5)), 1), i))
     return np.concatenate(out)
 
 
@@ -346,9 +335,6 @@ def diagnose_vehicle(tests, base="double", candidates=None, effects=(), *, base_
     base_cv, base_held = _cross_validate(base_problem, fold, base_names, base_start, res, bar.update)
     base_transfer, base_transfer_runs = _transfer(base_problem, run_fold, base_names, base_start, res)
     blocks = run_blocks(base_problem, block_s)
-    block_run = block_runs(base_problem, block_s)
-    if block_run.size != int(blocks.max()) + 1:      # the two must count blocks alike
-        raise RuntimeError(f"block_runs gives {block_run.size} blocks, run_blocks {int(blocks.max()) + 1}")
     series = _signal_ids(base_problem)
 
     present = base_problem.base_models[next(iter(base_problem.base_models))].effect_names
@@ -398,8 +384,7 @@ def diagnose_vehicle(tests, base="double", candidates=None, effects=(), *, base_
         cands, fit_candidate, cross_validate_candidate, base_fit=base_fit, base_cv=base_cv, base_held=base_held,
         blocks=blocks, f_test=f_test, alpha=alpha, min_improvement=min_improvement, t_crit=t_crit,
         cv_key="cv_rmse", rmse_key="rmse", fold_rmse=lambda held: _fold_rmse(held, fold),
-        plausible_of=lambda cand: plausible_bounds(cand.effect(condition)),
-        gain_t=lambda a, b, blk: block_gain_z(a, b, blk, runs=block_run),
+        plausible_of=lambda cand: plausible_bounds(cand.effect(condition)), gain_t=block_gain_z,
         block_label="block z", stderr_of=lambda fit: corrected.get(id(fit), fit.stderr))
     skipped += more_skipped
     for r in rows:

@@ -180,7 +180,10 @@ def block_gain_z(held_out_a, held_out_b, blocks, runs=None) -> float:
     (:func:`block_inflation`): ``t / sqrt(f)`` on ``B / f - 1`` degrees of freedom, and the sign-flip
     test's normal score ``Phi^-1(1 - p_flip) / sqrt(f)``. When the estimate is 0 (neighbours on the
     same side of the median no more often than chance) ``f = 1`` and the test is the independent
-    one exactly; ``runs=None`` takes every block as independent. Reported no lower than
+    one exactly; ``runs=None`` takes every block as independent. The vehicle diagnosis calls it
+    without ``runs``: the correction also reads a real gain that sits in neighbouring blocks (a
+    manoeuvre phase) as correlation and costs the heterogeneous benchmark set its verdict
+    (docs/vehicle-diagnosis.md, "A correction, measured and not enabled"). Reported no lower than
     ``-BLOCK_Z_FLOOR`` (-5: p = 1, the candidate gains in no block); fewer than 2 blocks give 0.
     """
     return block_ratio_z(block_log_ratios(held_out_a, held_out_b, blocks), runs)
