@@ -80,7 +80,8 @@ def _inputs(kind, duration_s, step_s):
 
 
 def make_vehicle_tests(out_dir, hidden="snow_braking", hidden_params=None, *, base="double", tire_set="nordic",
-                       snow="D7", runs=None, speed_mps=50 / 3.6, step_s=0.01, seed=0, prefix="") -> list[Path]:
+                       snow="D7", runs=None, speed_mps=50 / 3.6, step_s=0.01, seed=0, prefix="", rtol=None,
+                       atol=None) -> list[Path]:
     """Write synthetic vehicle tests; returns their paths.
 
     Parameters
@@ -99,6 +100,10 @@ def make_vehicle_tests(out_dir, hidden="snow_braking", hidden_params=None, *, ba
         :data:`RUN_KINDS`.
     seed : int
         Noise seed.
+    rtol, atol : float, optional
+        Integration tolerances of the truth (default the replay's, rtol 1e-5). The shipped set is
+        written at rtol 1e-8 (``scripts/make_example_data.py``), where the integrator's own error
+        is far below the sensor noise and the same on every engine and integrator.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -115,7 +120,7 @@ def make_vehicle_tests(out_dir, hidden="snow_braking", hidden_params=None, *, ba
                 {f"{hidden}.{k}": v for k, v in (hidden_params or {}).items()})
         t, steer, torque = _inputs(kind, duration, step_s)
         maneuver = ReplayInputs.from_series(t, steer, torque, initial_speed_mps=speed, step_s=step_s)
-        result = simulate(maneuver, tire=truth, contributions=False)
+        result = simulate(maneuver, tire=truth, rtol=rtol, atol=atol, contributions=False)
         if not result.success:
             raise RuntimeError(f"synthetic run {name} failed: {result.message}")
         clean = {"speed_mps": result.signals["speed"], "steer_deg": np.rad2deg(result.wheels["steer"][:, 0]),
