@@ -182,12 +182,16 @@ def build() -> str:
             ours = float(get_snow(name).penetration_resistance((depth_mm - H_mm) * 1e-3)) / KGF_PER_CM2_IN_PA
             rows.append([f"{depth_mm}", f"{depth_mm - H_mm:.1f}", name, f"{row[name]:.4f}", f"{ours:.4f}"])
     parts.append("\n## The appendix's void stresses against the rebuilt curve\n")
-    parts.append("`sigma_h_void` is sigma_c read at a compression of (depth - H). vehsim does not use these "
-                 "numbers; the table checks the rebuilt curve against them.\n")
+    parts.append("`sigma_h_void` is sigma_c read at a compression of (depth - H). These readings are points of "
+                 "the rebuilt curve (below) wherever they keep it monotone. They were once left out as a check; then "
+                 "D7's curve had no point between the 10 and 20 mm block points, where its sigma_c rises fourfold "
+                 "and a tire on 25 mm of D7 works at 2-6 kN, and PCHIP read 1.0843 kgf/cm2 at 11.5 mm, 7 % above "
+                 "the appendix. Snow braking at 4 kN was then 56.7 N, against 63.7 N from the calibration "
+                 "generator's power-law reading of the block points alone (docs/tires.md).\n")
     parts.append(_table(["depth [mm]", "depth - H [mm]", "snow", "appendix [kgf/cm2]", "rebuilt curve [kgf/cm2]"], rows))
-    parts.append("\nFrom 20 mm on, the two agree within the accuracy of reading a graph. At 10 mm (compression "
-                 "1.5 mm) the appendix's values exceed its own sigma_c at 5 mm for D7 and D14, which a monotone "
-                 "curve cannot do.\n")
+    parts.append("\nFrom 20 mm on, the curve passes through them. At 10 mm (compression 1.5 mm) the appendix's "
+                 "values exceed its own sigma_c at 5 mm for every snow, which a monotone curve cannot do: they are "
+                 "excluded.\n")
 
     # -- curve points excluded -------------------------------------------------------------------
     rows = []
@@ -197,7 +201,7 @@ def build() -> str:
                      or "none"])
     parts.append("\n## Rebuilding Fig. 2.2\n")
     parts.append("Points: the origin, `sigma_h_block` at 5/10/20/25/40 mm (the 30 mm row is a verbatim copy of "
-                 "the 20 mm row and is excluded), and the appendix's (h0, sigma_c(h0)) pairs; kept is the largest "
+                 "the 20 mm row and is excluded), the appendix's (h0, sigma_c(h0)) pairs and its `sigma_h_void` at depth - H; kept is the largest "
                  "set increasing in both h and sigma_c that contains every block point. PCHIP interpolation "
                  "(monotone, C1); depths beyond 40 mm are refused rather than extrapolated.\n")
     parts.append(_table(["snow", "points kept", "hand-read pairs not used: repeats at a block depth or breaking monotonicity (h, kgf/cm2)"], rows))

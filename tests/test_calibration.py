@@ -90,13 +90,13 @@ def test_generator_snow_braking_is_the_hand_worked_eq_5_8_to_5_16(monkeypatch):
     assert P.snow_braking_magnitude(3641.95)[0] == pytest.approx(73.81, rel=5e-4)
 
 
-def test_generator_and_vehsim_snow_braking_differ_only_by_their_reading_of_fig_2_2():
+def test_generator_and_vehsim_snow_braking_differ_only_by_their_interpolation_of_fig_2_2():
     """Both implement Eq. (5.8)-(5.16) (docs/tires.md, "Snow braking written twice"): given vehsim's
-    sigma_c(h) the generator's snow braking is vehsim's to 0.05 % at 1-6 kN. With its own curve,
-    through every reading of the appendix, it passes through the appendix's 11.5 mm reading
-    (1.01075 kgf/cm^2), which vehsim's PCHIP misses by +7.3 % (1.0843); that, and nothing in the
-    equations, is why the two differ by 7.0 % at 4 kN (60.65 against 56.70 N)."""
-    from vehsim.snow import get_snow
+    sigma_c(h) the generator's snow braking is vehsim's to 0.05 % at 1-6 kN. Both curves pass through
+    the appendix's D7 readings at 11.5 and 16.5 mm (1.01075 and 2.2375 kgf/cm^2), which vehsim's PCHIP
+    missed by +7.3 % before it took the void readings; between the readings they interpolate differently
+    (log-log against PCHIP), and that alone is why they differ, by 2.3 % at 4 kN (60.65 against 59.27 N)."""
+    from vehsim.snow import KGF_PER_CM2_IN_PA, get_snow
     from vehsim.tires import SnowBraking
     from vehsim.tires.kinematics import wheel_kinematics
     loads = np.array([1000.0, 2000.0, 4000.0, 6000.0])
@@ -108,12 +108,14 @@ def test_generator_and_vehsim_snow_braking_differ_only_by_their_reading_of_fig_2
         same_curve = P.snow_braking_magnitude(loads)
     finally:
         P.plate_sigma = own_curve
-    assert np.abs(same_curve / theirs - 1).max() < 5e-4           # measured 1.9e-4
+    assert np.abs(same_curve / theirs - 1).max() < 5e-4           # measured 2.2e-4 (1.9e-4 on the old curve)
     kgf = 98066.5
     assert P.plate_sigma(0.0115) / kgf == pytest.approx(1.01075, rel=1e-9)
     assert P.plate_sigma(0.0165) / kgf == pytest.approx(2.2375, rel=1e-9)
+    assert d7.penetration_resistance(0.0115) / KGF_PER_CM2_IN_PA == pytest.approx(1.01075, rel=1e-9)
+    assert d7.penetration_resistance(0.0165) / KGF_PER_CM2_IN_PA == pytest.approx(2.2375, rel=1e-9)
     ours = P.snow_braking_magnitude(loads)
-    assert np.abs(ours / theirs - 1).max() < 0.08                # measured 1.4, 1.1, 7.0, 0.0 %
+    assert np.abs(ours / theirs - 1).max() < 0.03                # measured 1.4, 0.9, 2.3, 0.6 %
 
 
 def _perturbed(rows, seed=1):

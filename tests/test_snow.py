@@ -30,6 +30,23 @@ def test_curve_passes_through_every_block_point_except_the_30mm_typo(name):
 
 
 @pytest.mark.parametrize("name", SNOW_TYPES)
+def test_curve_passes_through_the_appendix_void_readings_it_keeps(name):
+    """``sigma_h_void`` is sigma_c at a compression of depth - H (H = 8.5 mm): D7's 11.5 and 16.5 mm
+    readings are the only ones between its 10 and 20 mm block points (docs/tires.md, "Snow braking
+    written twice"). A reading the monotonicity rule drops must be listed as excluded."""
+    snow = get_snow(name)
+    _, _, excluded = penetration_resistance_points(name)
+    for depth_mm, row in thesis.SIGMA_H_VOID_KGF_CM2.items():
+        h = (depth_mm - thesis.GEOMETRY["void_depth_mm"]) * 1e-3
+        expected = row[name] * KGF_PER_CM2_IN_PA
+        if any(abs(x - h) < 1e-12 and abs(y - expected) < 1e-6 * expected for x, y in excluded):
+            continue
+        assert_allclose(float(snow.penetration_resistance(h)), expected, rtol=1e-12)
+    if name == "D7":
+        assert_allclose(float(snow.penetration_resistance(0.0115)) / KGF_PER_CM2_IN_PA, 1.01075, rtol=1e-12)
+
+
+@pytest.mark.parametrize("name", SNOW_TYPES)
 def test_curve_is_monotone_and_starts_at_zero(name):
     snow = get_snow(name)
     h = np.linspace(0, snow.max_tabulated_depth_m, 2001)

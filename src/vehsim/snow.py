@@ -35,18 +35,25 @@ __all__ = [
 G = 9.81
 #: One kgf/cm^2 in Pa, with the thesis's g.
 KGF_PER_CM2_IN_PA = G * 1e4
+#: Tread void height H of the appendix [mm]: ``sigma_h_void`` is read at a compression of depth - H.
+VOID_DEPTH_MM = thesis.GEOMETRY["void_depth_mm"]
 
 
 def penetration_resistance_points(snow: str) -> tuple[np.ndarray, np.ndarray, list[tuple[float, float]]]:
     """Points of the plate-loading curve sigma_c(h) of one snow type, rebuilt from the appendix.
 
-    Two sets of numbers in the appendix MATLAB were read off Fig. 2.2:
+    Three sets of numbers in the appendix MATLAB were read off Fig. 2.2:
 
     * ``sigma_h_block``: sigma_c at a penetration equal to the snow depth, for depths of 5, 10, 20,
       25 and 40 mm. The 30 mm row repeats the 20 mm row verbatim (a typo) and is excluded. These
       points are taken as authoritative.
     * ``h0`` with ``sigma_h_penetration_block``: the authors' penetration depth for each load and
       depth with sigma_c read at it; these add points at small penetration, where hard snow works.
+    * ``sigma_h_void``: sigma_c at a compression of (depth - H), i.e. at 1.5, 11.5, 16.5 and 31.5 mm.
+      They fill the gap between the 10 and 20 mm block points, where D7's curve rises fourfold and
+      where a tire on 25 mm of D7 works at 2-6 kN; without them the interpolant alone decides
+      sigma_c there (PCHIP read D7's 11.5 mm point 7 % high, a power law its 16.5 mm point 7 % low).
+      The 1.5 mm readings exceed sigma_c(5 mm) and fall to the monotonicity rule below.
 
     The hand-read pairs are not all consistent (D14 has sigma_c(3.1 mm) read both as 0.063 and
     0.275 kgf/cm^2). The curve must be monotone (more compression needs more pressure), so the
@@ -74,8 +81,10 @@ def penetration_resistance_points(snow: str) -> tuple[np.ndarray, np.ndarray, li
         if depth_mm != 30  # verbatim copy of the 20 mm row in the source
     ]
     read = sorted(
-        {(h_cm * 1e-2, s * KGF_PER_CM2_IN_PA) for row in thesis.PENETRATION_H0_CM_SIGMA.values()
-         for h_cm, s in [row[snow]] if h_cm > 0}
+        ({(h_cm * 1e-2, s * KGF_PER_CM2_IN_PA) for row in thesis.PENETRATION_H0_CM_SIGMA.values()
+          for h_cm, s in [row[snow]] if h_cm > 0}
+         | {((depth_mm - VOID_DEPTH_MM) * 1e-3, row[snow] * KGF_PER_CM2_IN_PA)
+            for depth_mm, row in thesis.SIGMA_H_VOID_KGF_CM2.items()})
         - set(forced)
     )
     points = sorted([(h, s, True) for h, s in forced] + [(h, s, False) for h, s in read])
