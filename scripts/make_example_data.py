@@ -14,8 +14,8 @@ Every file is synthetic, made from a known truth:
 The truth is written into each file's ``#`` header and into ``README.md`` next to them.
 
 Deterministic: every noise draw is seeded, and the vehicle truths are integrated at
-rtol :data:`TRUTH_RTOL`, where the integration error (measured < 4e-5 sensor-noise units between
-the compiled BDF loop, LSODA and the numpy engine) is far below the noise, so the files do not
+rtol :data:`TRUTH_RTOL`, where the integration error (measured: the compiled BDF loop, LSODA and the
+numpy engine differ by at most 4.2e-5 sensor-noise units) is far below the noise, so the files do not
 depend on the integrator or the engine the way they did at the replay tolerance 1e-5 (0.03-0.04
 noise units between LSODA and BDF). Bit identity across machines is not promised (libm, SIMD and
 compiler differences reach the last digits); ``--check`` compares to :data:`CHECK_TOLERANCE`
@@ -61,7 +61,8 @@ TRUTH_RTOL = 1e-8
 TRUTH_ATOL = 1e-10
 #: ``--check``: largest allowed difference between a fresh write and a shipped file, in noise
 #: units of its column (rig forces: the file's noise RMS; vehicle signals: their sensor noise).
-#: Measured between engines and integrators: < 4e-5 (vehicle), 0 (rig).
+#: Measured between engines and integrators: at most 4.2e-5 (vehicle: numba BDF against numpy
+#: 2.5e-5, against LSODA 4.2e-5), 0 (rig).
 CHECK_TOLERANCE = 1e-3
 
 RIG_FILES = {
@@ -199,6 +200,10 @@ def write_vehicle_test_set(out_dir: Path, names) -> list[str]:
     return rows
 
 
+def _rtol_text() -> str:
+    return f"{TRUTH_RTOL:.0e}".replace("e-0", "e-")
+
+
 def readme(rig_rows, vehicle_rows, test_rows) -> str:
     """The README.md of the shipped folder."""
     truth = VEHICLE_TRUTH
@@ -210,13 +215,13 @@ def readme(rig_rows, vehicle_rows, test_rows) -> str:
              "| file | rows | truth | noise RMS [N] |", "|---|---|---|---|", *rig_rows]
     lines += ["", "Vehicle-level runs (`vehsim compare-measured`), simulated with the two-track model, default",
               f"`VehicleParams`, tire `{truth['tire']}` ({truth['tire_set']}, {truth['snow']}, "
-              f"{truth['depth_m'] * 1e3:.0f} mm), integrated at rtol {TRUTH_RTOL:g}, 100 Hz, white sensor noise (std) "
+              f"{truth['depth_m'] * 1e3:.0f} mm), integrated at rtol {_rtol_text()}, 100 Hz, white sensor noise (std) "
               + ", ".join(f"{k} {v}" for k, v in VEHICLE_NOISE.items()) + ":", "",
               "| file | samples | run |", "|---|---|---|", *vehicle_rows]
     lines += ["", "Vehicle tests (`vehsim diagnose-vehicle`, docs/vehicle-diagnosis.md), made by",
               "`vehsim.analysis.vehicle_synthetic.make_vehicle_tests`: tire `double` (nordic, D7) plus a hidden",
               f"`{VEHICLE_TEST_SET['hidden']}` effect with {VEHICLE_TEST_SET['hidden_params']}, default `VehicleParams`, "
-              f"from 50 km/h, integrated at rtol {TRUTH_RTOL:g}, 100 Hz, white sensor noise (std) "
+              f"from 50 km/h, integrated at rtol {_rtol_text()}, 100 Hz, white sensor noise (std) "
               + ", ".join(f"{k} {v}" for k, v in SENSOR_NOISE.items()) + "; conditions in each file's "
               "`# vehsim:` line, the truth in its `# truth:` line:", "",
               "| file | run | snow depth [m] |", "|---|---|---|", *test_rows]
