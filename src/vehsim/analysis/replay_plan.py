@@ -8,7 +8,10 @@ builds the system, generates and looks up the compiled module and assembles a fu
 :class:`GridReplayPlan` does the setup once per run and tire structure; per parameter set it only
 lays the tire's parameter records into a copy of the packed buffer and calls the compiled ROS2 loop
 (one call across the cores for many sets, ``ros2_grid_batch``), then the compiled derivatives at the
-samples for the body signals.
+samples for the body signals. What a fit reads of a replay (:class:`PlannedReplay`: the states and
+signals of its compared columns, on the measured time base by :meth:`GridReplayPlan.compared`) is
+made without a full result, and each tire and effect is laid out once per fit
+(:class:`TireLayouts`): that Python around the compiled loops cost as much as the loops (issue 19).
 
 Same numbers as ``replay_on_grid``
 ----------------------------------
@@ -27,9 +30,11 @@ side).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 
-__all__ = ["GridReplayPlan", "grid_replay_plan"]
+__all__ = ["GridReplayPlan", "grid_replay_plan", "TireLayouts", "PlannedReplay"]
 
 
 def _distinct_tires(road) -> tuple:
@@ -77,21 +82,54 @@ def _effect_layout(effect):
     return structure, (np.concatenate(values) if values else np.zeros(0))
 
 
-def _layout(road, known=None):
+def _layout(road, effect_layout=_effect_layout):
     """``(structure, values)`` of the road's tires: the wheels' tire pattern and each effect's
-    :func:`_effect_layout`, in buffer order; None if an effect has no kernel record. ``known``:
-    ``{id(effect): (effect, layout)}`` of effects laid out before (the plan's own tire's)."""
+    :func:`_effect_layout` (``effect_layout``: e.g. :meth:`TireLayouts.effect`, which lays out each
+    effect once), in buffer order; None if an effect has no kernel record."""
     tires, pattern = _distinct_tires(road)
     structure, values = [pattern], []
     for tire in tires:
         for effect in tire.effects:
-            entry = None if known is None else known.get(id(effect))
-            found = entry[1] if entry is not None and entry[0] is effect else _effect_layout(effect)
+            found = effect_layout(effect)
             if found is None:
                 return None
             structure.append(found[0])
             values.append(found[1])
     return tuple(structure), (np.concatenate(values) if values else np.zeros(0))
+
+
+class TireLayouts:
+    """Laid-out tires and effects by identity: each object's :func:`_layout` / :func:`_effect_layout`
+    computed once while it is held here (the object kept alive with it, so an id is not reused).
+    One fit's plans share one: its runs replay the same tire objects (a point's tire built once,
+    :meth:`~vehsim.analysis.vehicle_fit.VehicleFitProblem.model`), and a copy's tire differs from
+    its base's in one effect, the only one laid out again. Safe to share between threads (a race
+    lays an object out twice, to the same numbers)."""
+
+    #: Entries kept per kind before the cache starts again (a fit's live tires are far fewer).
+    LIMIT = 4096
+
+    def __init__(self):
+        self._tires, self._effects = {}, {}
+
+    def effect(self, effect):
+        """:func:`_effect_layout` of ``effect``, computed once."""
+        entry = self._effects.get(id(effect))
+        if entry is None or entry[0] is not effect:
+            if len(self._effects) >= self.LIMIT:
+                self._effects.clear()
+            entry = self._effects[id(effect)] = (effect, _effect_layout(effect))
+        return entry[1]
+
+    def tire(self, tire):
+        """:func:`_layout` of the road of ``tire`` alone (``resolve_road(None, tire)``), computed once."""
+        entry = self._tires.get(id(tire))
+        if entry is None or entry[0] is not tire:
+            from ..vehicle.road import resolve_road  # lazy: the vehicle engines load only when a replay runs
+            if len(self._tires) >= self.LIMIT:
+                self._tires.clear()
+            entry = self._tires[id(tire)] = (tire, _layout(resolve_road(None, tire), self.effect))
+        return entry[1]
 
 
 class GridReplayPlan:
@@ -107,33 +145,25 @@ class GridReplayPlan:
         self.substeps = int(substeps)
         self.every = jacobian_every(self.substeps)
         self.structure, self.head = structure, head
-        # the run's own tire's effects, laid out once: a parameter set changes a few, the rest are these
-        self.known = {id(e): (e, _effect_layout(e)) for t in _distinct_tires(system.road)[0] for e in t.effects}
         self.step = float(prepared.step_s)
         self.n_out = len(prepared.steer_rad)
         self.y0 = np.ascontiguousarray(system.initial_state(prepared.initial_speed_mps), np.float64)
+        self.index = {name: k for k, name in enumerate(system.layout.names)}
+        self._measured = None        # the measured time base against the grid (compared)
 
-    def buffer(self, tire, known=None):
+    def buffer(self, tire, layouts: TireLayouts | None = None):
         """The packed parameter buffer of the run with ``tire``, or None if ``tire`` has another
-        structure than the plan's module. ``known``: more laid-out effects (:meth:`layouts`), e.g. of
-        the tire whose copies ``tire`` is one of."""
-        from ..vehicle.road import resolve_road  # lazy: the vehicle engines load only when a replay runs
-        found = _layout(resolve_road(None, tire), self.known if known is None else {**self.known, **known})
-        if found is None or found[0] != self.structure:
+        structure than the plan's module. ``layouts``: the fit's :class:`TireLayouts` (each tire and
+        effect laid out once; default a fresh one)."""
+        found = (TireLayouts() if layouts is None else layouts).tire(tire)
+        if found is None or (found[0] is not self.structure and found[0] != self.structure):
             return None
         return np.concatenate((self.head, found[1]))
-
-    @staticmethod
-    def layouts(tire) -> dict:
-        """``{id(effect): (effect, layout)}`` of ``tire``'s effects, for :meth:`buffer`'s ``known``."""
-        from ..vehicle.road import resolve_road  # lazy: the vehicle engines load only when a replay runs
-        return {id(e): (e, _effect_layout(e)) for t in _distinct_tires(resolve_road(None, tire))[0] for e in t.effects}
 
     def replay(self, buffers) -> list:
         """Replay the run with each parameter buffer (one compiled call across the cores for two or
         more, ``ros2_grid_batch``, else ``ros2_grid``, as ``replay_on_grid`` / ``replay_many_on_grid``);
-        one result per buffer with the states, the body signals (``success``, ``message`` and
-        ``attrs["engine"]`` set; no metrics, no run attributes)."""
+        one :class:`PlannedReplay` per buffer."""
         from .replay_grid import GAMMA, JAC_STEP, ros2_compiled  # lazy: the grid rules live with the grid integrator
 
         loops, n, ns = self.rhs.loops, len(buffers), self.y0.size
@@ -168,20 +198,95 @@ class GridReplayPlan:
         Y, good = ros2_compiled_copies(self.rhs.loops, frozen, P)
         return self._results(Y, good, P, "ros2-grid-copy")
 
+    def compared(self, result):
+        """The simulated compared signals of the plan's run on its
+        measured time base divided by their sensor noise, concatenated in ``test.compared`` order, from
+        a :class:`PlannedReplay` that reached the end of the grid; None for a shorter one (then
+        :func:`~vehsim.measurements.replay.simulated_signals` pads it). Equal to
+        ``simulated_signals(test, result)[c] / test.noise[c]`` bit for bit: the same ``np.interp``
+        arithmetic (:func:`_interpolation`, precomputed once per plan, ``slope * (x - x_j) + y_j``
+        with ``slope = (y_{j+1} - y_j) / (x_{j+1} - x_j)``; exact at a grid time and at the ends),
+        for all signals at once."""
+        from ..measurements.replay import simulated_signal  # lazy: the measurement tables only for a fit
+        if len(result.t) != self.n_out:
+            return None
+        if self._measured is None:
+            test = self.test
+            grid = np.arange(self.n_out) * self.step
+            self._measured = (_interpolation(np.asarray(test.time, np.float64), grid),
+                              np.asarray(test.time) <= grid[-1] + 1e-9,
+                              np.array([float(test.noise[c]) for c in test.compared])[:, None])
+        (exact, inner, j, width, offset), within, noise = self._measured
+        series = np.stack([np.asarray(simulated_signal(result, c), np.float64) for c in self.test.compared])
+        out = series[:, exact]
+        left = series[:, j]
+        out[:, inner] = ((series[:, j + 1] - left) / width * offset + left)[:, inner]
+        if not np.all(within):
+            out[:, ~within] = 0.0
+        if np.isnan(out).any():          # np.interp's own handling of a NaN slope: let it say
+            return None
+        return (out / noise).ravel()
+
     def _results(self, Y, good, P, method):
-        from ..vehicle.batch import _CarSamples  # lazy: the vehicle engines load only when a replay runs
-        from ..vehicle.simulate import _assemble  # lazy: the vehicle engines load only when a replay runs
         from .replay_grid import grid_outcome  # lazy: the grid rules live with the grid integrator
-        samples = self.rhs._jac.samples
-        results = []
-        for k in range(len(P)):
-            g = int(good[k])
-            result = _assemble(self.system, self.prepared, np.arange(g) * self.step, Y[k][:, :g], False,
-                               _CarSamples(samples, P[k]))
-            result.success, result.message = grid_outcome(g, self.n_out, self.step)
-            result.attrs = {"engine": "numba", "method": method}
-            results.append(result)
-        return results
+        return [PlannedReplay(self, np.arange(int(g)) * self.step, Y[k][:, :int(g)], P[k],
+                              *grid_outcome(int(g), self.n_out, self.step), method) for k, g in enumerate(good)]
+
+
+def _interpolation(x, xp):
+    """What ``np.interp(x, xp, fp)`` reads of ``fp``, for any ``fp``: ``(exact, inner, j, width,
+    offset)``: ``fp[exact]`` where ``x`` is below ``xp[0]`` (``fp[0]``), at or above ``xp[-1]``, or
+    on a grid time; elsewhere (``inner``) ``(fp[j + 1] - fp[j]) / width * offset + fp[j]`` with
+    ``width = xp[j + 1] - xp[j]`` and ``offset = x - xp[j]`` (numpy's arithmetic, in its order)."""
+    n = xp.size
+    j = np.searchsorted(xp, x, side="right") - 1
+    exact = np.clip(j, 0, n - 1)
+    inner = (j >= 0) & (j < n - 1)
+    j = np.where(inner, j, 0)
+    inner &= xp[j] != x
+    return exact, inner, j, xp[j + 1] - xp[j], x - xp[j]
+
+
+class PlannedReplay:
+    """One replay (or copy) of a :class:`GridReplayPlan` as a fit reads it, without a full
+    :class:`~vehsim.vehicle.SimulationResult`: ``t``, ``states`` (name -> samples), ``signals``
+    (:class:`~vehsim.vehicle.simulate.LazyBodySignals`: the body signals from the compiled
+    derivatives at the samples when first read), ``success``, ``message`` and ``attrs`` (``engine``,
+    ``method``). The values are :func:`~vehsim.vehicle.simulate.finish_result`'s, bit for bit: the
+    same rows of the loop's states (each copied when first read, as ``finish_result`` copies
+    them), the same derivatives; only what is not read (wheel quantities, metrics, run attributes)
+    is not made."""
+
+    __slots__ = ("t", "states", "signals", "success", "message", "attrs")
+
+    def __init__(self, plan, t, Y, P, success, message, method):
+        from ..vehicle.batch import _CarSamples  # lazy: the vehicle engines load only when a replay runs
+        from ..vehicle.simulate import LazyBodySignals  # lazy: the vehicle engines load only when a replay runs
+        self.t, self.success, self.message = t, success, message
+        self.attrs = {"engine": "numba", "method": method}
+        self.states = _StateRows(plan.index, Y)
+        self.signals = (LazyBodySignals(plan.system, t, Y, self.states, _CarSamples(plan.rhs._jac.samples, P))
+                        if len(t) else {})
+
+
+class _StateRows(Mapping):
+    """``name -> samples`` of a replay's states ``Y`` (n_states, samples): each row copied when first
+    read (as :func:`~vehsim.vehicle.simulate.finish_result`'s states, contiguous)."""
+
+    def __init__(self, index, Y):
+        self._index, self._Y, self._rows = index, Y, {}
+
+    def __getitem__(self, name):
+        row = self._rows.get(name)
+        if row is None:
+            row = self._rows[name] = self._Y[self._index[name]].copy()
+        return row
+
+    def __iter__(self):
+        return iter(self._index)
+
+    def __len__(self):
+        return len(self._index)
 
 
 def grid_replay_plan(test, tire, engine: str = "auto", substeps: int | None = None):

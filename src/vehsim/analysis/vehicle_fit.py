@@ -138,7 +138,10 @@ class VehicleFitProblem:
         self.engines = set()
         self._cache = {}
         self._plans = {}
-        self._kept = {}              # run -> (key, prediction, FrozenSteps, tire, its layouts) of its latest kept replay
+        self._kept = {}              # run -> (key, prediction, FrozenSteps, tire) of its latest kept replay
+        self._tires = {}             # (condition, moved parameters) -> the tire (model(): one object per point)
+        self._copy_tires = {}        # (id(tire), moved) -> (tire, its copy's tire): one per point and column
+        self._layouts = None         # the plans' TireLayouts (each tire and effect laid out once)
         self._copies_ok = {}         # run -> whether its copies describe its replays (_copies_describe)
         self.copies_refused = []     # runs whose columns come from independent replays
         self._fit_names = {}         # condition -> (its base model, the model's fittable parameter names)
@@ -169,7 +172,26 @@ class VehicleFitProblem:
         if known is None or known[0] is not model:
             known = self._fit_names[cond] = (model, {k: v for k, (v, _) in model.fit_parameters().items()})
         own = {k: v for k, v in (values or {}).items() if k in known[1] and float(v) != known[1][k]}
-        return model.with_parameters(own) if own else model
+        if not own:
+            return model
+        key = (cond, tuple(sorted((k, float(v)) for k, v in own.items())))
+        tire = self._tires.get(key)
+        if tire is None or tire[0] is not model:
+            if len(self._tires) >= _TIRES_KEPT:
+                self._tires.clear()
+            tire = self._tires[key] = (model, model.with_parameters(own))
+        return tire[1]
+
+    def _copy_tire(self, tire, moved):
+        """``tire.with_parameters(moved)``, built once per ``tire`` and ``moved`` (the runs of a
+        condition share a point's tire, so its copies' tires too)."""
+        key = (id(tire), tuple(sorted(moved.items())))
+        entry = self._copy_tires.get(key)
+        if entry is None or entry[0] is not tire:
+            if len(self._copy_tires) >= _TIRES_KEPT:
+                self._copy_tires.clear()
+            entry = self._copy_tires[key] = (tire, tire.with_parameters(moved))
+        return entry[1]
 
     def predict_run(self, i: int, values=None) -> np.ndarray:
         """Simulated compared signals of run ``i`` divided by their noise, concatenated."""
@@ -187,37 +209,35 @@ class VehicleFitProblem:
     def _replayed(self, i, values):
         """The grid replay of run ``i`` at ``values`` (keeping its step matrices when copies take the
         Jacobians: no number changes, and the Jacobian of an iteration is taken at the point just
-        replayed): ``(result, frozen, tire, known, seconds)``; stores nothing (thread-safe)."""
+        replayed): ``(result, frozen, tire, seconds)``; stores nothing (thread-safe)."""
         start = time.perf_counter()
         keep = self.sensitivities == "copies" and self._copies_ok.get(i, True)
         tire = self.model(self.tests[i].condition, values)
-        result, frozen, known = self._replay_kept(i, tire, keep)
-        return result, frozen, tire, known, time.perf_counter() - start
+        result, frozen = self._replay_kept(i, tire, keep)
+        return result, frozen, tire, time.perf_counter() - start
 
-    def _keep_replayed(self, i, values, result, frozen, tire, known, seconds):
+    def _keep_replayed(self, i, values, result, frozen, tire, seconds):
         """Store a :meth:`_replayed` replay (cache, kept matrices); its prediction."""
         self.replay_seconds += seconds
         key = self._key(i, values)
         out = self._store(i, key, values, result)
         if frozen is not None:
-            self._kept[i] = (key, out, frozen, tire, known)
+            self._kept[i] = (key, out, frozen, tire)
         return out
 
     def _replay_kept(self, i, tire, keep):
         """The grid replay of run ``i`` with ``tire`` (through its plan where it applies) and, with
-        ``keep``, its :class:`~vehsim.analysis.replay_grid.FrozenSteps` and the plan's layouts of the
-        tire's effects (for its copies' buffers; None off the plan): ``(result, frozen, known)``."""
+        ``keep``, its :class:`~vehsim.analysis.replay_grid.FrozenSteps`: ``(result, frozen)``."""
         test = self.tests[i]
         plan = self._plan_of(i)
         if plan is not None:
-            known = plan.layouts(tire) if keep else None
-            buffer = plan.buffer(tire, known)
+            buffer = plan.buffer(tire, self._layouts)
             if buffer is not None:
                 if keep:
-                    return (*plan.replay_kept(buffer), known)
-                return plan.replay([buffer])[0], None, None
+                    return plan.replay_kept(buffer)
+                return plan.replay([buffer])[0], None
         from .replay_grid import replay_on_grid_kept  # lazy: the grid integrator (and numba) only for replays
-        return (*replay_on_grid_kept(test, tire, engine=self.engine, keep=keep), None)
+        return replay_on_grid_kept(test, tire, engine=self.engine, keep=keep)
 
     @staticmethod
     def _key(i, values):
@@ -239,6 +259,10 @@ class VehicleFitProblem:
         if not result.success:
             what = "sensitivity copy" if result.attrs.get("method") == "ros2-grid-copy" else "replay"
             raise ValueError(f"{what} of {test.name} failed with parameters {values}: {result.message}")
+        from .replay_plan import PlannedReplay  # lazy: the plans load with the grid replays
+        out = self._plans[i].compared(result) if isinstance(result, PlannedReplay) else None
+        if out is not None:
+            return out
         sim = simulated_signals(test, result)
         return np.concatenate([sim[c] / test.noise[c] for c in test.compared])
 
@@ -283,7 +307,7 @@ class VehicleFitProblem:
         plan = self._plan_of(i)
         if plan is None:
             return None
-        buffers = [plan.buffer(tire) for tire in tires]
+        buffers = [plan.buffer(tire, self._layouts) for tire in tires]
         return None if any(b is None for b in buffers) else (plan, buffers)
 
     def _plan_of(self, i):
@@ -293,7 +317,9 @@ class VehicleFitProblem:
             return None
         plan = self._plans.get(i)
         if plan is None:
-            from .replay_plan import grid_replay_plan  # lazy: the grid integrator (and numba) only for replays
+            from .replay_plan import TireLayouts, grid_replay_plan  # lazy: the grid integrator (and numba) only for replays
+            if self._layouts is None:
+                self._layouts = TireLayouts()
             test = self.tests[i]
             plan = grid_replay_plan(test, self.base_models[Condition(*test.condition)], self.engine) or False
             self._plans[i] = plan
@@ -326,21 +352,20 @@ class VehicleFitProblem:
             if kept is None or kept[0] != key:
                 start = time.perf_counter()
                 tire = self.model(test.condition, values)
-                result, frozen, known = self._replay_kept(i, tire, True)
+                result, frozen = self._replay_kept(i, tire, True)
                 self.replay_seconds += time.perf_counter() - start
-                kept = self._kept[i] = (key, self._store(i, key, values, result), frozen, tire, known)
+                kept = self._kept[i] = (key, self._store(i, key, values, result), frozen, tire)
             start = time.perf_counter()
-            # each copy's tire from the base's, only its moved parameters changed (the plan lays out the rest once)
-            _, _, frozen, tire, known = kept
+            # each copy's tire from the base's, only its moved parameters changed (laid out: that effect only)
+            _, _, frozen, tire = kept
             names = self._fit_names[Condition(*test.condition)][1]
-            tires = [tire.with_parameters({k: v for k, v in p.items() if k in names and v != values.get(k)})
+            tires = [self._copy_tire(tire, {k: v for k, v in p.items() if k in names and v != values.get(k)})
                      for p in points]
             results = None
             if frozen.engine == "numba":
                 plan = self._plan_of(i)
                 if plan is not None:
-                    known = plan.layouts(tire) if known is None else known
-                    buffers = [plan.buffer(t, known) for t in tires]
+                    buffers = [plan.buffer(t, self._layouts) for t in tires]
                     if all(b is not None for b in buffers):
                         results = plan.copies(frozen, buffers)
             if results is None:
@@ -382,11 +407,10 @@ class VehicleFitProblem:
         replay is the same as alone, and the results are stored in run order)."""
         todo = [i for i in range(len(self.tests)) if self._key(i, values) not in self._cache]
         if len(todo) > 1 and self.integrator == "grid" and self.engine != "numpy" and _replay_threads() > 1:
-            from concurrent.futures import ThreadPoolExecutor  # lazy: only for a fit that replays
             for i in todo:
                 self._plan_of(i)             # built here, not in the threads
-            with ThreadPoolExecutor(_replay_threads()) as pool:
-                done = list(pool.map(lambda i: self._replayed(i, values), todo))
+                self.model(self.tests[i].condition, values)      # and the point's tire: one for all runs
+            done = list(_replay_pool().map(lambda i: self._replayed(i, values), todo))
             for i, replayed in zip(todo, done):
                 self._keep_replayed(i, values, *replayed)
         return np.concatenate([self.predict_run(i, values) for i in range(len(self.tests))])
@@ -408,6 +432,21 @@ class VehicleFitProblem:
             b = self.predict(values | {k: lo + 0.7 * (hi - lo)})
             (seen if float(np.sum((a - b) ** 2)) > min_chi2 else unseen).append(k)
         return seen, unseen
+
+
+#: Tires kept by :meth:`VehicleFitProblem.model` (and copy tires) before its cache starts again.
+_TIRES_KEPT = 1024
+#: The threads of :meth:`VehicleFitProblem.predict` (one pool for the process: starting threads per
+#: prediction cost more than a short replay).
+_POOL = []
+
+
+def _replay_pool():
+    """The process's thread pool of :func:`_replay_threads` workers, made when first used."""
+    if not _POOL:
+        from concurrent.futures import ThreadPoolExecutor  # lazy: only for a fit that replays
+        _POOL.append(ThreadPoolExecutor(_replay_threads(), thread_name_prefix="vehsim-replay"))
+    return _POOL[0]
 
 
 def _replay_threads() -> int:
