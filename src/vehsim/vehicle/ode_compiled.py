@@ -1043,6 +1043,8 @@ def compiled_loop(name):
             globals()["prange"] = numba.prange
         function = globals()[name]
         if name.endswith("_batch"):
+            from .threads import wait_policy  # lazy: vehsim.vehicle.threads is numba's edge
+            wait_policy()                    # before numba starts its threads (at the first parallel loop)
             # the batch calls its single loop compiled (not inlined again: measured, that doubled its compile)
             single = _BATCH_OF[name]
             scope = dict(function.__globals__, **{single: compiled_loop(single)})

@@ -15,7 +15,7 @@ from __future__ import annotations
 import os
 
 __all__ = ["THREADS_ENV", "loop_threads", "share_of_cores", "limit_loop_threads", "apply_loop_threads",
-           "with_loop_threads"]
+           "with_loop_threads", "wait_policy", "WAIT_POLICY"]
 
 #: The environment variable holding the cap.
 THREADS_ENV = "VEHSIM_LOOP_THREADS"
@@ -51,6 +51,20 @@ def limit_loop_threads(threads: int) -> None:
     """Set :data:`THREADS_ENV` to ``threads`` in this process unless it is set already (a worker's
     own setting wins)."""
     os.environ.setdefault(THREADS_ENV, str(int(threads)))
+
+
+#: How numba's OpenMP threads wait for the next batch loop unless ``OMP_WAIT_POLICY`` is set: asleep.
+#: libgomp's default spins a while after each parallel loop, which a fit's thousands of short
+#: batch calls (its sensitivity copies, a few ms each) paid in CPU time: measured on the
+#: 6-run diagnosis of ``benchmarks/vehicle_fit.py``, 44 s of CPU spinning against 34 s asleep, the same
+#: wall time within the load's noise (docs/performance.md).
+WAIT_POLICY = "PASSIVE"
+
+
+def wait_policy() -> None:
+    """Set ``OMP_WAIT_POLICY`` to :data:`WAIT_POLICY` unless it is set: called before a batch loop is
+    compiled or loaded (libgomp reads it once, when numba starts its threads for the first one)."""
+    os.environ.setdefault("OMP_WAIT_POLICY", WAIT_POLICY)
 
 
 def apply_loop_threads() -> int | None:
