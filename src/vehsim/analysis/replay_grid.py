@@ -266,17 +266,18 @@ def ros2_compiled(loops, y0, P, step, n_out, substeps, store=False):
 _NOT_STORED = {}
 
 
-def ros2_compiled_copies(loops, frozen, P):
+def ros2_compiled_copies(loops, frozen, P, serial: bool = False):
     """The sensitivity copies ``P[c]`` (rows) of the compiled replay that kept ``frozen``, in one
-    call across the cores (``ros2_grid_frozen_batch``; one copy: ``ros2_grid_frozen``): states
-    ``(copies, n, n_out)`` and each copy's good samples."""
+    call across the cores (``ros2_grid_frozen_batch``; one copy, or ``serial``: ``ros2_grid_frozen``
+    per copy in the calling thread, without the GIL; the batch runs the same loop per copy, so the
+    numbers are the same): states ``(copies, n, n_out)`` and each copy's good samples."""
     P = np.ascontiguousarray(P, np.float64)
     m, n = P.shape[0], frozen.y0.size
     Y = np.zeros((m, n, frozen.n_out))
     args = (frozen.step, frozen.n_out, frozen.substeps, jacobian_every(frozen.substeps), GAMMA, frozen.LU,
             frozen.PIV, frozen.FT)
-    if m == 1:
-        good = np.array([loops["ros2_grid_frozen"](frozen.y0, P[0], *args, Y[0])], np.int64)
+    if m == 1 or serial:
+        good = np.array([loops["ros2_grid_frozen"](frozen.y0, P[c], *args, Y[c]) for c in range(m)], np.int64)
     else:
         good = np.zeros(m, np.int64)
         loops["ros2_grid_frozen_batch"](np.ascontiguousarray(np.tile(frozen.y0, (m, 1))), P, *args, Y, good)

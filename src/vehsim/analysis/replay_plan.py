@@ -188,14 +188,16 @@ class GridReplayPlan:
         Y, good, frozen = ros2_compiled(self.rhs.loops, self.y0, P[0], self.step, self.n_out, self.substeps, store=True)
         return self._results(Y[None], [good], P, "ros2-grid")[0], frozen
 
-    def copies(self, frozen, buffers) -> list:
+    def copies(self, frozen, buffers, serial: bool = False) -> list:
         """The sensitivity copies of the run with each buffer, on the matrices ``frozen`` of a base
-        replay (:meth:`replay_kept`; ``ros2_grid_frozen_batch``, one call across the cores): results
-        as :meth:`replay`'s, ``attrs["method"] = "ros2-grid-copy"``: sensitivities, not replays of
-        those buffers (:func:`~vehsim.analysis.replay_grid.replay_copies_on_grid`)."""
+        replay (:meth:`replay_kept`; ``ros2_grid_frozen_batch``, one call across the cores, or with
+        ``serial`` one ``ros2_grid_frozen`` after the other in the calling thread, which releases the
+        GIL: the same numbers): results as :meth:`replay`'s, ``attrs["method"] = "ros2-grid-copy"``:
+        sensitivities, not replays of those buffers
+        (:func:`~vehsim.analysis.replay_grid.replay_copies_on_grid`)."""
         from .replay_grid import ros2_compiled_copies  # lazy: the grid rules live with the grid integrator
         P = np.ascontiguousarray(np.stack(buffers), np.float64)
-        Y, good = ros2_compiled_copies(self.rhs.loops, frozen, P)
+        Y, good = ros2_compiled_copies(self.rhs.loops, frozen, P, serial=serial)
         return self._results(Y, good, P, "ros2-grid-copy")
 
     def compared(self, result):

@@ -209,18 +209,23 @@ class VehicleFitProblem:
     def _replayed(self, i, values):
         """The grid replay of run ``i`` at ``values`` (keeping its step matrices when copies take the
         Jacobians: no number changes, and the Jacobian of an iteration is taken at the point just
-        replayed): ``(result, frozen, tire, seconds)``; stores nothing (thread-safe)."""
+        replayed) and its signals: ``(result, frozen, tire, seconds, signals)``, ``signals`` the
+        :meth:`_signals` or the error they raised; stores nothing (thread-safe)."""
         start = time.perf_counter()
         keep = self.sensitivities == "copies" and self._copies_ok.get(i, True)
         tire = self.model(self.tests[i].condition, values)
         result, frozen = self._replay_kept(i, tire, keep)
-        return result, frozen, tire, time.perf_counter() - start
+        try:
+            out = self._signals(i, values, result)
+        except ValueError as error:
+            out = error
+        return result, frozen, tire, time.perf_counter() - start, out
 
-    def _keep_replayed(self, i, values, result, frozen, tire, seconds):
+    def _keep_replayed(self, i, values, result, frozen, tire, seconds, out=None):
         """Store a :meth:`_replayed` replay (cache, kept matrices); its prediction."""
         self.replay_seconds += seconds
         key = self._key(i, values)
-        out = self._store(i, key, values, result)
+        out = self._store(i, key, values, result, out)
         if frozen is not None:
             self._kept[i] = (key, out, frozen, tire)
         return out
@@ -244,9 +249,14 @@ class VehicleFitProblem:
         """The replay cache's key of run ``i`` with ``values`` (:meth:`predict_run`, :meth:`prefetch`)."""
         return i, tuple(sorted((k, float(v)) for k, v in (values or {}).items()))
 
-    def _store(self, i, key, values, result):
+    def _store(self, i, key, values, result, out=None):
+        """Cache the replay ``result`` of run ``i`` (``out``: its :meth:`_signals`, or the error they
+        raised, if already taken); its prediction."""
         self.replays += 1
-        out = self._signals(i, values, result)
+        if out is None:
+            out = self._signals(i, values, result)
+        elif isinstance(out, ValueError):
+            raise out
         if len(self._cache) > 4096:
             self._cache.clear()
         self._cache[key] = out
@@ -334,52 +344,103 @@ class VehicleFitProblem:
         (:func:`~vehsim.analysis.replay_grid.replay_copies_on_grid`): kept by the latest replay of
         the run when it was at ``values`` (the point a fit just accepted), else replayed here (a real
         replay, cached as any). ``base`` is that replay. The copies are sensitivities: they are
-        returned, never cached, and :meth:`predict_run` at a point of ``points`` replays it.
+        returned, never cached, and :meth:`predict_run` at a point of ``points`` replays it. On the
+        compiled engine the runs are taken in two Python threads (the copies' loop releases the GIL;
+        every number is the same as one after the other, and they are stored in run order).
         """
         base = np.zeros(self.n)
         copies = [np.zeros(self.n) for _ in points]
-        for i in (range(len(self.tests)) if runs is None else runs):
-            test = self.tests[i]
+        runs = list(range(len(self.tests)) if runs is None else runs)
+        own = [i for i in runs if self._copies_ok.get(i) is not False]
+        for i in own:                                     # built here, not in the threads
+            self._plan_of(i)
+            condition = self.tests[i].condition
+            tire = self.model(condition, values)
+            kept = self._kept.get(i)
+            if kept is not None and kept[0] == self._key(i, values):
+                tire = kept[3]
+            names = self._fit_names[Condition(*condition)][1]
+            for p in points:
+                self._copy_tire(tire, self._moved(names, values, p))
+        threaded = len(own) > 1 and self.engine != "numpy" and _replay_threads() > 1
+        done = dict(zip(own, (_replay_pool().map if threaded else map)(
+            lambda i: self._run_copies(i, values, points), own)))
+        for i in runs:
             rows = self.run_of == i
-            if self._copies_ok.get(i) is False:              # refused (_copies_describe): independent replays
+            if i not in done:                               # refused (_copies_describe): independent replays
                 self.prefetch([values, *points], [i])
                 base[rows] = self.predict_run(i, values)
                 for c, v in enumerate(points):
                     copies[c][rows] = self.predict_run(i, v)
                 continue
+            replayed, outs, seconds = done[i]
             key = self._key(i, values)
-            kept = self._kept.get(i)
-            if kept is None or kept[0] != key:
-                start = time.perf_counter()
-                tire = self.model(test.condition, values)
-                result, frozen = self._replay_kept(i, tire, True)
-                self.replay_seconds += time.perf_counter() - start
-                kept = self._kept[i] = (key, self._store(i, key, values, result), frozen, tire)
-            start = time.perf_counter()
-            # each copy's tire from the base's, only its moved parameters changed (laid out: that effect only)
-            _, _, frozen, tire = kept
-            names = self._fit_names[Condition(*test.condition)][1]
-            tires = [self._copy_tire(tire, {k: v for k, v in p.items() if k in names and v != values.get(k)})
-                     for p in points]
-            results = None
-            if frozen.engine == "numba":
-                plan = self._plan_of(i)
-                if plan is not None:
-                    buffers = [plan.buffer(t, self._layouts) for t in tires]
-                    if all(b is not None for b in buffers):
-                        results = plan.copies(frozen, buffers)
-            if results is None:
-                from .replay_grid import replay_copies_on_grid  # lazy: the grid integrator only for replays
-                results = replay_copies_on_grid(test, tires, frozen, engine=self.engine)
-            self.replay_seconds += time.perf_counter() - start
+            if replayed is not None:
+                result, frozen, tire, replay_seconds, out = replayed
+                self.replay_seconds += replay_seconds
+                self._kept[i] = (key, self._store(i, key, values, result, out), frozen, tire)
+            kept = self._kept[i]
+            self.replay_seconds += seconds
             base[rows] = kept[1]
-            for c, (result, v) in enumerate(zip(results, points)):
-                copies[c][rows] = self._signals(i, v, result)
+            for c, out in enumerate(outs):
+                if isinstance(out, ValueError):
+                    raise out
+                copies[c][rows] = out
                 self.copies += 1
             if not self._copies_describe(i, values, points, kept[1], [c[rows] for c in copies]):
                 for c, v in enumerate(points):            # this run's columns from independent replays
                     copies[c][rows] = self.predict_run(i, v)
         return base, copies
+
+    @staticmethod
+    def _moved(names, values, point) -> dict:
+        """The parameters of ``names`` (a condition's) that ``point`` moves from ``values``."""
+        return {k: v for k, v in point.items() if k in names and v != values.get(k)}
+
+    def _run_copies(self, i, values, points):
+        """Run ``i``'s sensitivity copies at ``points`` on the matrices of its replay at ``values``
+        (replayed first when its latest kept replay is elsewhere): ``(replayed, signals, seconds)``,
+        ``replayed`` :meth:`_replayed`'s tuple or None, ``signals`` each copy's :meth:`_signals` (or
+        the error they raised); stores nothing (thread-safe, :meth:`copy_predictions`)."""
+        test = self.tests[i]
+        key = self._key(i, values)
+        kept = self._kept.get(i)
+        replayed = None
+        if kept is None or kept[0] != key:
+            start = time.perf_counter()
+            tire = self.model(test.condition, values)
+            result, frozen = self._replay_kept(i, tire, True)
+            try:
+                out = self._signals(i, values, result)
+            except ValueError as error:
+                out = error
+            replayed = (result, frozen, tire, time.perf_counter() - start, out)
+            if isinstance(out, ValueError):
+                return replayed, [], 0.0
+        else:
+            _, _, frozen, tire = kept
+        start = time.perf_counter()
+        # each copy's tire from the base's, only its moved parameters changed (laid out: that effect only)
+        names = self._fit_names[Condition(*test.condition)][1]
+        tires = [self._copy_tire(tire, self._moved(names, values, p)) for p in points]
+        results = None
+        if frozen.engine == "numba":
+            plan = self._plan_of(i)
+            if plan is not None:
+                buffers = [plan.buffer(t, self._layouts) for t in tires]
+                if all(b is not None for b in buffers):
+                    results = plan.copies(frozen, buffers, serial=True)
+        if results is None:
+            from .replay_grid import replay_copies_on_grid  # lazy: the grid integrator only for replays
+            results = replay_copies_on_grid(test, tires, frozen, engine=self.engine)
+        outs = []
+        for result, v in zip(results, points):
+            try:
+                outs.append(self._signals(i, v, result))
+            except ValueError as error:
+                outs.append(error)
+                break
+        return replayed, outs, time.perf_counter() - start
 
     def _copies_describe(self, i, values, points, base, copies) -> bool:
         """Whether run ``i``'s sensitivity copies describe its replays: checked once per run, on the
@@ -405,15 +466,20 @@ class VehicleFitProblem:
         """Every run's :meth:`predict_run`, concatenated. On the compiled engine the runs not cached
         are replayed in two Python threads (the compiled ``ros2_grid`` releases the GIL; each
         replay is the same as alone, and the results are stored in run order)."""
-        todo = [i for i in range(len(self.tests)) if self._key(i, values) not in self._cache]
+        return np.concatenate(self.predict_runs(range(len(self.tests)), values))
+
+    def predict_runs(self, runs, values=None) -> list:
+        """:meth:`predict_run` of each run of ``runs``; on the compiled engine the runs not cached are
+        replayed in two Python threads (as :meth:`predict`)."""
+        runs = list(runs)
+        todo = [i for i in runs if self._key(i, values) not in self._cache]
         if len(todo) > 1 and self.integrator == "grid" and self.engine != "numpy" and _replay_threads() > 1:
             for i in todo:
                 self._plan_of(i)             # built here, not in the threads
                 self.model(self.tests[i].condition, values)      # and the point's tire: one for all runs
-            done = list(_replay_pool().map(lambda i: self._replayed(i, values), todo))
-            for i, replayed in zip(todo, done):
+            for i, replayed in zip(todo, _replay_pool().map(lambda i: self._replayed(i, values), todo)):
                 self._keep_replayed(i, values, *replayed)
-        return np.concatenate([self.predict_run(i, values) for i in range(len(self.tests))])
+        return [self.predict_run(i, values) for i in runs]
 
     def subset(self, runs) -> "VehicleFitProblem":
         """The same problem on the runs ``runs`` (indices)."""
@@ -690,8 +756,8 @@ def refit_chord(problem: VehicleFitProblem, names, values: dict, sensitivity, ru
 
     def residual(v):
         pred = np.empty(problem.n)
-        for i in used:
-            pred[problem.run_of == i] = problem.predict_run(i, v)
+        for i, out in zip(used, problem.predict_runs(used, v)):
+            pred[problem.run_of == i] = out
         return y - pred[rows]
 
     first = [True]

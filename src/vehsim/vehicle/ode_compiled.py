@@ -1051,9 +1051,10 @@ def compiled_loop(name):
             clone = _PythonFunction(function.__code__, scope, function.__name__, function.__defaults__)
             clone.__qualname__, clone.__module__ = function.__qualname__, function.__module__
             function = clone
-        # ros2_grid releases the GIL: a fit replays its runs at one point in Python threads (vehicle_fit.predict)
+        # ros2_grid and ros2_grid_frozen release the GIL: a fit replays its runs at one point, and takes their
+        # sensitivity copies, in Python threads (vehicle_fit.predict_runs, copy_predictions)
         options = {"cache": True, "error_model": "numpy", "parallel": name.endswith("_batch"),
-                   "nogil": name == "ros2_grid"}
+                   "nogil": name in ("ros2_grid", "ros2_grid_frozen")}
         _JITTED[name] = numba.njit(_signature(name), **options)(function)
     return _JITTED[name]
 
