@@ -57,3 +57,28 @@ def test_local_sweep_workers_get_their_share_of_the_cores(monkeypatch):
     finally:
         pool.shutdown()
     assert seen == [str(max(1, (os.cpu_count() or 1) // 2))] * 2
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="fork is POSIX")
+def test_a_forked_child_gets_its_own_replay_pool():
+    """The fit's persistent replay pool is the process's: a child forked after it was used must not
+    wait on the parent's threads (they do not exist there)."""
+    from vehsim.analysis import vehicle_fit
+
+    assert list(vehicle_fit._replay_pool().map(abs, [-1, -2])) == [1, 2]
+    parent_pool = vehicle_fit._replay_pool()
+    read, write = os.pipe()
+    pid = os.fork()
+    if pid == 0:                                   # the child: answer through the pipe, then leave at once
+        try:
+            ok = vehicle_fit._replay_pool() is not parent_pool and list(
+                vehicle_fit._replay_pool().map(abs, [-3, -4])) == [3, 4]
+            os.write(write, b"1" if ok else b"0")
+        finally:
+            os._exit(0)
+    os.close(write)
+    import select
+    ready, _, _ = select.select([read], [], [], 60.0)
+    answer = os.read(read, 1) if ready else b"timeout"
+    os.waitpid(pid, 0)
+    assert answer == b"1"

@@ -505,10 +505,12 @@ _TIRES_KEPT = 1024
 #: The threads of :meth:`VehicleFitProblem.predict` (one pool for the process: starting threads per
 #: prediction cost more than a short replay).
 _POOL = []
+os.register_at_fork(after_in_child=_POOL.clear)
 
 
 def _replay_pool():
-    """The process's thread pool of :func:`_replay_threads` workers, made when first used."""
+    """The process's thread pool of :func:`_replay_threads` workers, made when first used (a forked
+    child makes its own: the parent's threads do not exist there, and its pool would wait for them)."""
     if not _POOL:
         from concurrent.futures import ThreadPoolExecutor  # lazy: only for a fit that replays
         _POOL.append(ThreadPoolExecutor(_replay_threads(), thread_name_prefix="vehsim-replay"))
