@@ -101,15 +101,20 @@ def _system(test, tire, engine):
     system = TwoTrackSystem(test.vehicle, resolved, prepared)
     compiled, _ = select_engine(engine, system)
     if compiled is None:
-        def f(t, y):
-            return system.evaluate(t, y)
-
-        def jac(t, y, f0):
-            return forward_jacobian(system.evaluate, t, y, f0)
-        name = "numpy"
+        (f, jac), name = _numpy_rhs(system), "numpy"
     else:
         f, jac, name = compiled, compiled, "numba"
     return system, prepared, f, jac, name
+
+
+def _numpy_rhs(system):
+    """``(f, jac)`` of a numpy system: its right-hand side and forward-difference Jacobian."""
+    def f(t, y):
+        return system.evaluate(t, y)
+
+    def jac(t, y, f0):
+        return forward_jacobian(system.evaluate, t, y, f0)
+    return f, jac
 
 
 def jacobian_every(substeps) -> int:
@@ -145,10 +150,11 @@ def brake_law_substeps(test) -> int:
     return max(1, int(np.ceil(step * brake / (v.brake_smoothing_radps * v.wheel_inertia_kgm2))))
 
 
-def _ros2_numpy(f, jac, y, step, n_out, substeps, gamma, store=False):
+def _ros2_numpy(f, jac, y, step, n_out, substeps, gamma, store=False, pair=None):
     """The ROS2 loop in Python (numpy engine): states (n, n_out), the number of good samples and, with
     ``store``, the :class:`FrozenSteps` of the replay (its matrices ``W`` and time derivatives, as
-    the compiled loop's ``store``), else None."""
+    the compiled loop's ``store``), else None. ``pair(t, s, y)``, if given, is ``f(t, y)`` and ``f(s,
+    y)`` in one call (columns of an (n, 2) array, :func:`_numpy_fast_path`), else ``f`` is called twice."""
     n = y.size
     h = step / substeps
     eye = np.eye(n)
@@ -160,8 +166,13 @@ def _ros2_numpy(f, jac, y, step, n_out, substeps, gamma, store=False):
     for k in range(1, n_out):
         for j in range(substeps):
             t = (k - 1) * step + j * h
-            f0 = f(t, y)
-            ft = (f(t + 0.5 * h, y) - f0) / (0.5 * h)
+            if pair is None:
+                f0 = f(t, y)
+                ft = (f(t + 0.5 * h, y) - f0) / (0.5 * h)
+            else:
+                F = pair(t, t + 0.5 * h, y)
+                f0 = F[:, 0]
+                ft = (F[:, 1] - f0) / (0.5 * h)
             if j % every == 0:
                 W = eye - gamma * h * jac(t, y, f0)
                 Ws.append(W)
@@ -176,11 +187,13 @@ def _ros2_numpy(f, jac, y, step, n_out, substeps, gamma, store=False):
     return Y, n_out, frozen
 
 
-def _ros2_numpy_frozen(fs, Y0, frozen, gamma):
+def _ros2_numpy_frozen(fs, Y0, frozen, gamma, stacked=None):
     """:func:`vehsim.vehicle.ode_compiled.ros2_grid_frozen` on the numpy engine, the copies in
     lockstep: ``fs[c]`` the right-hand side of copy ``c``, ``Y0`` its start (n, copies); the two
-    solves of a step take every copy's right-hand side at once. Returns the states (copies, n,
-    n_out) and each copy's good samples."""
+    solves of a step take every copy's right-hand side at once. ``stacked(t, Y)``, if given, is all
+    copies' right-hand sides in one call (:func:`vehsim.vehicle.stacked.stacked_system`: column ``c``
+    equal to ``fs[c]``'s), else each copy's is called in turn. Returns the states (copies, n, n_out)
+    and each copy's good samples."""
     n, m = Y0.shape
     step, n_out, substeps = frozen.step, frozen.n_out, frozen.substeps
     h = step / substeps
@@ -198,12 +211,18 @@ def _ros2_numpy_frozen(fs, Y0, frozen, gamma):
             if j % every == 0:
                 w += 1
             W, ft = frozen.LU[w], frozen.FT[s][:, None]
-            for c, f in enumerate(fs):
-                F0[:, c] = f(t, y[:, c])
+            if stacked is None:
+                for c, f in enumerate(fs):
+                    F0[:, c] = f(t, y[:, c])
+            else:
+                F0 = stacked(t, y)
             k1 = np.linalg.solve(W, F0 + gamma * h * ft)
             yp = y + h * k1
-            for c, f in enumerate(fs):
-                F1[:, c] = f(t + h, yp[:, c])
+            if stacked is None:
+                for c, f in enumerate(fs):
+                    F1[:, c] = f(t + h, yp[:, c])
+            else:
+                F1 = stacked(t + h, yp)
             k2 = np.linalg.solve(W, F1 - 2.0 * k1 - gamma * h * ft)
             y = y + h * (1.5 * k1 + 0.5 * k2)
         bad = ~np.all(np.isfinite(y), axis=0) & (good == n_out)
@@ -393,7 +412,9 @@ def replay_on_grid_kept(test, tire, *, engine: str = "auto", substeps: int | Non
         # the compiled ROS2 loop (vehsim.vehicle.ode_compiled, shared by every model), given this module's rhs
         Y, good, frozen = ros2_compiled(f.loops, y0, f.arrays[0], step, n_out, substeps, store=keep)
     else:
-        Y, good, frozen = _ros2_numpy(f, jac, y0, step, n_out, substeps, GAMMA, store=keep)
+        fast, pair = _numpy_fast_path(system, prepared, y0, step, n_out, substeps)
+        f, jac = _numpy_rhs(fast)
+        Y, good, frozen = _ros2_numpy(f, jac, y0, step, n_out, substeps, GAMMA, store=keep, pair=pair)
     ok, message = grid_outcome(good, n_out, step)
     Y = Y[:, :good]
     t_out = np.arange(good) * step
@@ -434,8 +455,9 @@ def replay_copies_on_grid(test, tires, frozen: FrozenSteps, *, engine: str = "au
             buffers.append(packed[2][0])
         Y, good = ros2_compiled_copies(f0.loops, frozen, np.stack(buffers))
     else:
-        Y, good = _ros2_numpy_frozen([s[2] for s in setups], np.tile(frozen.y0[:, None], (1, len(tires))), frozen,
-                                     GAMMA)
+        Y0 = np.tile(frozen.y0[:, None], (1, len(tires)))
+        stacked, how = _stacked_rhs([s[0] for s in setups], [s[1] for s in setups], Y0, frozen)
+        Y, good = _ros2_numpy_frozen([s[2] for s in setups], Y0, frozen, GAMMA, stacked)
     from ..vehicle.batch import _CarSamples  # lazy: the vehicle engines load only when a replay runs
     results = []
     for k, ((system, prepared, f, _, name), tire) in enumerate(zip(setups, tires)):
@@ -443,10 +465,113 @@ def replay_copies_on_grid(test, tires, frozen: FrozenSteps, *, engine: str = "au
         ok, message = grid_outcome(g, n_out, step)
         attrs = run_attrs(prepared, test.vehicle, tire, None, "ros2-grid-copy", step / frozen.substeps, 0.0)
         attrs["engine"] = name
+        if name == "numpy":
+            attrs["copy_evaluation"] = how
         rhs = _CarSamples(f._jac.samples, buffers[k]) if name == "numba" else None
         results.append(finish_result(system, prepared, np.arange(g) * step, Y[k][:, :g], {}, ok, message, attrs,
                                      contributions=False, rhs=rhs))
     return results
+
+
+def _probes(layout, Y0):
+    """The states a stacked right-hand side is checked at: ``Y0`` (n, m) and ``Y0`` with the wheels
+    braked (each column by another factor) and the car sliding sideways."""
+    probe = Y0.copy()
+    probe[layout.omega_slice] *= 0.8 + 0.05 * np.arange(Y0.shape[1])
+    probe[layout.index("vy")] += 0.3
+    return Y0, probe
+
+
+def _grid_times(step, n_out, substeps, offsets):
+    """Every time the numpy grid loops evaluate the right-hand side at: ``t + o`` for each step's
+    ``t = (k - 1) step + j h`` (the loops' own expression, so the floats are the same) and each
+    offset ``o`` of ``offsets`` (0, ``h / 2``, ``h`` in :func:`_ros2_numpy`; 0 and ``h`` for copies)."""
+    h = step / substeps
+    times = []
+    for k in range(1, n_out):
+        for j in range(substeps):
+            t = (k - 1) * step + j * h
+            times.extend([t] + [t + o for o in offsets])
+    return times
+
+
+def _probe_times(step, n_out, substeps):
+    """A few step times spread over the grid (first and last step of four samples), for the checks."""
+    h = step / substeps
+    ks = sorted({1, max(1, n_out // 3), max(1, 2 * n_out // 3), n_out - 1})
+    return [(k - 1) * step + j * h for k in ks for j in sorted({0, substeps - 1})]
+
+
+def _tabulated(system, prepared, times):
+    """``system`` with its replay inputs tabulated at ``times``
+    (:class:`~vehsim.measurements.replay.TabulatedInputs`), or ``system`` itself when the manoeuvre
+    is not a plain :class:`~vehsim.measurements.replay.ReplayInputs`."""
+    from ..measurements.replay import ReplayInputs, TabulatedInputs  # lazy: the vehicle engines load only when a replay runs
+    if type(prepared) is not ReplayInputs or system.maneuver is not prepared:
+        return system
+    return system.with_maneuver(TabulatedInputs(prepared, times))
+
+
+def _numpy_fast_path(system, prepared, y0, step, n_out, substeps):
+    """``(fast, pair)`` for a numpy grid replay (:func:`_ros2_numpy`): ``fast`` the system with its
+    inputs tabulated at the loop's times (:func:`_tabulated`) and ``pair(t, s, y)`` its right-hand
+    side at ``(t, y)`` and ``(s, y)`` in one call (time an array of two, states ``(n, 2)``: a step's
+    ``f0`` and ``f_t``). The same elementwise operations on the same numbers, so the replay is
+    unchanged; used only if ``fast``'s single, paired and Jacobian evaluations equal ``system``'s
+    own exactly at the probe states (:func:`_probes`) and times (:func:`_probe_times`), else
+    ``(system, None)``: the plain loop."""
+    h = step / substeps
+    fast = _tabulated(system, prepared, _grid_times(step, n_out, substeps, (0.5 * h, h)))
+    evaluate, own = fast.evaluate, system.evaluate
+
+    def pair(t, s, y):
+        return evaluate(np.array([t, s]), np.stack([y, y], axis=1))
+
+    try:
+        with np.errstate(all="ignore"):
+            for y in _probes(system.layout, y0[:, None]):
+                y = y[:, 0]
+                for t in _probe_times(step, n_out, substeps):
+                    F = pair(t, t + 0.5 * h, y)
+                    if not (F.shape == (y.size, 2) and np.array_equal(F[:, 0], own(t, y))
+                            and np.array_equal(F[:, 1], own(t + 0.5 * h, y))
+                            and np.array_equal(evaluate(t + h, y), own(t + h, y))):
+                        return system, None
+                Y = y[:, None] + np.diag(np.maximum(np.abs(y), 1.0) * JAC_STEP)
+                if not np.array_equal(evaluate(t, Y), own(t, Y)):
+                    return system, None
+    except (ValueError, TypeError, IndexError):
+        return system, None
+    return fast, pair
+
+
+#: How the numpy engine evaluated its sensitivity copies (:func:`replay_copies_on_grid`): ``"stacked"``
+#: (one right-hand-side call for all copies of a run) or ``"per-copy"`` (one call per copy: a single
+#: copy, or copies that :func:`vehsim.vehicle.stacked.stacked_system` refused), counted per call.
+COPY_EVALUATIONS = {"stacked": 0, "per-copy": 0}
+
+
+def _stacked_rhs(systems, prepared, Y0, frozen):
+    """``(rhs, how)``: the copies' right-hand sides in one call, with the inputs tabulated at the
+    grid's times (:func:`_tabulated`), and ``"stacked"`` when
+    :func:`~vehsim.vehicle.stacked.stacked_system` stacks them and the result reproduces each copy's
+    own exactly at the probe states (:func:`_probes`: the start, and the start with the wheels
+    braked and sliding sideways) and times (:func:`_probe_times`, and one step later); else ``(None,
+    "per-copy: reason")``. Counted in :data:`COPY_EVALUATIONS`."""
+    from ..vehicle.stacked import stack_matches, stacked_system  # lazy: the vehicle engines load only when a replay runs
+    stacked, reason = (None, "one copy") if len(systems) < 2 else stacked_system(systems)
+    if stacked is not None:
+        step, n_out, substeps = frozen.step, frozen.n_out, frozen.substeps
+        h = step / substeps
+        stacked = _tabulated(stacked, prepared[0], _grid_times(step, n_out, substeps, (h,)))
+        times = [u for t in _probe_times(step, n_out, substeps) for u in (t, t + h)]
+        if not all(stack_matches(stacked, systems, t, Y) for t in times for Y in _probes(stacked.layout, Y0)):
+            stacked, reason = None, "the stacked right-hand side differs from a copy's own"
+    if stacked is None:
+        COPY_EVALUATIONS["per-copy"] += 1
+        return None, f"per-copy: {reason}"
+    COPY_EVALUATIONS["stacked"] += 1
+    return stacked.evaluate, "stacked"
 
 
 def replay_many_on_grid(test, tires, *, engine: str = "auto", substeps: int | None = None) -> list:

@@ -184,10 +184,65 @@ class ReplayInputs(Maneuver):
         return replay_steer_law(t, self.steer_params())
 
     def torques(self, t, state, wheels):
-        p = self.torque_params()
-        drive, brake = zip(*(replay_torque_law(t, i, state, p) for i in range(4)))
-        shape = (4,) + (1,) * (np.ndim(wheels.vx) - 1) if np.ndim(t) == 0 else (4, -1)
-        return np.reshape(np.array(drive, float), shape), np.reshape(np.array(brake, float), shape)
+        """The four wheels' ``(drive, brake)``: one call of :func:`replay_torque_law` with the wheel
+        index an array (the same elementwise operations as a call per wheel, so the same numbers)."""
+        if np.ndim(t) == 0:
+            drive, brake = replay_torque_law(t, _WHEEL_CHANNELS, state, self.torque_params())
+            shape = (4,) + (1,) * (np.ndim(wheels.vx) - 1)
+            return np.reshape(drive, shape), np.reshape(brake, shape)
+        return replay_torque_law(np.reshape(t, -1), _WHEEL_CHANNELS[:, None], state, self.torque_params())
+
+
+#: The torque record's channels of FL, FR, RL, RR (:meth:`ReplayInputs.torques`).
+_WHEEL_CHANNELS = np.arange(4.0)
+
+
+class TabulatedInputs:
+    """A prepared :class:`ReplayInputs` whose steer and torques are computed once, at the times a
+    fixed-grid replay will ask for (numpy engine, :mod:`vehsim.analysis.replay_grid`).
+
+    The inputs of a replay depend on time only, and a grid replay asks for them at times it knows
+    in advance: :func:`replay_steer_law` and :func:`replay_torque_law` run once on the array of
+    those ``times`` (elementwise, the numbers a call at each time gives), and :meth:`steer` and
+    :meth:`torques` look a time up (a Python float, or an array of them); any other time, or any
+    other attribute, is the manoeuvre's own. A right-hand side with these inputs is the
+    manoeuvre's; the grid replay checks that at a few times before using it.
+    """
+
+    def __init__(self, maneuver: "ReplayInputs", times):
+        times = np.asarray(times, float).ravel()
+        self.maneuver = maneuver
+        self._index = {t: i for i, t in enumerate(times.tolist())}
+        self._steer = np.asarray(replay_steer_law(times, maneuver.steer_params()), float)
+        self._drive, self._brake = replay_torque_law(times, _WHEEL_CHANNELS[:, None], None, maneuver.torque_params())
+
+    def __getattr__(self, name):
+        maneuver = self.__dict__.get("maneuver")
+        if maneuver is None:
+            raise AttributeError(name)
+        return getattr(maneuver, name)
+
+    def _where(self, t):
+        """The table's index of ``t`` (a list of them for an array), or None if a time is not in it."""
+        if isinstance(t, float):
+            return self._index.get(t)
+        if isinstance(t, np.ndarray) and t.ndim == 1:
+            found = [self._index.get(x) for x in t.tolist()]
+            return None if None in found else found
+        return None
+
+    def steer(self, t, state):
+        i = self._where(t)
+        return self.maneuver.steer(t, state) if i is None else self._steer[i]
+
+    def torques(self, t, state, wheels):
+        i = self._where(t)
+        if i is None:
+            return self.maneuver.torques(t, state, wheels)
+        if isinstance(i, list):
+            return self._drive[:, i], self._brake[:, i]
+        shape = (4,) + (1,) * (np.ndim(wheels.vx) - 1)
+        return np.reshape(self._drive[:, i], shape), np.reshape(self._brake[:, i], shape)
 
 
 
