@@ -78,9 +78,14 @@ JAC_STEP = 1e-5
 def forward_jacobian(fun, t, y, f0):
     """``d fun / d y`` by forward differences in one vectorised call (the numpy engine's), as the
     compiled loop (:func:`vehsim.vehicle.ode_compiled.ros2_grid`)."""
+    Y, h = _jacobian_states(y)
+    return (fun(t, Y) - f0[:, None]) / h
+
+
+def _jacobian_states(y):
+    """The forward differences' states ``y + h_j e_j`` (columns) and steps ``h`` (the representable ones)."""
     h = (y + JAC_STEP * np.maximum(np.abs(y), 1.0)) - y
-    F = fun(t, y[:, None] + np.diag(h))
-    return (F - f0[:, None]) / h
+    return y[:, None] + np.diag(h), h
 
 
 def central_jacobian(fun, t, y):
@@ -150,11 +155,13 @@ def brake_law_substeps(test) -> int:
     return max(1, int(np.ceil(step * brake / (v.brake_smoothing_radps * v.wheel_inertia_kgm2))))
 
 
-def _ros2_numpy(f, jac, y, step, n_out, substeps, gamma, store=False, pair=None):
+def _ros2_numpy(f, jac, y, step, n_out, substeps, gamma, store=False, batched=None):
     """The ROS2 loop in Python (numpy engine): states (n, n_out), the number of good samples and, with
     ``store``, the :class:`FrozenSteps` of the replay (its matrices ``W`` and time derivatives, as
-    the compiled loop's ``store``), else None. ``pair(t, s, y)``, if given, is ``f(t, y)`` and ``f(s,
-    y)`` in one call (columns of an (n, 2) array, :func:`_numpy_fast_path`), else ``f`` is called twice."""
+    the compiled loop's ``store``), else None. ``batched(times, Y)``, if given, is ``f`` at each
+    column of ``Y`` and its time in one call (:func:`_numpy_fast_path`): a step's ``f(t, y)`` and
+    ``f(t + h/2, y)``, with the Jacobian's ``n`` states where it is updated, are one call; else ``f``
+    and ``jac`` are called one by one."""
     n = y.size
     h = step / substeps
     eye = np.eye(n)
@@ -166,15 +173,23 @@ def _ros2_numpy(f, jac, y, step, n_out, substeps, gamma, store=False, pair=None)
     for k in range(1, n_out):
         for j in range(substeps):
             t = (k - 1) * step + j * h
-            if pair is None:
+            update = j % every == 0
+            if batched is None:
                 f0 = f(t, y)
                 ft = (f(t + 0.5 * h, y) - f0) / (0.5 * h)
+                if update:
+                    W = eye - gamma * h * jac(t, y, f0)
+            elif update:
+                states, hj = _jacobian_states(y)
+                F = batched([t] * (n + 1) + [t + 0.5 * h], np.concatenate([states, y[:, None], y[:, None]], axis=1))
+                f0 = F[:, n]
+                ft = (F[:, n + 1] - f0) / (0.5 * h)
+                W = eye - gamma * h * ((F[:, :n] - f0[:, None]) / hj)
             else:
-                F = pair(t, t + 0.5 * h, y)
+                F = batched([t, t + 0.5 * h], np.stack([y, y], axis=1))
                 f0 = F[:, 0]
                 ft = (F[:, 1] - f0) / (0.5 * h)
-            if j % every == 0:
-                W = eye - gamma * h * jac(t, y, f0)
+            if update:
                 Ws.append(W)
             FT.append(ft)
             k1 = np.linalg.solve(W, f0 + gamma * h * ft)
@@ -412,9 +427,9 @@ def replay_on_grid_kept(test, tire, *, engine: str = "auto", substeps: int | Non
         # the compiled ROS2 loop (vehsim.vehicle.ode_compiled, shared by every model), given this module's rhs
         Y, good, frozen = ros2_compiled(f.loops, y0, f.arrays[0], step, n_out, substeps, store=keep)
     else:
-        fast, pair = _numpy_fast_path(system, prepared, y0, step, n_out, substeps)
+        fast, batched = _numpy_fast_path(system, prepared, y0, step, n_out, substeps)
         f, jac = _numpy_rhs(fast)
-        Y, good, frozen = _ros2_numpy(f, jac, y0, step, n_out, substeps, GAMMA, store=keep, pair=pair)
+        Y, good, frozen = _ros2_numpy(f, jac, y0, step, n_out, substeps, GAMMA, store=keep, batched=batched)
     ok, message = grid_outcome(good, n_out, step)
     Y = Y[:, :good]
     t_out = np.arange(good) * step
@@ -496,10 +511,10 @@ def _grid_times(step, n_out, substeps, offsets):
 
 
 def _probe_times(step, n_out, substeps):
-    """A few step times spread over the grid (first and last step of four samples), for the checks."""
+    """Two step times of the grid for the checks: the first step, and the last step of the sample at
+    two thirds of the run (a few evaluations each: the checks cost ~2 % of a short replay)."""
     h = step / substeps
-    ks = sorted({1, max(1, n_out // 3), max(1, 2 * n_out // 3), n_out - 1})
-    return [(k - 1) * step + j * h for k in ks for j in sorted({0, substeps - 1})]
+    return [0.0, (max(1, 2 * n_out // 3) - 1) * step + (substeps - 1) * h]
 
 
 def _tabulated(system, prepared, times):
@@ -513,36 +528,38 @@ def _tabulated(system, prepared, times):
 
 
 def _numpy_fast_path(system, prepared, y0, step, n_out, substeps):
-    """``(fast, pair)`` for a numpy grid replay (:func:`_ros2_numpy`): ``fast`` the system with its
-    inputs tabulated at the loop's times (:func:`_tabulated`) and ``pair(t, s, y)`` its right-hand
-    side at ``(t, y)`` and ``(s, y)`` in one call (time an array of two, states ``(n, 2)``: a step's
-    ``f0`` and ``f_t``). The same elementwise operations on the same numbers, so the replay is
-    unchanged; used only if ``fast``'s single, paired and Jacobian evaluations equal ``system``'s
-    own exactly at the probe states (:func:`_probes`) and times (:func:`_probe_times`), else
-    ``(system, None)``: the plain loop."""
+    """``(fast, batched)`` for a numpy grid replay (:func:`_ros2_numpy`): ``fast`` the system with its
+    inputs tabulated at the loop's times (:func:`_tabulated`) and ``batched(times, Y)`` its
+    right-hand side at every column of ``Y`` (n, k) and its time in one call (time an array), for a
+    step's ``f0`` and ``f_t`` (and the Jacobian's states where it is updated). The same elementwise
+    operations on the same numbers, so the replay is unchanged; used only if ``fast``'s batched and
+    single evaluations equal ``system``'s own exactly at the probe states (:func:`_probes`) and
+    times (:func:`_probe_times`), else ``(system, None)``: the plain loop."""
     h = step / substeps
     fast = _tabulated(system, prepared, _grid_times(step, n_out, substeps, (0.5 * h, h)))
     evaluate, own = fast.evaluate, system.evaluate
 
-    def pair(t, s, y):
-        return evaluate(np.array([t, s]), np.stack([y, y], axis=1))
+    def batched(times, Y):
+        return evaluate(np.array(times), Y)
 
+    n = y0.size
     try:
         with np.errstate(all="ignore"):
             for y in _probes(system.layout, y0[:, None]):
                 y = y[:, 0]
+                states, _ = _jacobian_states(y)
                 for t in _probe_times(step, n_out, substeps):
-                    F = pair(t, t + 0.5 * h, y)
-                    if not (F.shape == (y.size, 2) and np.array_equal(F[:, 0], own(t, y))
-                            and np.array_equal(F[:, 1], own(t + 0.5 * h, y))
+                    F = batched([t] * (n + 1) + [t + 0.5 * h], np.concatenate([states, y[:, None], y[:, None]], axis=1))
+                    P = batched([t, t + 0.5 * h], np.stack([y, y], axis=1))
+                    f0, fh = own(t, y), own(t + 0.5 * h, y)
+                    if not (F.shape == (n, n + 2) and np.array_equal(F[:, :n], own(t, states))
+                            and np.array_equal(F[:, n], f0) and np.array_equal(F[:, n + 1], fh)
+                            and np.array_equal(P[:, 0], f0) and np.array_equal(P[:, 1], fh)
                             and np.array_equal(evaluate(t + h, y), own(t + h, y))):
                         return system, None
-                Y = y[:, None] + np.diag(np.maximum(np.abs(y), 1.0) * JAC_STEP)
-                if not np.array_equal(evaluate(t, Y), own(t, Y)):
-                    return system, None
     except (ValueError, TypeError, IndexError):
         return system, None
-    return fast, pair
+    return fast, batched
 
 
 #: How the numpy engine evaluated its sensitivity copies (:func:`replay_copies_on_grid`): ``"stacked"``
