@@ -174,24 +174,12 @@ class VehicleFitProblem:
         own = {k: v for k, v in (values or {}).items() if k in known[1] and float(v) != known[1][k]}
         if not own:
             return model
-        key = (cond, tuple(sorted((k, float(v)) for k, v in own.items())))
-        tire = self._tires.get(key)
-        if tire is None or tire[0] is not model:
-            if len(self._tires) >= _TIRES_KEPT:
-                self._tires.clear()
-            tire = self._tires[key] = (model, model.with_parameters(own))
-        return tire[1]
+        return _derived_tire(self._tires, (cond, tuple(sorted((k, float(v)) for k, v in own.items()))), model, own)
 
     def _copy_tire(self, tire, moved):
         """``tire.with_parameters(moved)``, built once per ``tire`` and ``moved`` (the runs of a
         condition share a point's tire, so its copies' tires too)."""
-        key = (id(tire), tuple(sorted(moved.items())))
-        entry = self._copy_tires.get(key)
-        if entry is None or entry[0] is not tire:
-            if len(self._copy_tires) >= _TIRES_KEPT:
-                self._copy_tires.clear()
-            entry = self._copy_tires[key] = (tire, tire.with_parameters(moved))
-        return entry[1]
+        return _derived_tire(self._copy_tires, (id(tire), tuple(sorted(moved.items()))), tire, moved)
 
     def predict_run(self, i: int, values=None) -> np.ndarray:
         """Simulated compared signals of run ``i`` divided by their noise, concatenated."""
@@ -506,6 +494,17 @@ _TIRES_KEPT = 1024
 #: prediction cost more than a short replay).
 _POOL = []
 os.register_at_fork(after_in_child=_POOL.clear)
+
+
+def _derived_tire(kept: dict, key, parent, moved: dict):
+    """``parent.with_parameters(moved)``, kept in ``kept`` under ``key`` (with ``parent``, so a key
+    whose parent object changed is built again; the dict starts again at :data:`_TIRES_KEPT`)."""
+    entry = kept.get(key)
+    if entry is None or entry[0] is not parent:
+        if len(kept) >= _TIRES_KEPT:
+            kept.clear()
+        entry = kept[key] = (parent, parent.with_parameters(moved))
+    return entry[1]
 
 
 def _replay_pool():
