@@ -1,11 +1,8 @@
 """`vehsim import`: TTC and TYDEX files made from synthetic data come back as the original data."""
 
-import json
-
 import numpy as np
 import pytest
 
-from vehsim.analysis.fit import fit_model
 from vehsim.analysis.synthetic import make_synthetic
 from vehsim.cli import main
 from vehsim.measurements import MeasurementError, read_measurements

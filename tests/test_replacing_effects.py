@@ -12,7 +12,6 @@ from typing import ClassVar
 import numpy as np
 import pytest
 
-from vehsim.analysis.candidates import load_user_effect
 from vehsim.analysis.diagnosis import diagnose
 from vehsim.analysis.fit import fit_model
 from vehsim.analysis.ladder import ladder

@@ -26,7 +26,6 @@ from dataclasses import replace
 import numpy as np
 from scipy import linalg, optimize, stats
 
-from . import physics as P
 
 ORACLE_NODES = 100
 BOUNDS = {"mu": (0.01, 1.5), "C": (0.1, 60.0)}

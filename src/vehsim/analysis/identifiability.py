@@ -229,7 +229,7 @@ def identifiability_report(problem, names, values, res, residual, stderr, label_
         return report
     lo, hi = problem.bounds(names)
     span = hi - lo
-    n, p = len(residual), len(names)
+    p = len(names)
     cov, s2 = covariance(res.jac, span, residual)
     report["chi2_unit_rss"] = s2
     se = np.sqrt(np.clip(np.diag(cov), 0.0, None))

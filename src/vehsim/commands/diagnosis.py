@@ -375,7 +375,7 @@ def _run_compare_measured(args):
         return 0
     print(f"{args.data}: {len(data)} samples; compared {', '.join(result.compared)} (RMSE per signal); "
           f"scored {', '.join(result.scored) or 'none'}"
-          + (f" (the others are sensor noise only)" if len(result.scored) < len(result.compared) else ""))
+          + (" (the others are sensor noise only)" if len(result.scored) < len(result.compared) else ""))
     for conversion in data.conversions:
         print(f"  converted: {conversion}")
     width = max(len(n) for n in result.ranking) + 2

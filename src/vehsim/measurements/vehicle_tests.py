@@ -46,13 +46,12 @@ import numpy as np
 from ..snow import get_snow
 from ..tires.params import TIRE_TYPES
 from ..vehicle import VehicleParams, load_vehicle
-from ..vehicle.params import WHEELS
 from .condition import Condition
 from .replay import ReplayInputs
 from .schema import MeasurementError
 from .vehicle import (BRAKE_PRESSURE_COLUMNS, HDF5_GROUP, TORQUE_COLUMNS, VehicleMeasurements, WHEEL_SPEED_COLUMNS,
                       initial_speed, read_vehicle_measurements, replayed_steer_deg, sensor_noise,
-                      validate_vehicle_columns, write_vehicle_measurements)
+                      write_vehicle_measurements)
 
 __all__ = ["VehicleTest", "read_vehicle_test", "parse_conditions", "vehicle_test_columns", "write_vehicle_test",
            "BRAKE_PRESSURE_COLUMNS", "WHEEL_SPEED_COLUMNS", "CONDITION_KEYS", "HEADER_PREFIX", "MIN_NOISE"]
