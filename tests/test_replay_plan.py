@@ -71,3 +71,32 @@ def test_with_parameters_skips_only_checks_whose_inputs_did_not_change():
     assert not _same_contract(renamed, tire.effects[0])
     with pytest.raises(KeyError, match="no fittable parameter"):
         tire.with_parameters({f"{tire.effects[0].name}.no_such": 1.0})
+
+
+def test_copies_taken_run_by_run_in_threads_equal_the_batch_and_one_thread(problem, monkeypatch):
+    """A Jacobian's sensitivity copies taken in the two replay threads, each run's copies one after
+    the other (``serial``), are the batch loop's (``ros2_grid_frozen_batch``) and a one-thread
+    fit's, bit for bit, stored in run order (vehicle_fit.copy_predictions)."""
+    from vehsim.analysis import vehicle_fit
+    values = problem.defaults()
+    names = ("rubber_snow.mu_kinetic", "rubber_snow.stiffness_x_per_load", "snow_snow.mu_kinetic")
+    points = [values | {n: values[n] + 1e-3 * (problem.table[n][1][1] - problem.table[n][1][0])} for n in names]
+
+    problem.predict(values)
+    i = 0
+    plan, (_, _, frozen, tire) = problem._plan_of(i), problem._kept[i]
+    buffers = [plan.buffer(problem.model(problem.tests[i].condition, p), problem._layouts) for p in points]
+    serial, batch = plan.copies(frozen, buffers, serial=True), plan.copies(frozen, buffers)
+    for a, b in zip(serial, batch):
+        np.testing.assert_array_equal(_signals(problem.tests[i], a), _signals(problem.tests[i], b))
+
+    def copies(threads):
+        monkeypatch.setattr(vehicle_fit, "_replay_threads", lambda: threads)
+        fresh = problem.subset(range(len(problem.tests)))
+        return fresh.copy_predictions(values, points)
+
+    (base2, copies2), (base1, copies1) = copies(2), copies(1)
+    assert len(problem.tests) > 1
+    np.testing.assert_array_equal(base2, base1)
+    for a, b in zip(copies2, copies1):
+        np.testing.assert_array_equal(a, b)
