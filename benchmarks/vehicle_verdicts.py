@@ -157,8 +157,13 @@ def main():
     parser.add_argument("--progress", default=None, help="JSON-lines file: finished diagnoses, skipped on a rerun")
     parser.add_argument("--blas-threads", default="", help="comma-separated BLAS thread counts, e.g. 1,2 "
                         "(default: the process's own)")
+    parser.add_argument("--labels", default="as_read,perturbed", help="comma-separated inputs to diagnose: "
+                        "as_read, perturbed (default both)")
     args = parser.parse_args()
     blas = tuple(int(x) for x in args.blas_threads.split(",") if x) or (None,)
+    labels = tuple(x for x in args.labels.split(",") if x)
+    if not labels or set(labels) - {"as_read", "perturbed"}:
+        parser.error(f"--labels takes as_read and/or perturbed, not {args.labels!r}")
     engines = args.engines.split(",") if args.engines else ["numba"] + (["numpy"] if args.numpy else [])
     result = {"machine": machine()}
     if not args.skip_noise:
@@ -166,13 +171,14 @@ def main():
     sets = args.sets.split(",")
     if "shipped" in sets:
         shipped = [read_vehicle_test(p) for p in sorted(DATA.glob("vt_*.csv"))]
-        result["shipped"] = verdicts("shipped", shipped, "double", engines, args.progress, blas=blas)
+        result["shipped"] = verdicts("shipped", shipped, "double", engines, args.progress, labels, blas)
     if "heterogeneous" in sets:
         with tempfile.TemporaryDirectory() as tmp:
             paths = make_vehicle_tests(tmp, "snow_snow", None, base="single", runs=HETEROGENEOUS_RUNS, seed=14,
                                        prefix="h_")
             tests = [read_vehicle_test(p) for p in paths]
-        result["heterogeneous"] = verdicts("heterogeneous", tests, "single", engines, args.progress, blas=blas)
+        result["heterogeneous"] = verdicts("heterogeneous", tests, "single", engines, args.progress, labels,
+                                           blas)
     print(json.dumps(result, indent=1))
 
 
