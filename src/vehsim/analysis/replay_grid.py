@@ -155,6 +155,17 @@ def brake_law_substeps(test) -> int:
     return max(1, int(np.ceil(step * brake / (v.brake_smoothing_radps * v.wheel_inertia_kgm2))))
 
 
+def _step_evaluations(batched, t, y, h, jacobian):
+    """A ROS2 step's evaluations at ``y`` in one ``batched(times, Y)`` call (:func:`_ros2_numpy`):
+    ``(F, hj)`` with the columns of ``F`` ``f(t, y)`` and ``f(t + h/2, y)``, preceded with
+    ``jacobian`` by ``f(t, y + hj_j e_j)`` for the forward differences' states and steps ``hj``
+    (:func:`_jacobian_states`; ``hj`` None without)."""
+    if not jacobian:
+        return batched([t, t + 0.5 * h], np.stack([y, y], axis=1)), None
+    states, hj = _jacobian_states(y)
+    return batched([t] * (y.size + 1) + [t + 0.5 * h], np.concatenate([states, y[:, None], y[:, None]], axis=1)), hj
+
+
 def _ros2_numpy(f, jac, y, step, n_out, substeps, gamma, store=False, batched=None):
     """The ROS2 loop in Python (numpy engine): states (n, n_out), the number of good samples and, with
     ``store``, the :class:`FrozenSteps` of the replay (its matrices ``W`` and time derivatives, as
@@ -180,13 +191,12 @@ def _ros2_numpy(f, jac, y, step, n_out, substeps, gamma, store=False, batched=No
                 if update:
                     W = eye - gamma * h * jac(t, y, f0)
             elif update:
-                states, hj = _jacobian_states(y)
-                F = batched([t] * (n + 1) + [t + 0.5 * h], np.concatenate([states, y[:, None], y[:, None]], axis=1))
+                F, hj = _step_evaluations(batched, t, y, h, jacobian=True)
                 f0 = F[:, n]
                 ft = (F[:, n + 1] - f0) / (0.5 * h)
                 W = eye - gamma * h * ((F[:, :n] - f0[:, None]) / hj)
             else:
-                F = batched([t, t + 0.5 * h], np.stack([y, y], axis=1))
+                F, _ = _step_evaluations(batched, t, y, h, jacobian=False)
                 f0 = F[:, 0]
                 ft = (F[:, 1] - f0) / (0.5 * h)
             if update:
@@ -549,8 +559,8 @@ def _numpy_fast_path(system, prepared, y0, step, n_out, substeps):
                 y = y[:, 0]
                 states, _ = _jacobian_states(y)
                 for t in _probe_times(step, n_out, substeps):
-                    F = batched([t] * (n + 1) + [t + 0.5 * h], np.concatenate([states, y[:, None], y[:, None]], axis=1))
-                    P = batched([t, t + 0.5 * h], np.stack([y, y], axis=1))
+                    F, _ = _step_evaluations(batched, t, y, h, jacobian=True)
+                    P, _ = _step_evaluations(batched, t, y, h, jacobian=False)
                     f0, fh = own(t, y), own(t + 0.5 * h, y)
                     if not (F.shape == (n, n + 2) and np.array_equal(F[:, :n], own(t, states))
                             and np.array_equal(F[:, n], f0) and np.array_equal(F[:, n + 1], fh)
