@@ -34,7 +34,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-__all__ = ["GridReplayPlan", "grid_replay_plan", "TireLayouts", "PlannedReplay"]
+__all__ = ["GridReplayPlan", "grid_replay_plan", "TireLayouts", "PlannedReplay", "kept_by_identity"]
 
 
 def _distinct_tires(road) -> tuple:
@@ -98,6 +98,19 @@ def _layout(road, effect_layout=_effect_layout):
     return tuple(structure), (np.concatenate(values) if values else np.zeros(0))
 
 
+def kept_by_identity(cache: dict, key, owner, make, limit: int):
+    """``make()``, kept in ``cache`` under ``key`` with ``owner`` (the object it was made from): a
+    key whose owner is another object (an ``id`` reused after the first was freed) is made again,
+    and the cache starts again once it holds ``limit`` entries. Holding ``owner`` keeps it alive,
+    so its ``id`` is not reused while the entry stands."""
+    entry = cache.get(key)
+    if entry is None or entry[0] is not owner:
+        if len(cache) >= limit:
+            cache.clear()
+        entry = cache[key] = (owner, make())
+    return entry[1]
+
+
 class TireLayouts:
     """Laid-out tires and effects by identity: each object's :func:`_layout` / :func:`_effect_layout`
     computed once while it is held here (the object kept alive with it, so an id is not reused).
@@ -114,22 +127,14 @@ class TireLayouts:
 
     def effect(self, effect):
         """:func:`_effect_layout` of ``effect``, computed once."""
-        entry = self._effects.get(id(effect))
-        if entry is None or entry[0] is not effect:
-            if len(self._effects) >= self.LIMIT:
-                self._effects.clear()
-            entry = self._effects[id(effect)] = (effect, _effect_layout(effect))
-        return entry[1]
+        return kept_by_identity(self._effects, id(effect), effect, lambda: _effect_layout(effect), self.LIMIT)
 
     def tire(self, tire):
         """:func:`_layout` of the road of ``tire`` alone (``resolve_road(None, tire)``), computed once."""
-        entry = self._tires.get(id(tire))
-        if entry is None or entry[0] is not tire:
+        def make():
             from ..vehicle.road import resolve_road  # lazy: the vehicle engines load only when a replay runs
-            if len(self._tires) >= self.LIMIT:
-                self._tires.clear()
-            entry = self._tires[id(tire)] = (tire, _layout(resolve_road(None, tire), self.effect))
-        return entry[1]
+            return _layout(resolve_road(None, tire), self.effect)
+        return kept_by_identity(self._tires, id(tire), tire, make, self.LIMIT)
 
 
 class GridReplayPlan:

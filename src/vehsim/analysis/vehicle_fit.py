@@ -45,6 +45,7 @@ from ..options import check_count
 from .candidates import Condition, add_candidates, get_candidates, model_builder
 from .fit import _stderr, check_parameter_values, held_without_bounds
 from .identifiability import identifiability_report
+from .replay_plan import kept_by_identity
 
 __all__ = ["VehicleFitProblem", "VehicleFitResult", "fit_vehicle", "screen_parameters", "solve_vehicle",
            "refit_chord", "levenberg_marquardt", "FIT_TOL", "REFIT_TOL", "DIFF_STEP"]
@@ -194,20 +195,25 @@ class VehicleFitProblem:
         self.replay_seconds += time.perf_counter() - start
         return self._store(i, key, values, result)
 
-    def _replayed(self, i, values):
+    def _replayed(self, i, values, keep=None):
         """The grid replay of run ``i`` at ``values`` (keeping its step matrices when copies take the
-        Jacobians: no number changes, and the Jacobian of an iteration is taken at the point just
-        replayed) and its signals: ``(result, frozen, tire, seconds, signals)``, ``signals`` the
-        :meth:`_signals` or the error they raised; stores nothing (thread-safe)."""
+        Jacobians, or as ``keep`` says: no number changes, and the Jacobian of an iteration is taken
+        at the point just replayed) and its signals: ``(result, frozen, tire, seconds, signals)``,
+        ``signals`` as :meth:`_signals_or_error`; stores nothing (thread-safe)."""
         start = time.perf_counter()
-        keep = self.sensitivities == "copies" and self._copies_ok.get(i, True)
+        if keep is None:
+            keep = self.sensitivities == "copies" and self._copies_ok.get(i, True)
         tire = self.model(self.tests[i].condition, values)
         result, frozen = self._replay_kept(i, tire, keep)
+        return result, frozen, tire, time.perf_counter() - start, self._signals_or_error(i, values, result)
+
+    def _signals_or_error(self, i, values, result):
+        """:meth:`_signals` of ``result``, or the ``ValueError`` it raised (returned, so that a
+        replay thread hands it to the caller, which raises it where the replay is stored)."""
         try:
-            out = self._signals(i, values, result)
+            return self._signals(i, values, result)
         except ValueError as error:
-            out = error
-        return result, frozen, tire, time.perf_counter() - start, out
+            return error
 
     def _keep_replayed(self, i, values, result, frozen, tire, seconds, out=None):
         """Store a :meth:`_replayed` replay (cache, kept matrices); its prediction."""
@@ -391,18 +397,11 @@ class VehicleFitProblem:
         ``replayed`` :meth:`_replayed`'s tuple or None, ``signals`` each copy's :meth:`_signals` (or
         the error they raised); stores nothing (thread-safe, :meth:`copy_predictions`)."""
         test = self.tests[i]
-        key = self._key(i, values)
         kept = self._kept.get(i)
         replayed = None
-        if kept is None or kept[0] != key:
-            start = time.perf_counter()
-            tire = self.model(test.condition, values)
-            result, frozen = self._replay_kept(i, tire, True)
-            try:
-                out = self._signals(i, values, result)
-            except ValueError as error:
-                out = error
-            replayed = (result, frozen, tire, time.perf_counter() - start, out)
+        if kept is None or kept[0] != self._key(i, values):
+            replayed = self._replayed(i, values, keep=True)
+            _, frozen, tire, _, out = replayed
             if isinstance(out, ValueError):
                 return replayed, [], 0.0
         else:
@@ -423,10 +422,8 @@ class VehicleFitProblem:
             results = replay_copies_on_grid(test, tires, frozen, engine=self.engine)
         outs = []
         for result, v in zip(results, points):
-            try:
-                outs.append(self._signals(i, v, result))
-            except ValueError as error:
-                outs.append(error)
+            outs.append(self._signals_or_error(i, v, result))
+            if isinstance(outs[-1], ValueError):
                 break
         return replayed, outs, time.perf_counter() - start
 
@@ -497,14 +494,9 @@ os.register_at_fork(after_in_child=_POOL.clear)
 
 
 def _derived_tire(kept: dict, key, parent, moved: dict):
-    """``parent.with_parameters(moved)``, kept in ``kept`` under ``key`` (with ``parent``, so a key
-    whose parent object changed is built again; the dict starts again at :data:`_TIRES_KEPT`)."""
-    entry = kept.get(key)
-    if entry is None or entry[0] is not parent:
-        if len(kept) >= _TIRES_KEPT:
-            kept.clear()
-        entry = kept[key] = (parent, parent.with_parameters(moved))
-    return entry[1]
+    """``parent.with_parameters(moved)``, kept in ``kept`` under ``key`` with ``parent``
+    (:func:`~vehsim.analysis.replay_plan.kept_by_identity`, at most :data:`_TIRES_KEPT`)."""
+    return kept_by_identity(kept, key, parent, lambda: parent.with_parameters(moved), _TIRES_KEPT)
 
 
 def _replay_pool():
