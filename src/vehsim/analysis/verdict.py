@@ -33,7 +33,7 @@ __all__ = ["MARGIN", "TIE_RTOL", "EXPLAIN_FACTOR", "BIC_MARGIN", "PLAUSIBLE_Z", 
            "significance", "reasons", "plausibility", "plausible_bounds", "candidate_loop",
            "rank_with_ties", "judge", "fmt", "paired_gain_t", "log_ratio_t", "block_log_ratios", "sign_flip_p",
            "block_gain_z", "block_ratio_z", "block_correlation", "block_inflation", "BLOCK_Z_CRIT", "BLOCK_Z_FLOOR",
-           "SIGN_FLIP_EXACT_MAX", "t_stat", "Judgement"]
+           "SIGN_FLIP_EXACT_MAX", "BLOCK_TIE_RTOL", "t_stat", "Judgement"]
 
 #: Relative half-width of the borderline band around every threshold (a statistic within 20 %).
 MARGIN = 0.2
@@ -78,6 +78,10 @@ def log_ratio_t(held_out_a, held_out_b, blocks) -> float:
 
 #: Up to this many blocks the sign-flip p-value is exact (all 2^B sign vectors, counted half against half).
 SIGN_FLIP_EXACT_MAX = 40
+#: Block values within this fraction of ``sum |x|`` of a reference count as equal to it (ties): the
+#: sign-flip test's sums against the observed one (:func:`sign_flip_p`), a block against the median
+#: (:func:`block_correlation`). Blocks where the two models agree to rounding take no side.
+BLOCK_TIE_RTOL = 1e-9
 #: One-sided 5 % point of the standard normal: the limit of :func:`block_gain_z`.
 BLOCK_Z_CRIT = 1.6448536269514722
 #: :func:`block_gain_z` is reported no lower than minus this (p = 1: no block gains; a finite figure).
@@ -102,7 +106,7 @@ def sign_flip_p(d) -> float:
         return 1.0
     observed = float(d.sum())
     mag = np.abs(d)
-    tol = 1e-9 * float(mag.sum())
+    tol = BLOCK_TIE_RTOL * float(mag.sum())
     if d.size > SIGN_FLIP_EXACT_MAX:
         scale = float(np.sqrt(np.sum(d**2)))
         return float(stats.norm.sf(observed / scale)) if scale > 0 else 1.0
@@ -140,7 +144,7 @@ def block_correlation(x, runs) -> float:
     if x.size < 2 or not same.any():
         return 0.0
     c = x - np.median(x)
-    side = np.where(np.abs(c) > 1e-9 * float(np.sum(np.abs(x))), np.sign(c), 0.0)
+    side = np.where(np.abs(c) > BLOCK_TIE_RTOL * float(np.sum(np.abs(x))), np.sign(c), 0.0)
     a = 0.5 * (1.0 + float(np.mean((side[1:] * side[:-1])[same])))
     return float(np.clip(np.sin(np.pi * (a - 0.5)), 0.0, 0.95))
 
