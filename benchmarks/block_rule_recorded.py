@@ -20,15 +20,15 @@ from pathlib import Path
 
 import numpy as np
 
-from vehsim.analysis.verdict import BLOCK_Z_CRIT, MARGIN, block_correlation, block_ratio_z
+from vehsim.analysis.verdict import BLOCK_Z_CRIT, block_correlation, block_ratio_z, decide
 
-CLEAR, FAIL = BLOCK_Z_CRIT * (1 + MARGIN), BLOCK_Z_CRIT / (1 + MARGIN)
 TINY = np.finfo(float).tiny
 DEFAULT = Path(__file__).resolve().parents[1] / "docs" / "figures" / "vehicle_calibration_held.json"
 
 
 def decision(z):
-    return "yes" if z >= CLEAR else ("no" if z <= FAIL else "borderline")
+    """The block z's decision class, as the diagnosis makes it (``verdict.decide``, margin rule)."""
+    return decide("block z", z, BLOCK_Z_CRIT, "").outcome
 
 
 def main():

@@ -31,11 +31,12 @@ if str(HERE) not in sys.path:
 from calibration import rig  # noqa: E402
 from vehsim import read_measurements  # noqa: E402
 from vehsim.analysis import ladder as L  # noqa: E402
-from vehsim.analysis.verdict import BLOCK_Z_CRIT, MARGIN, block_gain_z  # noqa: E402
+from vehsim.analysis.verdict import BLOCK_Z_CRIT, block_gain_z, decide  # noqa: E402
 
 
 def cls(stat, crit):
-    return "yes" if stat >= crit * (1 + MARGIN) else ("no" if stat <= crit / (1 + MARGIN) else "borderline")
+    """The decision class of ``stat`` against ``crit`` (``verdict.decide``, the diagnosis's margin rule)."""
+    return decide("", stat, crit, "").outcome
 
 
 def one(case, work):
