@@ -268,14 +268,16 @@ def replace_examples(out_dir=OUT) -> list[Path]:
 
 
 def _read_table(path: Path):
-    """``(comment lines, header, rows as float array)`` of a shipped CSV."""
+    """``(comment lines, header, numeric column names, their values (rows, columns), the other
+    columns' text per row)`` of a shipped CSV."""
     lines = path.read_text().splitlines()
     comments = [line for line in lines if line.startswith("#")]
     body = [line for line in lines if not line.startswith("#")]
     header = body[0].split(",")
-    numeric = [i for i, v in enumerate(body[1].split(",")) if _is_number(v)]
-    values = np.array([[float(row.split(",")[i]) for i in numeric] for row in body[1:]])
-    text = [[row.split(",")[i] for i in range(len(header)) if i not in numeric] for row in body[1:]]
+    rows = [line.split(",") for line in body[1:]]
+    numeric = [i for i, v in enumerate(rows[0]) if _is_number(v)]
+    values = np.array([[float(row[i]) for i in numeric] for row in rows])
+    text = [[row[i] for i in range(len(header)) if i not in numeric] for row in rows]
     return comments, header, [header[i] for i in numeric], values, text
 
 
