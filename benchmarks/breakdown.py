@@ -12,8 +12,9 @@ case of ``examples/sweeps/sine_steer_10000.toml`` at the manoeuvre's default tol
    forward-difference Jacobian per call (it evaluates the RHS ``n`` more times); with user-space
    instructions per evaluation where the kernel allows hardware counters
    (``benchmarks/perf_counters.py``), which do not move with the machine's load;
-2. **evaluations per case**: the solver's ``nfev``, the Jacobians ``njev`` and the RHS evaluations
-   they contain (``n + 1`` each: ``f(y)`` and one per state), as ``simulate`` reports them;
+2. **evaluations per case**: every RHS evaluation, the Jacobians' finite-difference columns
+   included (``common.rhs_evaluations``: the own loops count them in ``nfev``, odeint adds
+   ``n + 1`` per Jacobian ``njev``), as ``simulate`` reports them;
 3. **the limit**: evaluations x cost, i.e. the time the case would take if nothing but its
    right-hand side ran;
 4. **the case's time broken down** (``SimulationResult.phase_s``): setup (manoeuvre, system,
@@ -39,7 +40,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
-from common import machine, sweep_subset, write_json  # noqa: E402
+from common import machine, rhs_evaluations, sweep_subset, write_json  # noqa: E402
 from perf_counters import Counters  # noqa: E402
 
 PHASES = ("setup", "engine", "integrate", "signals", "metrics", "attrs")
@@ -173,7 +174,7 @@ def _breakdown(simulate, maneuver, tire, kwargs, repeats, counters):
     cost = rhs_cost(maneuver, tire, result, counters=counters)
     n = cost["states"]
     njev = int(getattr(result, "njev", 0))
-    evaluations = int(result.nfev) + njev * (n + 1)
+    evaluations = rhs_evaluations(result, n)
     limit_s = evaluations * cost["rhs_ns"] * 1e-9
     limit_cpu_s = evaluations * cost["rhs_cpu_ns"] * 1e-9
     out = {"engine": result.attrs.get("engine"), "method": result.attrs.get("method"), "rtol": result.attrs.get("rtol"),
@@ -220,6 +221,59 @@ def sweep_per_case(cases: int, workers: int = 1, batch: int = 500) -> dict:
             "ms_per_case": report.wall_s / report.total * 1e3, "failed": report.failed}
 
 
+def loop_shares(cases: int = 500, serial_cases: int = 50) -> dict:
+    """Where a sweep case's core time goes, serial against batched, and what that allows: the
+    batch's compiled loop (``bdf_batch``, one thread as in a sweep worker) against the Python per
+    car around it, and one serial ``simulate``'s integration against the rest of it, CPU time per
+    case on evenly spaced cases of ``sine_steer_10000.toml``.
+
+    With ``w`` workers the wall time per case is at least (loop + Python per car) / ``w``; the
+    ratio to serial is therefore at least that over the serial case's CPU time, however the rest
+    (start-up, coordinator, store) shrinks."""
+    import cProfile
+    import importlib
+    import pstats
+
+    from vehsim.sweep.cases import build_wheel_tires, prepare_case, run_maneuver_batch
+    from vehsim.vehicle import simulate
+    from vehsim.vehicle.threads import limit_loop_threads
+
+    limit_loop_threads(1)
+    picked = list(sweep_subset(cases, "sine_steer_10000.toml").cases)
+    run_maneuver_batch(picked[:20])                                   # compile / load, warm up
+    start = time.thread_time()
+    run_maneuver_batch(picked)
+    batch_s = time.thread_time() - start
+    profile = cProfile.Profile(timer=time.thread_time)
+    profile.enable()
+    run_maneuver_batch(picked)
+    profile.disable()
+    loop_s = sum(row[2] for key, row in pstats.Stats(profile).stats.items() if key[2] == "bdf_batch")
+    module = importlib.import_module("vehsim.vehicle.simulate")
+    clock, module.PHASE_CLOCK = module.PHASE_CLOCK, time.thread_time
+    serial, integrate, cache = [], [], {}
+    try:
+        for case in picked[::max(1, len(picked) // serial_cases)]:
+            parts = prepare_case(case, cache)
+            kwargs = {"tire": build_wheel_tires(case.params, parts["tire"]), "vehicle": parts["vehicle"],
+                      "contributions": False}
+            simulate(parts["maneuver"], **kwargs)
+            start = time.thread_time()
+            result = simulate(parts["maneuver"], **kwargs)
+            serial.append(time.thread_time() - start)
+            integrate.append(result.phase_s["integrate"])
+    finally:
+        module.PHASE_CLOCK = clock
+    n = len(picked)
+    batch_case, loop_case = batch_s / n, loop_s / n
+    serial_case = float(np.mean(serial))
+    return {"cases": n, "serial_cases": len(serial), "batch_cpu_ms_per_case": 1e3 * batch_case,
+            "batch_loop_cpu_ms_per_case": 1e3 * loop_case, "batch_python_cpu_ms_per_case": 1e3 * (batch_case - loop_case),
+            "serial_cpu_ms_per_case": 1e3 * serial_case, "serial_integrate_cpu_ms_per_case": 1e3 * float(np.mean(integrate)),
+            "bound_ratio_two_workers": batch_case / (2 * serial_case),
+            "bound_ratio_two_workers_free_loop": (batch_case - loop_case) / (2 * serial_case)}
+
+
 def report(results: dict) -> str:
     m = results["machine"]
     lines = [f"Breakdown of a compiled simulate case on {m['cpu']} ({m['cores']} cores)", ""]
@@ -230,8 +284,8 @@ def report(results: dict) -> str:
                         if "rhs_instructions" in row else "")
                      + f"; Jacobian {row['jacobian_cpu_ns'] / 1e3:.1f} us CPU ({row['jacobian_over_rhs']:.1f} RHS), "
                        f"{row['states']} states")
-        lines.append(f"  evaluations per case: nfev {row['nfev']} + njev {row['njev']} x {row['states'] + 1} "
-                     f"= {row['rhs_evaluations']} RHS evaluations")
+        lines.append(f"  evaluations per case: {row['rhs_evaluations']} RHS evaluations, {row['njev']} Jacobians' "
+                     f"{row['states']} columns each included (nfev {row['nfev']})")
         lines.append(f"  limit (evaluations x cost): {row['limit_s'] * 1e3:.2f} ms wall, {row['limit_cpu_s'] * 1e3:.2f} ms "
                      f"CPU; the case: best {row['wall_s'] * 1e3:.2f} ms wall ({row['case_over_limit']:.2f}x), "
                      f"{row['cpu_s'] * 1e3:.2f} ms CPU ({row['case_cpu_over_limit_cpu']:.2f}x the limit)")
@@ -251,6 +305,14 @@ def report(results: dict) -> str:
         ratio = f" = {s['ms_per_case'] / (1e3 * limit['limit_cpu_s']):.2f}x the sweep case's RHS limit" if limit else ""
         lines.append(f"Batched sweep ({s['cases']} cases, --batch {s['batch']}, {s['workers']} worker(s)): "
                      f"{s['ms_per_case']:.2f} ms/case wall{ratio}")
+    if "shares" in results:
+        s = results["shares"]
+        lines.append(f"Serial against batched, CPU per case ({s['cases']} cases; serial on {s['serial_cases']}): serial "
+                     f"simulate {s['serial_cpu_ms_per_case']:.3f} ms (integration {s['serial_integrate_cpu_ms_per_case']:.3f}); "
+                     f"batch {s['batch_cpu_ms_per_case']:.3f} ms = compiled loop {s['batch_loop_cpu_ms_per_case']:.3f} + "
+                     f"Python per car {s['batch_python_cpu_ms_per_case']:.3f}")
+        lines.append(f"  so 2 workers give at least {s['bound_ratio_two_workers']:.3f}x serial per case "
+                     f"({s['bound_ratio_two_workers_free_loop']:.3f}x with a loop that cost nothing)")
     return "\n".join(lines) + "\n"
 
 
@@ -259,13 +321,23 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--sweep-cases", type=int, default=200, help="cases of the batched sweep (0: skip)")
     parser.add_argument("--json", default=None, help="also write the figures as JSON (atomically)")
+    parser.add_argument("--shares-only", action="store_true",
+                        help="only the serial-against-batched shares of a sweep case's CPU time (loop_shares)")
     args = parser.parse_args(argv)
     results = {"machine": machine(), "cases": {}}
+    if args.shares_only:
+        results["shares"] = loop_shares()
+        text = report(results)
+        print(text)
+        if args.json:
+            write_json(args.json, {**results, "table": text})
+        return 0
     for label, (maneuver, tire, kwargs) in cases().items():
         results["cases"][label] = breakdown(maneuver, tire, kwargs, args.repeats)
     results["store"] = store_per_case()
     if args.sweep_cases:
         results["sweep"] = sweep_per_case(args.sweep_cases)
+    results["shares"] = loop_shares()
     text = report(results)
     print(text)
     if args.json:

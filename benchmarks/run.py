@@ -53,7 +53,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
-from common import best_of, machine, sweep_subset, write_json  # noqa: E402
+from common import best_of, machine, rhs_evaluations, sweep_subset, write_json  # noqa: E402
 
 TIRE_MODELS = ("single", "double", "multi", "asphalt", "magic_formula")
 
@@ -405,7 +405,7 @@ def issue19_sweep(cases: int, workers: int, batch: int = 500, serial_cases: int 
         result = best[2]
         if cost is None:
             cost = breakdown.rhs_cost(parts["maneuver"], tire, result, counters=False)
-        evaluations.append(result.nfev + getattr(result, "njev", 0) * (cost["states"] + 1))
+        evaluations.append(rhs_evaluations(result, cost["states"]))
     serial_s = float(np.mean(serial))
     limit_s = float(np.mean(evaluations)) * cost["rhs_ns"] * 1e-9
     import resource
@@ -467,7 +467,7 @@ def bench_issue19(repeats: int, workers: int, sweep_cases: int, skip_diagnose: b
     out = {"sine_vs_peer": issue19_sine_vs_peer(max(repeats, 5))}
     out["sweep"] = issue19_sweep(sweep_cases, workers)
     out["diagnose_vehicle"] = {"skipped": "--skip-diagnose"} if skip_diagnose else issue19_diagnose_vehicle()
-    out["fresh_processes"] = fresh_processes.run(5, 8, 1e-6)
+    out["fresh_processes"] = fresh_processes.run(5, 16, 1e-6)
     return out
 
 
@@ -509,12 +509,14 @@ def issue19_table(r: dict) -> list:
                      f"{d['reference_cpu_s']:g} s CPU / {d['reference_replays']} replays, {d['reference_missing_effect']!r} "
                      f"({same}): {d['speedup']:.2f}x wall, {d['speedup_cpu']:.2f}x CPU (goal >= {d['goal']:g}x)")
     f = r["fresh_processes"]
-    lines.append(f"  five fresh processes (sine steer, best of {f['repeats']} each): "
-                 + ", ".join(f"{1e3 * row['best_wall_s']:.2f}" for row in f["processes"])
-                 + f" ms wall, spread {f['spread_best_wall']:.3f}; CPU spread {f['spread_best_cpu']:.3f}"
-                 + (f" (of the median run {f['spread_median_cpu']:.3f})" if f.get("spread_median_cpu") else "")
+    turns = " on each CPU in turn" if f.get("alternate_cpus") else ""
+    lines.append(f"  five fresh processes (sine steer, {f['repeats']} runs each{turns}): median run "
+                 + ", ".join(f"{1e3 * row['median_cpu_s']:.2f}" for row in f["processes"])
+                 + f" ms CPU, spread {f['spread_median_cpu']:.3f} (goal <= {f['target_spread']:g}); best run: wall spread "
+                 + f"{f['spread_best_wall']:.3f}, CPU {f['spread_best_cpu']:.3f}"
                  + (f", instructions {f['spread_instructions']:.4f}" if f.get("spread_instructions") else "")
-                 + f" (goal <= {f['target_spread']:g})")
+                 + (f"; a pure-Python reference in the same processes: {f['spread_median_reference']:.3f}"
+                    if f.get("spread_median_reference") else ""))
     return lines + [""]
 
 

@@ -130,3 +130,23 @@ def test_bdf_refuses_a_non_finite_first_jacobian():
     from vehsim.vehicle.integrate import loop_result
     result = loop_result(info, np.array([0.0, 1.0]), Y, np.zeros(2), 0, None)
     assert not result.success and "non-finite Jacobian" in result.message
+
+
+@pytest.mark.parametrize("method", ["bdf", "rodas"])
+def test_nfev_counts_every_evaluation_the_jacobian_columns_included(method):
+    """``info``'s nfev (``SimulationResult.nfev`` on the own loops) is every call of the right-hand
+    side, a forward-difference Jacobian's ``n`` columns included, as the compiled Jacobian makes
+    them (``benchmarks/common.rhs_evaluations`` adds nothing for these methods)."""
+    calls = [0]
+
+    def counted(t, y, P, dy):
+        calls[0] += 1
+        return robertson(t, y, P, dy)
+
+    Y = np.zeros((3, 1))
+    info = np.zeros(8)
+    python_loop(counted, fd_jac(counted), lambda t, y, P, g: True)[f"{method}_solve"](
+        0.0, 40.0, np.array([1.0, 0.0, 0.0]), np.zeros(0), np.array([40.0]), 1e-7, 1e-12, 40.0, np.zeros(0), Y,
+        np.zeros(3), info)
+    assert info[0] == 0 and info[3] >= 2                      # reached the end, Jacobians formed more than once
+    assert int(info[2]) == calls[0], (info[2], calls[0])

@@ -60,7 +60,9 @@ class SimulationResult:
     attrs : dict
         Everything needed to re-run (:meth:`to_attrs`, :meth:`rerun`).
     nfev : int
-        Right-hand-side evaluations (the solver's own; a Jacobian's finite differences are in ``njev``).
+        Right-hand-side evaluations. The engines' own loops (``method="bdf"``, ``"rodas4"``) count
+        every one, the Jacobians' finite-difference columns included; ``odeint`` and the
+        ``solve_ivp`` methods count the solver's own calls only (a Jacobian's are in ``njev``).
     njev : int
         Jacobian evaluations.
     wall_time_s : float
