@@ -325,18 +325,12 @@ def main(argv=None) -> int:
                         help="only the serial-against-batched shares of a sweep case's CPU time (loop_shares)")
     args = parser.parse_args(argv)
     results = {"machine": machine(), "cases": {}}
-    if args.shares_only:
-        results["shares"] = loop_shares()
-        text = report(results)
-        print(text)
-        if args.json:
-            write_json(args.json, {**results, "table": text})
-        return 0
-    for label, (maneuver, tire, kwargs) in cases().items():
-        results["cases"][label] = breakdown(maneuver, tire, kwargs, args.repeats)
-    results["store"] = store_per_case()
-    if args.sweep_cases:
-        results["sweep"] = sweep_per_case(args.sweep_cases)
+    if not args.shares_only:
+        for label, (maneuver, tire, kwargs) in cases().items():
+            results["cases"][label] = breakdown(maneuver, tire, kwargs, args.repeats)
+        results["store"] = store_per_case()
+        if args.sweep_cases:
+            results["sweep"] = sweep_per_case(args.sweep_cases)
     results["shares"] = loop_shares()
     text = report(results)
     print(text)
