@@ -436,18 +436,37 @@ def issue19_sweep(cases: int, workers: int, batch: int = 500, serial_cases: int 
             "ratio_to_limit_cpu": per_case_cpu / limit_cpu_s, "goal_ratio_to_serial": 0.15, "goal_ratio_to_limit": 3.0}
 
 
+#: What one whole process of :func:`issue19_diagnose_vehicle_pairs` runs: the six runs read from the
+#: files given, diagnosed with the ``vehsim`` on its ``PYTHONPATH``, a JSON summary on stdout.
+DIAGNOSE_CHILD = r"""
+import json, sys, time
+from vehsim.analysis.vehicle_diagnosis import diagnose_vehicle
+from vehsim.measurements.vehicle_tests import read_vehicle_test
+tests = [read_vehicle_test(p) for p in sys.argv[1:]]
+start, cpu = time.perf_counter(), time.process_time()
+result = diagnose_vehicle(tests, base="single")
+print(json.dumps({"wall_s": time.perf_counter() - start, "cpu_s": time.process_time() - cpu,
+                  "replays": result.replays, "missing_effect": result.missing_effect}))
+"""
+
+
+def _diagnose_runs(tmp) -> list:
+    """The six synthetic runs of ``benchmarks/vehicle_fit.py`` (hidden snow braking x 4, seed 3), as files."""
+    from vehicle_fit import RUNS
+    from vehsim.analysis.vehicle_synthetic import make_vehicle_tests
+
+    return [str(p) for p in make_vehicle_tests(tmp, "snow_braking", {"scale": 4.0}, runs=RUNS, seed=3)]
+
+
 def issue19_diagnose_vehicle() -> dict:
     """``diagnose_vehicle`` on the six synthetic runs of ``benchmarks/vehicle_fit.py`` (hidden snow
     braking x 4), base single, default candidates: wall time, replays and verdict against the
     previous main's figure (:data:`DIAGNOSE_VEHICLE_REFERENCE_S`)."""
-    from vehicle_fit import RUNS
     from vehsim.analysis.vehicle_diagnosis import diagnose_vehicle
-    from vehsim.analysis.vehicle_synthetic import make_vehicle_tests
     from vehsim.measurements.vehicle_tests import read_vehicle_test
 
     with tempfile.TemporaryDirectory() as tmp:
-        tests = [read_vehicle_test(p) for p in make_vehicle_tests(tmp, "snow_braking", {"scale": 4.0}, runs=RUNS,
-                                                                   seed=3)]
+        tests = [read_vehicle_test(p) for p in _diagnose_runs(tmp)]
     start, cpu = time.perf_counter(), time.process_time()
     result = diagnose_vehicle(tests, base="single")
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu
@@ -460,13 +479,72 @@ def issue19_diagnose_vehicle() -> dict:
             "goal": 5.0}
 
 
-def bench_issue19(repeats: int, workers: int, sweep_cases: int, skip_diagnose: bool = False) -> dict:
+def _diagnose_process(src, files, cache) -> dict:
+    """One whole process of :data:`DIAGNOSE_CHILD` with ``src`` first on its path: its wall time
+    (start-up included), its CPU time (from the reaped child's rusage) and its summary."""
+    import resource
+
+    env = dict(os.environ, PYTHONPATH=str(src), VEHSIM_CACHE_DIR=str(cache))
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-c", DIAGNOSE_CHILD, *files], capture_output=True, text=True, env=env,
+                          cwd=tempfile.gettempdir(), check=False)
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if proc.returncode:
+        raise RuntimeError(f"diagnose-vehicle in {src} failed: {proc.stderr[-2000:]}")
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    out.update(process_wall_s=wall, process_cpu_s=(after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime))
+    return out
+
+
+def issue19_diagnose_vehicle_pairs(reference_src, pairs: int = 2) -> dict:
+    """``diagnose_vehicle`` on the six runs in whole fresh processes, this tree's ``src`` against
+    ``reference_src`` (the ``src`` of the main before the verdicts issue, e.g. a ``git worktree``
+    of it), taking turns A B A B after one untimed run of each (their kernel caches, each its own,
+    warm); the same files for both. Ratios pair by pair, as ``farm-bench --vs``."""
+    import shutil
+
+    ours = ROOT / "src"
+    with tempfile.TemporaryDirectory() as tmp:
+        files = _diagnose_runs(tmp)
+        caches = {side: Path(tmp) / f"cache-{side}" for side in ("ours", "reference")}
+        srcs = {"ours": ours, "reference": Path(reference_src)}
+        for side, src in srcs.items():                      # warm: compile or load each side's kernels
+            _diagnose_process(src, files, caches[side])
+        runs = {"ours": [], "reference": []}
+        for _ in range(pairs):
+            for side in ("ours", "reference"):
+                runs[side].append(_diagnose_process(srcs[side], files, caches[side]))
+        for cache in caches.values():
+            shutil.rmtree(cache, ignore_errors=True)
+    wall = [r["process_wall_s"] / o["process_wall_s"] for o, r in zip(runs["ours"], runs["reference"])]
+    cpu = [r["process_cpu_s"] / o["process_cpu_s"] for o, r in zip(runs["ours"], runs["reference"])]
+    med = {side: {k: float(np.median([r[k] for r in rows])) for k in ("process_wall_s", "process_cpu_s")}
+           for side, rows in runs.items()}
+    return {"runs": len(files), "pairs": pairs, "reference_src": str(reference_src), "processes": runs,
+            "wall_s": med["ours"]["process_wall_s"], "cpu_s": med["ours"]["process_cpu_s"],
+            "reference_s": med["reference"]["process_wall_s"], "reference_cpu_s": med["reference"]["process_cpu_s"],
+            "replays": runs["ours"][-1]["replays"], "reference_replays": runs["reference"][-1]["replays"],
+            "missing_effect": runs["ours"][-1]["missing_effect"],
+            "reference_missing_effect": runs["reference"][-1]["missing_effect"],
+            "speedup": float(np.median(wall)), "speedup_cpu": float(np.median(cpu)),
+            "speedup_pairs": wall, "speedup_cpu_pairs": cpu, "goal": 5.0}
+
+
+def bench_issue19(repeats: int, workers: int, sweep_cases: int, skip_diagnose: bool = False,
+                  diagnose_reference=None) -> dict:
     """Every issue-19 target in one run, through the public API only (whatever integrator runs)."""
     import fresh_processes
 
     out = {"sine_vs_peer": issue19_sine_vs_peer(max(repeats, 5))}
     out["sweep"] = issue19_sweep(sweep_cases, workers)
-    out["diagnose_vehicle"] = {"skipped": "--skip-diagnose"} if skip_diagnose else issue19_diagnose_vehicle()
+    if skip_diagnose:
+        out["diagnose_vehicle"] = {"skipped": "--skip-diagnose"}
+    elif diagnose_reference:
+        out["diagnose_vehicle"] = issue19_diagnose_vehicle_pairs(diagnose_reference)
+    else:
+        out["diagnose_vehicle"] = issue19_diagnose_vehicle()
     out["fresh_processes"] = fresh_processes.run(5, 16, 1e-6)
     return out
 
@@ -504,10 +582,14 @@ def issue19_table(r: dict) -> list:
         lines.append(f"  diagnose-vehicle: skipped ({d['skipped']})")
     else:
         same = "same effect" if d["missing_effect"] == d["reference_missing_effect"] else "DIFFERENT EFFECT"
-        lines.append(f"  diagnose-vehicle, {d['runs']} runs, base single: {d['wall_s']:.1f} s wall, {d['cpu_s']:.1f} s CPU, "
-                     f"{d['replays']} replays, {d['missing_effect']!r}; previous main {d['reference_s']:g} s / "
-                     f"{d['reference_cpu_s']:g} s CPU / {d['reference_replays']} replays, {d['reference_missing_effect']!r} "
-                     f"({same}): {d['speedup']:.2f}x wall, {d['speedup_cpu']:.2f}x CPU (goal >= {d['goal']:g}x)")
+        how = (f"whole processes, median of {d['pairs']} pairs taking turns, against {d['reference_src']}"
+               if "pairs" in d else "in this process, against the stored figure of the previous main")
+        lines.append(f"  diagnose-vehicle, {d['runs']} runs, base single ({how}): {d['wall_s']:.1f} s wall, "
+                     f"{d['cpu_s']:.1f} s CPU, {d['replays']} replays, {d['missing_effect']!r}; previous main "
+                     f"{d['reference_s']:.1f} s / {d['reference_cpu_s']:.1f} s CPU / {d['reference_replays']} replays, "
+                     f"{d['reference_missing_effect']!r} ({same}): {d['speedup']:.2f}x wall, {d['speedup_cpu']:.2f}x CPU "
+                     f"(goal >= {d['goal']:g}x)"
+                     + (f"; pairs {', '.join(f'{x:.2f}' for x in d['speedup_pairs'])} wall" if "pairs" in d else ""))
     f = r["fresh_processes"]
     turns = " on each CPU in turn" if f.get("alternate_cpus") else ""
     lines.append(f"  five fresh processes (sine steer, {f['repeats']} runs each{turns}): median run "
@@ -668,6 +750,10 @@ def main(argv=None) -> int:
     parser.add_argument("--issue19-sweep-cases", type=int, default=10_000,
                         help="cases of the issue-19 sweep (of sine_steer_10000.toml)")
     parser.add_argument("--skip-diagnose", action="store_true", help="issue 19 without diagnose-vehicle")
+    parser.add_argument("--diagnose-reference", default=None, metavar="SRC",
+                        help="issue 19's diagnose-vehicle against this src of the previous main (e.g. `git worktree "
+                             "add /tmp/ref 3cb5d83` and /tmp/ref/src), whole processes taking turns, instead of the "
+                             "stored figure")
     args = parser.parse_args(argv)
     if args.quick:
         args.repeats, args.points, args.sweep_cases, args.serial_cases = 1, 100_000, 20, 10
@@ -682,7 +768,8 @@ def main(argv=None) -> int:
               if not args.skip_sweep else None),
              ("diagnosis", bench_diagnosis),
              ("issue19", lambda: bench_issue19(args.repeats, args.workers,
-                                               20 if args.quick else args.issue19_sweep_cases, args.skip_diagnose))]
+                                               20 if args.quick else args.issue19_sweep_cases, args.skip_diagnose,
+                                               args.diagnose_reference))]
     if args.issue19:
         steps = [step for step in steps if step[0] == "issue19"]
     for name, step in steps:
