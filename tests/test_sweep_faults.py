@@ -100,7 +100,9 @@ def _alive(pid):
 
 def committed(path):
     try:
-        with h5py.File(path, "r") as f:
+        # locking=False, as the store opens it: a handle with HDF5's file locking on, open in this
+        # process while the sweep reads the file, makes that read fail (test below)
+        with h5py.File(path, "r", locking=False) as f:
             return len(f["cases/key"]) if "cases/key" in f else 0
     except (OSError, KeyError):
         return 0
@@ -257,6 +259,28 @@ def test_a_damaged_case_is_named_on_read_and_rerun_on_resume(tmp_path):
     stored = read_results(out)                        # readable again
     assert {c.key for c in stored if c.status == "done"} == {c.key for c in spec.cases}
     assert [c.key for c in stored if c.status == "failed"] == ["0" * 20]
+
+
+def test_a_results_file_held_open_elsewhere_is_not_called_damaged(tmp_path):
+    """A handle of the results file with HDF5's file locking on (``h5py.File(path)`` in a notebook)
+    makes HDF5 refuse vehsim's own open in the same process. Reading or resuming then says so and
+    what to do; it must not call the file damaged and advise moving it away (issue 19's CI met this
+    as a race between a test's reader and a sweep). Once the handle is closed, everything is there."""
+    spec = parse_spec(SPEC)
+    out = tmp_path / "r.h5"
+    run_sweep(spec, out, workers=1, progress=False)
+    good = metrics_by_key(out)
+    errors = []
+    with h5py.File(out, "r"):                          # locking on: h5py's default
+        for action in (lambda: read_results(out), lambda: run_sweep(spec, out, workers=1, progress=False)):
+            with pytest.raises(ResultsFileError) as info:
+                action()
+            errors.append(str(info.value))
+    for text in errors:
+        assert str(out) in text and "open elsewhere with HDF5 file locking" in text and "close that handle" in text
+        assert "damaged" not in text and "move it away" not in text and "choose another" not in text
+    assert metrics_by_key(out) == good
+    assert run_sweep(spec, out, workers=1, progress=False).ran == 0
 
 
 def test_random_damage_gives_one_clear_error_naming_the_file(tmp_path):

@@ -224,7 +224,24 @@ def _decode_records(data: bytes):
 
 
 # -- reading a file ----------------------------------------------------------------------------
+def _lock_conflict(exc) -> bool:
+    """Whether ``exc`` is HDF5 refusing to open a file that is open elsewhere with other file-locking
+    settings (an ``h5py.File(path)`` handle, locking on, in this process: a notebook's, say), not
+    anything wrong with the file."""
+    text = str(exc).lower()
+    return isinstance(exc, OSError) and ("file locking flag" in text or "unable to lock file" in text)
+
+
+def _held_elsewhere(path, exc) -> ResultsFileError:
+    return ResultsFileError(
+        f"results file {str(path)!r} is open elsewhere with HDF5 file locking ({type(exc).__name__}: {exc}); "
+        "it was not read and nothing in it is lost: close that handle (an h5py.File(...) of it in this "
+        "process, e.g. a notebook's; or open it there with locking=False, as vehsim does), then retry")
+
+
 def _damaged(path, exc) -> ResultsFileError:
+    if _lock_conflict(exc):
+        return _held_elsewhere(path, exc)
     return ResultsFileError(
         f"results file {str(path)!r} is damaged and cannot be read ({type(exc).__name__}: {exc}); move it "
         "away (the cases must be rerun) or restore a backup")
@@ -307,6 +324,8 @@ def _check_format(path) -> None:
         with h5py.File(path, "r", locking=False) as f:
             fmt = f.attrs.get("format")
     except (OSError, KeyError, TypeError, ValueError) as exc:
+        if _lock_conflict(exc):
+            raise _held_elsewhere(path, exc) from None
         raise ResultsFileError(f"{str(path)!r} is not a readable HDF5 file ({exc}); choose another --out") from None
     if fmt != FORMAT:
         raise ResultsFileError(f"{str(path)!r} is not a vehsim sweep results file (format={fmt!r}); "

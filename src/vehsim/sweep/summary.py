@@ -155,7 +155,7 @@ def plot_metric(cases: list[StoredCase], metric: str, x: str | None, group: str 
 
 
 def _spec_of(path: Path) -> SweepSpec | None:
-    with h5py.File(path, "r") as f:
+    with h5py.File(path, "r", locking=False) as f:        # as the store opens it (sweep/store.py)
         text = f.attrs.get("spec_toml")
     if not text:
         return None
