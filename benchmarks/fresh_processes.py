@@ -2,18 +2,22 @@
 
 Run from the repository root (not collected by pytest)::
 
-    python benchmarks/fresh_processes.py [--processes 5] [--repeats 8] [--rtol 1e-6] [--json out.json]
+    python benchmarks/fresh_processes.py [--processes 5] [--repeats 16] [--rtol 1e-6] [--stay] [--json out.json]
 
-Starts ``--processes`` fresh Python processes one after the other; each loads vehsim, runs the 10 s
-multi sine steer once (compile or load from the kernel cache) and then ``--repeats`` times, and
-reports its best wall time, its best CPU time (``time.thread_time``: not counting the time other
-jobs had the core) and, where the kernel allows hardware counters (``perf_counters.py``), the
-user-space instructions and cycles of its fastest run. The first process of the set gets an empty
+Starts ``--processes`` fresh Python processes one after the other; each loads vehsim and runs the
+10 s multi sine steer once (compile or load from the kernel cache). Then the processes take turns,
+``--repeats`` timed runs each, each run on each CPU in turn (``--stay``: where the scheduler puts
+it), every run preceded by a fixed pure-Python reference workload. Reported per process: the
+median and best CPU time (``time.thread_time``: not counting the time other jobs had the core), the
+best wall time, the reference's median and, where the kernel allows hardware counters
+(``perf_counters.py``), the user-space instructions and cycles of its fastest run. The first process of the set gets an empty
 kernel cache (it compiles); the others load from it. Each process has its own hash seed and its own
 address-space layout, as any fresh process does.
 
-The spread is max / min over the processes. Done-when of issue 19: the sine steer's time within
-20 % across five fresh processes. The instructions tell whether the processes ran the same code
+The spread is max / min over the processes; the judged one is of the median runs (a best run is
+one lucky moment of the machine). Done-when of issue 19: the sine steer's time within 20 % across
+five fresh processes. The reference's own spread is the machine's (docs/performance.md, "Fresh
+processes, round 6": the vCPUs' speed steps with time, whatever runs on them). The instructions tell whether the processes ran the same code
 (a different path, e.g. a cached kernel that differs from a fresh one, changes them), the cycles per
 instruction whether the same code ran slower (layout, caches, another job on the core), and
 cycles / CPU time the clock frequency.
