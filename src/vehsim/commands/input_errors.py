@@ -12,13 +12,10 @@ from __future__ import annotations
 import codecs
 from pathlib import Path
 
+from ..io.hdf5 import HDF5_SIGNATURE, HDF5_SUFFIXES, is_hdf5
 from .outputs import input_paths
 
 __all__ = ["explain_input_error", "HDF5_SIGNATURE"]
-
-#: The 8 bytes an HDF5 file starts with (at offset 0, 512, 1024, ... when a user block precedes it).
-HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
-_HDF5_SUFFIXES = (".h5", ".hdf5", ".hdf")
 
 
 def _first_non_utf8(path: Path):
@@ -38,22 +35,13 @@ def _first_non_utf8(path: Path):
     return None
 
 
-def _is_hdf5(path: Path) -> bool:
-    with open(path, "rb") as f:
-        for offset in (0, 512, 1024, 2048, 4096):
-            f.seek(offset)
-            if f.read(8) == HDF5_SIGNATURE:
-                return True
-    return False
-
-
 def explain_input_error(exc: BaseException, args) -> str | None:
     """One line naming the input file behind ``exc`` (a decode or HDF5 error), or None."""
     paths = [Path(p) for _, p in input_paths(args)]
     paths = [p for p in dict.fromkeys(paths) if p.is_file()]
     if isinstance(exc, UnicodeDecodeError):
         for path in paths:
-            if path.suffix.lower() in _HDF5_SUFFIXES:
+            if path.suffix.lower() in HDF5_SUFFIXES:
                 continue
             found = _first_non_utf8(path)
             if found:
@@ -64,7 +52,7 @@ def explain_input_error(exc: BaseException, args) -> str | None:
                         f"iconv -f latin1 -t utf-8 {path} > {path.with_name(path.stem + '_utf8' + path.suffix)}")
     if isinstance(exc, OSError) and "signature" in str(exc).lower():
         for path in paths:
-            if path.suffix.lower() in _HDF5_SUFFIXES and not _is_hdf5(path):
+            if path.suffix.lower() in HDF5_SUFFIXES and not is_hdf5(path):
                 return (f"{path}: not an HDF5 file (no HDF5 signature), though its name ends in {path.suffix}; give "
                         "an HDF5 file, or, if it holds CSV text, rename it to .csv")
     return None

@@ -28,6 +28,7 @@ import h5py
 import numpy as np
 
 from .atomic import atomic_path
+from .hdf5 import read_hdf5
 
 __all__ = ["save_results", "load_results", "rerun", "atomic_path"]
 
@@ -160,7 +161,7 @@ def load_results(path) -> dict:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"results file {str(path)!r} does not exist")
-    with h5py.File(path, "r") as f:
+    with read_hdf5(path, ValueError, "results file") as f:
         if f.attrs.get("format") != FORMAT:
             raise ValueError(f"{str(path)!r} is not a vehsim results file (format attribute {f.attrs.get('format')!r})")
         return {key: _read_run(f["runs"][key]) for key in _run_keys(f["runs"])}

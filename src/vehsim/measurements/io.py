@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io.atomic import atomic_path
+from ..io.hdf5 import HDF5_SUFFIXES, read_hdf5
 from .csvfast import read_csv_arrays, read_csv_columns
 from .schema import COLUMNS, MeasurementError, TireMeasurements, one_row_per_combined_sample, validate_columns
 
@@ -23,12 +24,10 @@ __all__ = ["read_measurements", "write_measurements", "read_csv_columns", "atomi
 #: HDF5 group holding the measurement columns.
 HDF5_GROUP = "tire_measurements"
 FORMAT = "vehsim-tire-measurements/1"
-_HDF5_SUFFIXES = (".h5", ".hdf5", ".hdf")
 
 
 def _read_hdf5_columns(path) -> tuple[dict, dict]:
-    import h5py  # lazy: h5py only for HDF5 files
-    with h5py.File(path, "r") as f:
+    with read_hdf5(path, MeasurementError, "tire measurement file") as f:
         if HDF5_GROUP not in f:
             raise MeasurementError(f"{path}: no group '/{HDF5_GROUP}'; vehsim tire measurements keep one "
                                    f"dataset per column there (found {list(f)})")
@@ -68,7 +67,7 @@ def read_measurements(path, *, exclude_invalid: bool = False, check_angle_unit: 
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"measurement file {path} does not exist")
-    if path.suffix.lower() in _HDF5_SUFFIXES:
+    if path.suffix.lower() in HDF5_SUFFIXES:
         raw, meta = _read_hdf5_columns(path)
     else:
         raw, meta = read_csv_arrays(path), {}
@@ -117,7 +116,7 @@ def write_measurements(path, data: TireMeasurements, comment: str | None = None)
     columns = one_row_per_combined_sample(data.columns)     # a combined row is written once
     names = list(columns)
     with atomic_path(path) as tmp:
-        if path.suffix.lower() in _HDF5_SUFFIXES:
+        if path.suffix.lower() in HDF5_SUFFIXES:
             import h5py  # lazy: h5py only for HDF5 files
             with h5py.File(tmp, "w") as f:
                 g = f.create_group(HDF5_GROUP)

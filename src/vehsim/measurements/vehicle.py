@@ -34,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..io.hdf5 import HDF5_SUFFIXES, read_hdf5
 from ..plots import save_figure
 from ..tires import make_tire
 from ..vehicle import simulate
@@ -172,9 +173,8 @@ def read_vehicle_measurements(path, *, exclude_invalid: bool = False, convention
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"vehicle measurement file {path} does not exist")
-    if path.suffix.lower() in (".h5", ".hdf5", ".hdf"):
-        import h5py  # lazy: h5py only for HDF5 files
-        with h5py.File(path, "r") as f:
+    if path.suffix.lower() in HDF5_SUFFIXES:
+        with read_hdf5(path, MeasurementError, "vehicle measurement file") as f:
             if HDF5_GROUP not in f:
                 raise MeasurementError(f"{path}: no group '/{HDF5_GROUP}' (found {list(f)})")
             raw = {k: ds[()] for k, ds in f[HDF5_GROUP].items()}
@@ -193,7 +193,7 @@ def write_vehicle_measurements(path, data: VehicleMeasurements, comment: str | N
     path = Path(path)
     units = VEHICLE_COLUMNS | OPTIONAL_VEHICLE_COLUMNS | TORQUE_COLUMNS
     with atomic_path(path) as tmp:
-        if path.suffix.lower() in (".h5", ".hdf5", ".hdf"):
+        if path.suffix.lower() in HDF5_SUFFIXES:
             import h5py  # lazy: h5py only for HDF5 files
             with h5py.File(tmp, "w") as f:
                 g = f.create_group(HDF5_GROUP)

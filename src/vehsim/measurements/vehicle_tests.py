@@ -43,6 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..io.hdf5 import HDF5_SUFFIXES, read_hdf5
 from ..snow import get_snow
 from ..tires.params import TIRE_TYPES
 from ..vehicle import VehicleParams, load_vehicle
@@ -101,9 +102,8 @@ def _typed(key, value, source):
 
 
 def _header_conditions(path: Path) -> dict:
-    if path.suffix.lower() in (".h5", ".hdf5", ".hdf"):
-        import h5py  # lazy: h5py only for HDF5 files
-        with h5py.File(path, "r") as f:
+    if path.suffix.lower() in HDF5_SUFFIXES:
+        with read_hdf5(path, MeasurementError, "vehicle test file") as f:
             text = f[HDF5_GROUP].attrs.get("vehsim", "") if HDF5_GROUP in f else ""
         text = text.decode() if isinstance(text, bytes) else str(text)
         return parse_conditions(text, f"{path}: attribute 'vehsim'")
@@ -396,7 +396,7 @@ def write_vehicle_test(path, columns: dict, conditions: dict, comment: str | Non
     if re.search(r"\s", "".join(str(v) for v in conditions.values())):
         raise ValueError("condition values must not contain spaces")
     path = Path(path)
-    if path.suffix.lower() in (".h5", ".hdf5", ".hdf"):
+    if path.suffix.lower() in HDF5_SUFFIXES:
         import h5py  # lazy: h5py only for HDF5 files
         write_vehicle_measurements(path, VehicleMeasurements(columns, path.name), comment=comment)
         with h5py.File(path, "a") as f:

@@ -72,6 +72,7 @@ import h5py
 import numpy as np
 
 from .._version import __version__
+from ..io.hdf5 import lock_problem
 from .cases import CaseResult
 from .spec import Case, SweepSpec
 
@@ -227,9 +228,9 @@ def _decode_records(data: bytes):
 def _lock_conflict(exc) -> bool:
     """Whether ``exc`` is HDF5 refusing to open a file that is open elsewhere with other file-locking
     settings (an ``h5py.File(path)`` handle, locking on, in this process: a notebook's, say), not
-    anything wrong with the file."""
-    text = str(exc).lower()
-    return isinstance(exc, OSError) and ("file locking flag" in text or "unable to lock file" in text)
+    anything wrong with the file (:func:`vehsim.io.hdf5.lock_problem`; the store opens with locking
+    off, so another program's lock does not stop it)."""
+    return lock_problem(exc) is not None
 
 
 def _held_elsewhere(path, exc) -> ResultsFileError:
