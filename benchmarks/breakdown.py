@@ -30,6 +30,8 @@ Everything is measured in one process; the ratios (case / limit) are what carrie
 from __future__ import annotations
 
 import argparse
+import contextlib
+import importlib
 import sys
 import tempfile
 import time
@@ -40,7 +42,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
-from common import machine, rhs_evaluations, sweep_subset, write_json  # noqa: E402
+from common import machine, rhs_evaluations, serial_case, sweep_subset, write_json  # noqa: E402
 from perf_counters import Counters  # noqa: E402
 
 PHASES = ("setup", "engine", "integrate", "signals", "metrics", "attrs")
@@ -147,18 +149,23 @@ def rhs_cost(maneuver, tire, result, repeats: int = 5, counters: bool = True) ->
     return out
 
 
-def breakdown(maneuver, tire, kwargs, repeats: int = 7, counters: bool = True) -> dict:
-    """One case: best-of-``repeats`` ``simulate`` with its phases, the RHS cost, the limit and the rest."""
-    import importlib
-
-    from vehsim.vehicle import simulate
-
+@contextlib.contextmanager
+def phases_in_cpu_time():
+    """``simulate``'s ``phase_s`` in this thread's CPU time (``PHASE_CLOCK``) inside the block."""
     module = importlib.import_module("vehsim.vehicle.simulate")
-    clock, module.PHASE_CLOCK = module.PHASE_CLOCK, time.thread_time       # phases in CPU time
+    clock, module.PHASE_CLOCK = module.PHASE_CLOCK, time.thread_time
     try:
-        return _breakdown(simulate, maneuver, tire, kwargs, repeats, counters)
+        yield
     finally:
         module.PHASE_CLOCK = clock
+
+
+def breakdown(maneuver, tire, kwargs, repeats: int = 7, counters: bool = True) -> dict:
+    """One case: best-of-``repeats`` ``simulate`` with its phases, the RHS cost, the limit and the rest."""
+    from vehsim.vehicle import simulate
+
+    with phases_in_cpu_time():
+        return _breakdown(simulate, maneuver, tire, kwargs, repeats, counters)
 
 
 def _breakdown(simulate, maneuver, tire, kwargs, repeats, counters):
@@ -231,10 +238,9 @@ def loop_shares(cases: int = 500, serial_cases: int = 50) -> dict:
     ratio to serial is therefore at least that over the serial case's CPU time, however the rest
     (start-up, coordinator, store) shrinks."""
     import cProfile
-    import importlib
     import pstats
 
-    from vehsim.sweep.cases import build_wheel_tires, prepare_case, run_maneuver_batch
+    from vehsim.sweep.cases import run_maneuver_batch
     from vehsim.vehicle import simulate
     from vehsim.vehicle.threads import limit_loop_threads
 
@@ -249,29 +255,23 @@ def loop_shares(cases: int = 500, serial_cases: int = 50) -> dict:
     run_maneuver_batch(picked)
     profile.disable()
     loop_s = sum(row[2] for key, row in pstats.Stats(profile).stats.items() if key[2] == "bdf_batch")
-    module = importlib.import_module("vehsim.vehicle.simulate")
-    clock, module.PHASE_CLOCK = module.PHASE_CLOCK, time.thread_time
     serial, integrate, cache = [], [], {}
-    try:
+    with phases_in_cpu_time():
         for case in picked[::max(1, len(picked) // serial_cases)]:
-            parts = prepare_case(case, cache)
-            kwargs = {"tire": build_wheel_tires(case.params, parts["tire"]), "vehicle": parts["vehicle"],
-                      "contributions": False}
-            simulate(parts["maneuver"], **kwargs)
+            maneuver, kwargs = serial_case(case, cache)
+            simulate(maneuver, **kwargs)
             start = time.thread_time()
-            result = simulate(parts["maneuver"], **kwargs)
+            result = simulate(maneuver, **kwargs)
             serial.append(time.thread_time() - start)
             integrate.append(result.phase_s["integrate"])
-    finally:
-        module.PHASE_CLOCK = clock
     n = len(picked)
     batch_case, loop_case = batch_s / n, loop_s / n
-    serial_case = float(np.mean(serial))
+    serial_s = float(np.mean(serial))
     return {"cases": n, "serial_cases": len(serial), "batch_cpu_ms_per_case": 1e3 * batch_case,
             "batch_loop_cpu_ms_per_case": 1e3 * loop_case, "batch_python_cpu_ms_per_case": 1e3 * (batch_case - loop_case),
-            "serial_cpu_ms_per_case": 1e3 * serial_case, "serial_integrate_cpu_ms_per_case": 1e3 * float(np.mean(integrate)),
-            "bound_ratio_two_workers": batch_case / (2 * serial_case),
-            "bound_ratio_two_workers_free_loop": (batch_case - loop_case) / (2 * serial_case)}
+            "serial_cpu_ms_per_case": 1e3 * serial_s, "serial_integrate_cpu_ms_per_case": 1e3 * float(np.mean(integrate)),
+            "bound_ratio_two_workers": batch_case / (2 * serial_s),
+            "bound_ratio_two_workers_free_loop": (batch_case - loop_case) / (2 * serial_s)}
 
 
 def report(results: dict) -> str:

@@ -51,6 +51,17 @@ def rhs_evaluations(result, states: int) -> int:
     return int(result.nfev) + int(getattr(result, "njev", 0)) * (states + 1)
 
 
+def serial_case(case, cache: dict):
+    """``(maneuver, simulate keyword arguments)`` of sweep case ``case`` run alone, built as the
+    sweep builds it (``prepare_case``, ``build_wheel_tires``; ``cache`` reused across cases): the
+    "one serial compiled simulate of the same case" of issue 19's sweep target."""
+    from vehsim.sweep.cases import build_wheel_tires, prepare_case
+
+    parts = prepare_case(case, cache)
+    return parts["maneuver"], {"tire": build_wheel_tires(case.params, parts["tire"]), "vehicle": parts["vehicle"],
+                               "contributions": False}
+
+
 def write_json(path, data, indent=2) -> Path:
     """Write ``data`` as JSON to ``path`` atomically (floats for numpy scalars)."""
     return write_text_atomic(path, json.dumps(data, indent=indent, default=float) + "\n")

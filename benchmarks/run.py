@@ -53,7 +53,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
-from common import best_of, machine, rhs_evaluations, sweep_subset, write_json  # noqa: E402
+from common import best_of, machine, rhs_evaluations, serial_case, sweep_subset, write_json  # noqa: E402
 
 TIRE_MODELS = ("single", "double", "multi", "asphalt", "magic_formula")
 
@@ -387,7 +387,6 @@ def issue19_sweep(cases: int, workers: int, batch: int = 500, serial_cases: int 
     right-hand-side limit (evaluations x the compiled RHS's cost in a compiled loop, breakdown.py)."""
     import breakdown
     from vehsim.sweep import run_sweep
-    from vehsim.sweep.cases import build_wheel_tires, prepare_case
     from vehsim.vehicle import simulate
 
     spec = sweep_subset(cases, "sine_steer_10000.toml")
@@ -395,16 +394,14 @@ def issue19_sweep(cases: int, workers: int, batch: int = 500, serial_cases: int 
     serial, serial_cpu, evaluations, cache = [], [], [], {}
     cost = None
     for case in picked:
-        parts = prepare_case(case, cache)
-        tire = build_wheel_tires(case.params, parts["tire"])
-        kwargs = dict(tire=tire, vehicle=parts["vehicle"], contributions=False)
-        simulate(parts["maneuver"], **kwargs)
-        best = _interleaved(3, {"case": lambda: simulate(parts["maneuver"], **kwargs)})["case"]
+        maneuver, kwargs = serial_case(case, cache)
+        simulate(maneuver, **kwargs)
+        best = _interleaved(3, {"case": lambda: simulate(maneuver, **kwargs)})["case"]
         serial.append(best[0])
         serial_cpu.append(best[1])
         result = best[2]
         if cost is None:
-            cost = breakdown.rhs_cost(parts["maneuver"], tire, result, counters=False)
+            cost = breakdown.rhs_cost(maneuver, kwargs["tire"], result, counters=False)
         evaluations.append(rhs_evaluations(result, cost["states"]))
     serial_s = float(np.mean(serial))
     limit_s = float(np.mean(evaluations)) * cost["rhs_ns"] * 1e-9
