@@ -12,7 +12,7 @@ from __future__ import annotations
 import codecs
 from pathlib import Path
 
-from ..io.hdf5 import HDF5_SIGNATURE, HDF5_SUFFIXES, is_hdf5
+from ..io.hdf5 import HDF5_SIGNATURE, HDF5_SUFFIXES, is_hdf5, open_problem
 from .outputs import input_paths
 
 __all__ = ["explain_input_error", "HDF5_SIGNATURE"]
@@ -53,6 +53,5 @@ def explain_input_error(exc: BaseException, args) -> str | None:
     if isinstance(exc, OSError) and "signature" in str(exc).lower():
         for path in paths:
             if path.suffix.lower() in HDF5_SUFFIXES and not is_hdf5(path):
-                return (f"{path}: not an HDF5 file (no HDF5 signature), though its name ends in {path.suffix}; give "
-                        "an HDF5 file, or, if it holds CSV text, rename it to .csv")
+                return open_problem(path, exc)          # "not an HDF5 file (no HDF5 signature) ..."
     return None

@@ -225,15 +225,11 @@ def _decode_records(data: bytes):
 
 
 # -- reading a file ----------------------------------------------------------------------------
-def _lock_conflict(exc) -> bool:
-    """Whether ``exc`` is HDF5 refusing to open a file that is open elsewhere with other file-locking
-    settings (an ``h5py.File(path)`` handle, locking on, in this process: a notebook's, say), not
-    anything wrong with the file (:func:`vehsim.io.hdf5.lock_problem`; the store opens with locking
-    off, so another program's lock does not stop it)."""
-    return lock_problem(exc) is not None
-
-
 def _held_elsewhere(path, exc) -> ResultsFileError:
+    """The error for HDF5 refusing to open ``path`` because it is open elsewhere with other locking
+    settings (an ``h5py.File(path)`` handle, locking on, in this process: a notebook's, say; the store
+    opens with locking off, so another program's lock does not stop it): nothing is wrong with the
+    file (:func:`vehsim.io.hdf5.lock_problem`)."""
     return ResultsFileError(
         f"results file {str(path)!r} is open elsewhere with HDF5 file locking ({type(exc).__name__}: {exc}); "
         "it was not read and nothing in it is lost: close that handle (an h5py.File(...) of it in this "
@@ -241,7 +237,7 @@ def _held_elsewhere(path, exc) -> ResultsFileError:
 
 
 def _damaged(path, exc) -> ResultsFileError:
-    if _lock_conflict(exc):
+    if lock_problem(exc):
         return _held_elsewhere(path, exc)
     return ResultsFileError(
         f"results file {str(path)!r} is damaged and cannot be read ({type(exc).__name__}: {exc}); move it "
@@ -325,7 +321,7 @@ def _check_format(path) -> None:
         with h5py.File(path, "r", locking=False) as f:
             fmt = f.attrs.get("format")
     except (OSError, KeyError, TypeError, ValueError) as exc:
-        if _lock_conflict(exc):
+        if lock_problem(exc):
             raise _held_elsewhere(path, exc) from None
         raise ResultsFileError(f"{str(path)!r} is not a readable HDF5 file ({exc}); choose another --out") from None
     if fmt != FORMAT:
