@@ -39,6 +39,17 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
 
+#: A fixed pure-Python workload (no vehsim, no numpy), the machine's own speed at the moment it runs:
+#: source of ``reference() -> CPU seconds`` for a child process (here and in ``vcpu_states.py``).
+REFERENCE = """
+def reference():
+    cpu = time.thread_time()
+    s = 0
+    for i in range(100000):
+        s += i * i
+    return time.thread_time() - cpu
+"""
+
 #: What one fresh process runs: the sine steer once (compile or load), then one timed run per line
 #: "run" read from stdin, each printed as one JSON line; "best" prints the summary and ends it.
 CHILD = r"""
@@ -55,16 +66,7 @@ result = simulate(maneuver, tire=tire, contributions=False, rtol={rtol})
 first = time.perf_counter() - start
 counting = Counters.available()
 runs = []
-
-
-def reference():
-    # a fixed pure-Python workload (no vehsim, no numpy): the machine's own speed at this moment
-    cpu = time.thread_time()
-    s = 0
-    for i in range(100000):
-        s += i * i
-    return time.thread_time() - cpu
-
+{reference}
 
 def once(cpu_index=None):
     global result
@@ -103,8 +105,10 @@ print(json.dumps({{"first_call_s": first, "best_wall_s": min(r["wall_s"] for r i
 """
 
 
-def _start(code, env):
-    proc = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+def _start(code, env, prefix=()):
+    """A fresh Python process running ``code`` (after the command ``prefix``, e.g. ``taskset -c 0``),
+    once it has printed its first line."""
+    proc = subprocess.Popen([*prefix, sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT)
     line = proc.stdout.readline()
     if not line:
@@ -148,7 +152,7 @@ def run(processes: int = 5, repeats: int = 16, rtol: float = 1e-6, fresh_cache_f
 
     Every run is preceded by a fixed pure-Python workload (``reference``, no vehsim), whose spread
     over the processes is the machine's own."""
-    code = CHILD.format(here=str(HERE), rtol=rtol)
+    code = CHILD.format(here=str(HERE), rtol=rtol, reference=REFERENCE)
     rows = []
     with tempfile.TemporaryDirectory() as fresh:
         def env_of(k):

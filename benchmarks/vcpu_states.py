@@ -12,7 +12,8 @@ then take turns, one run each per round, of four workloads timed in CPU time
 
 * ``sim``: the compiled 10 s multi sine steer at rtol 1e-6 (``simulate``, as ``fresh_processes.py``);
 * ``rhs``: the compiled right-hand side alone in a compiled loop over the run's samples;
-* ``py``: a fixed pure-Python loop (no vehsim, no numpy);
+* ``py``: a fixed pure-Python loop (no vehsim, no numpy; ``fresh_processes.REFERENCE``, the
+  reference every run of ``fresh_processes.py`` is preceded by);
 * ``np``: a fixed chain of small numpy matrix products.
 
 Each run is reported relative to the median of its round, so a change of the machine's state
@@ -24,10 +25,8 @@ the fixed-layout processes; a vCPU effect moves every process pinned to that CPU
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import shutil
-import subprocess
 import sys
 from pathlib import Path
 
@@ -36,6 +35,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
+from fresh_processes import REFERENCE, _ask, _start  # noqa: E402
 
 WORKLOADS = ("sim", "rhs", "py", "np")
 
@@ -57,14 +57,7 @@ dy = np.empty(n)
 loops = breakdown._loops()
 loops["rhs"](rhs, ts, ys, record, dy, 1)
 A = np.random.default_rng(0).random((60, 60))
-
-
-def py():
-    s = 0
-    for i in range(100000):
-        s += i * i
-    return s
-
+{reference}
 
 def npy():
     B = A
@@ -84,7 +77,7 @@ for line in sys.stdin:
     if line.strip() != "run":
         break
     row = {{"sim": timed(lambda: simulate(maneuver, tire=tire, contributions=False, rtol=1e-6)),
-            "rhs": timed(lambda: loops["rhs"](rhs, ts, ys, record, dy, 5)), "py": timed(py), "np": timed(npy),
+            "rhs": timed(lambda: loops["rhs"](rhs, ts, ys, record, dy, 5)), "py": reference(), "np": timed(npy),
             "cpu": int(open("/proc/self/stat").read().rsplit(")", 1)[1].split()[36])}}
     print(json.dumps(row), flush=True)
 """
@@ -99,23 +92,17 @@ def one_set(processes: int = 16, rounds: int = 10) -> dict:
     """One set: every run of every process, relative to its round's median, and per-cell figures."""
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "src"), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
-    code = CHILD.format(here=str(HERE))
+    code = CHILD.format(here=str(HERE), reference=REFERENCE)
     procs = []
     try:
         for k in range(processes):
             randomised, cpu = _cell(k)
             prefix = ([] if randomised else ["setarch", "-R"]) + ["taskset", "-c", str(cpu)]
-            procs.append(subprocess.Popen(prefix + [sys.executable, "-c", code], stdin=subprocess.PIPE,
-                                          stdout=subprocess.PIPE, text=True, env=env, cwd=ROOT))
-        for p in procs:
-            if p.stdout.readline().strip() != "ready":
-                raise RuntimeError("a fresh process failed to start")
+            procs.append(_start(code, env, prefix))
         runs = [[] for _ in procs]
         for _ in range(rounds):
             for k, p in enumerate(procs):
-                p.stdin.write("run\n")
-                p.stdin.flush()
-                runs[k].append(json.loads(p.stdout.readline()))
+                runs[k].append(_ask(p, "run"))
         for p in procs:
             p.stdin.write("stop\n")
             p.stdin.flush()
