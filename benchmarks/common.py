@@ -39,16 +39,21 @@ def machine() -> dict:
             "python": platform.python_version(), "numpy": np.__version__, "scipy": scipy.__version__}
 
 
-def rhs_evaluations(result, states: int) -> int:
-    """Every right-hand-side evaluation of one ``simulate`` run, the Jacobians' finite-difference
-    columns included. The engines' own loops (``bdf``, ``rodas4``) count those columns in ``nfev``
-    already; ``odeint`` and the ``solve_ivp`` methods count the solver's own calls, and each Jacobian
-    (``njev``) costs ``states + 1`` more (``f(y)`` and one per state)."""
+def evaluations(method: str, nfev, njev, states: int) -> int:
+    """Every right-hand-side evaluation of one integration by ``method``, the Jacobians'
+    finite-difference columns included. The engines' own loops (``bdf``, ``rodas4``) count those
+    columns in ``nfev`` already; ``odeint`` and the ``solve_ivp`` methods count the solver's own
+    calls, and each Jacobian (``njev``) costs ``states + 1`` more (``f(y)`` and one per state)."""
     from vehsim.vehicle.integrate import LOOP_METHODS
 
-    if result.attrs.get("method") in LOOP_METHODS:
-        return int(result.nfev)
-    return int(result.nfev) + int(getattr(result, "njev", 0)) * (states + 1)
+    if method in LOOP_METHODS:
+        return int(nfev)
+    return int(nfev) + int(njev or 0) * (states + 1)
+
+
+def rhs_evaluations(result, states: int) -> int:
+    """:func:`evaluations` of one ``simulate`` run (its ``attrs["method"]``, ``nfev``, ``njev``)."""
+    return evaluations(result.attrs.get("method"), result.nfev, getattr(result, "njev", 0), states)
 
 
 def serial_case(case, cache: dict):

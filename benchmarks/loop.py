@@ -32,7 +32,7 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from common import write_json  # noqa: E402
+from common import evaluations, write_json  # noqa: E402
 
 
 def timed(fn, repeats):
@@ -96,7 +96,7 @@ def candidates(repeats):
                                                          atol=1e-7, max_step=max_step), 1 if method == "RK45" else repeats)
                 n = min(sol.y.shape[1], ref.y.shape[1])
                 error = float(np.max(np.abs(sol.y[k, :n] - ref.y[k, :n])) / np.max(np.abs(ref.y[k])))
-                nfev = int(sol.nfev) + (10 * int(getattr(sol, "njev", 0) or 0) if method in ("odeint", "LSODA") else 0)
+                nfev = evaluations(method, sol.nfev, getattr(sol, "njev", 0), len(y0))
                 rows[f"{method}/{rtol:g}"] = {"nfev_with_jacobian_columns": nfev, "steps": getattr(sol, "steps", None),
                                               "wall_ms": round(1e3 * wall, 3), "cpu_ms": round(1e3 * cpu, 3),
                                               "max_rel_error": float(f"{error:.3g}")}
