@@ -19,3 +19,47 @@ def test_one_thread_inside_and_the_counts_restored():
             assert set(blas_threads().values()) == {1}
             np.linalg.svd(np.ones((50, 5)))
         assert blas_threads() == before
+
+
+def test_decorated_function_runs_on_one_thread_and_the_counts_come_back():
+    from vehsim.analysis.blas_threads import on_one_blas_thread
+
+    seen = []
+
+    @on_one_blas_thread
+    def work(x, *, scale=1.0):
+        """doc kept"""
+        seen.append(set(blas_threads().values()))
+        return scale * float(np.linalg.norm(x))
+
+    with threadpool_limits(limits=2, user_api="blas"):
+        before = blas_threads()
+        assert work(np.ones(4), scale=2.0) == 4.0
+        assert blas_threads() == before
+    assert seen == [{1}] and work.__doc__ == "doc kept"
+
+
+def test_the_vehicle_fit_iterates_on_one_blas_thread():
+    """The vehicle fits' replays run on worker threads while the fit's n x p algebra runs in the
+    caller: a second OpenBLAS thread spinning after each product took a core from the replays
+    (issue 19, blas_threads.on_one_blas_thread). Every residual evaluation of the Levenberg-Marquardt
+    loop, the sensitivities' included, sees one BLAS thread."""
+    from vehsim.analysis.vehicle_fit import levenberg_marquardt
+
+    target = np.array([0.3, 0.7])
+    seen = []
+
+    def fun(u):
+        seen.append(set(blas_threads().values()))
+        return np.concatenate([u - target, 0.1 * (u - target) ** 2])
+
+    def jac(u, r):
+        seen.append(set(blas_threads().values()))
+        return np.vstack([np.eye(2), np.diag(0.2 * (u - target))])
+
+    with threadpool_limits(limits=2, user_api="blas"):
+        before = blas_threads()
+        res = levenberg_marquardt(fun, jac, np.array([0.5, 0.5]))
+        assert blas_threads() == before
+    assert res.success and np.allclose(res.x, target, atol=1e-6)
+    assert len(seen) > 2 and all(s == {1} for s in seen)

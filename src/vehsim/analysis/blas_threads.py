@@ -15,9 +15,11 @@ a limit on the cached one about 20 us, and a diagnosis runs hundreds of fits.
 
 from __future__ import annotations
 
+import functools
+
 from threadpoolctl import ThreadpoolController
 
-__all__ = ["single_blas_thread"]
+__all__ = ["single_blas_thread", "on_one_blas_thread"]
 
 _controller: ThreadpoolController | None = None
 
@@ -34,3 +36,19 @@ def single_blas_thread():
     if _controller is None:
         _controller = ThreadpoolController()
     return _controller.limit(limits=1, user_api="blas")
+
+
+def on_one_blas_thread(function):
+    """Decorator: ``function`` runs inside :func:`single_blas_thread`.
+
+    For the vehicle fits and diagnoses: their algebra is n x p with p small, and their replays run on
+    worker threads. Measured (issue 19, six runs, base single, 2 vCPU): with OpenBLAS's default
+    second thread, that thread spun 14.0 s of CPU in a 16.8 s ``diagnose_vehicle``, taking a core from
+    the replay threads (their compiled loops ran 6.1 s on CPU in 8.1 s of wall time); with one
+    BLAS thread the diagnosis took 11.4 s, with the same replays and the same verdict.
+    """
+    @functools.wraps(function)
+    def run(*args, **kwargs):
+        with single_blas_thread():
+            return function(*args, **kwargs)
+    return run

@@ -48,6 +48,7 @@ import numpy as np
 
 from ..measurements.replay import replay
 from ..options import check_count
+from .blas_threads import on_one_blas_thread
 from .candidates import Condition, add_candidates, applicable_candidates, get_candidates, model_builder
 from .diagnosis import _without_effect, correlated_stderr, f_test_p, separation_advice, signature_separator
 from .fit import check_parameter_values
@@ -264,6 +265,7 @@ def _transfer(problem, run_fold, names, start, res):
                 for i in range(len(problem.tests))}
 
 
+@on_one_blas_thread
 def diagnose_vehicle(tests, base="double", candidates=None, effects=(), *, base_params=None, fit_base: bool = True,
                      folds: int | None = None, starts: int = 2, alpha: float = 0.01, min_improvement: float = 0.02,
                      noise_factor: float = VEHICLE_NOISE_FACTOR, block_s: float = 0.5,

@@ -42,6 +42,7 @@ import numpy as np
 
 from ..measurements.replay import replay, simulated_signals
 from ..options import check_count
+from .blas_threads import on_one_blas_thread
 from .candidates import Condition, add_candidates, get_candidates, model_builder
 from .fit import _stderr, check_parameter_values, held_without_bounds
 from .identifiability import identifiability_report
@@ -583,6 +584,7 @@ def forward_jacobian(fun, u, r, columns=None, prefetch=None, copies=None):
     return J
 
 
+@on_one_blas_thread
 def levenberg_marquardt(fun, jac, u0, *, tol: float = FIT_TOL, max_iterations: int = 60, free=None):
     """Minimise ``|fun(u)|^2`` on the unit cube by Levenberg-Marquardt with an active set, to convergence.
 
@@ -856,6 +858,7 @@ def result_from(problem: VehicleFitProblem, names, values, res, held, t0, *, ide
         message="" if res is None else str(res.message), identifiability=report, problem=problem)
 
 
+@on_one_blas_thread
 def fit_vehicle(tests, base="double", effects=(), *, candidates=(), parameters=None, fixed=None, x0=None,
                 starts: int = 1, identifiability: bool = True, engine: str = "auto",
                 max_nfev: int = 60) -> VehicleFitResult:
