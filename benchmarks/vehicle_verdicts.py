@@ -106,8 +106,10 @@ def summary(report, seconds):
 
 def blas_limit(threads):
     """A context limiting every loaded BLAS to ``threads`` threads (None: the process's own count).
-    The fits' own algebra runs under :func:`vehsim.analysis.blas_threads.single_blas_thread` either way;
-    this sets the count for everything else (the numpy engine's solves, the verdict's statistics)."""
+    Since round 7 of issue 19, ``diagnose_vehicle`` runs on one BLAS thread as a whole
+    (:func:`vehsim.analysis.blas_threads.on_one_blas_thread`), so this count no longer reaches the
+    diagnosis: the rows with 2 threads in docs/vehicle-diagnosis.md were measured before that (and
+    gave the same verdicts)."""
     import contextlib
     if threads is None:
         return contextlib.nullcontext()

@@ -148,6 +148,7 @@ def rhs(t, y, P, dy):
 
 
 def rhs_samples(ts, ys, P, out):
+    # compiled without the GIL: the fits' replay threads evaluate their runs' signals side by side
     ok = True
     for k in range(ts.shape[0]):
         ok = rhs_jit(ts[k], ys[k], P, out[k]) and ok
@@ -401,8 +402,10 @@ def _jit(numba, module, cache):
     jac = jit(module.jac)
     jac.compile(types.boolean(types.float64, vector, vector, vector, types.float64[:, ::1]))
     # the derivatives at the output samples (simulate's signals): compiled on its first call, since a
-    # structure that is only integrated or linearised never calls it (0.23 s CPU each, measured)
-    jac.samples = jit(module.rhs_samples)
+    # structure that is only integrated or linearised never calls it (0.23 s CPU each, measured); without
+    # the GIL, as the grid replays: the vehicle fits call it from their replay threads for every replay's
+    # signals (it held the GIL for ~1 s of each thread's 10 s in a six-run diagnose_vehicle, issue 19)
+    jac.samples = numba.njit(cache=cache, error_model="numpy", nogil=True)(module.rhs_samples)
     events = jit(module.events)
     events.compile(types.boolean(types.float64, vector, vector, vector))
     # the integration loops: compiled once for every model, taking these three as first-class functions
