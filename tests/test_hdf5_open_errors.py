@@ -84,3 +84,38 @@ def test_lock_problem_reads_hdf5s_messages():
     assert lock_problem(OSError("Unable to synchronously open file (bad superblock version number)")) is None
     assert lock_problem(ValueError("unable to lock file")) is None
     assert "cannot be read as HDF5" in open_problem("f.h5", OSError("truncated file"))
+
+
+def _daq_file(path):
+    """An HDF5 file laid out as a data logger might: channels in nested groups, a unit attribute,
+    written with h5py alone (not with vehsim's writers)."""
+    import h5py
+    import numpy as np
+
+    with h5py.File(path, "w") as f:
+        run = f.create_group("daq").create_group("run_001")
+        for name in ("Fx_N", "Fy_N", "SA_deg", "SL", "FZ_N", "V_kph", "time"):
+            run.create_dataset(name, data=np.linspace(0.0, 1.0, 50)).attrs["unit"] = "raw"
+        f.attrs["logger"] = "not vehsim"
+    return path
+
+
+def test_a_file_laid_out_by_another_tool_says_what_it_holds_and_how_to_convert_it(tmp_path):
+    path = _daq_file(tmp_path / "daq.h5")
+    for reader, command in ((read_measurements, "vehsim import "), (read_vehicle_measurements, "vehsim import-vehicle ")):
+        with pytest.raises(MeasurementError) as info:
+            reader(path)
+        text = str(info.value)
+        assert str(path) in text and "not a vehsim file" in text
+        assert "7 dataset(s)" in text and "/daq/run_001/Fx_N (50,)" in text and ", ..." in text   # 6 shown of 7
+        assert command in text and "docs/import.md" in text
+
+
+def test_an_empty_hdf5_file_says_it_holds_nothing(tmp_path):
+    import h5py
+
+    path = tmp_path / "empty.h5"
+    with h5py.File(path, "w") as f:
+        f.create_group("other")
+    with pytest.raises(MeasurementError, match=r"holds no dataset \(top level: \['other'\]\)"):
+        read_measurements(path)

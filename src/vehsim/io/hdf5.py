@@ -15,7 +15,7 @@ import errno
 import re
 from pathlib import Path
 
-__all__ = ["lock_problem", "open_problem", "read_hdf5", "is_hdf5", "HDF5_SIGNATURE", "HDF5_SUFFIXES"]
+__all__ = ["lock_problem", "open_problem", "read_hdf5", "is_hdf5", "missing_group", "HDF5_SIGNATURE", "HDF5_SUFFIXES"]
 
 #: The 8 bytes an HDF5 file starts with (at offset 0, 512, 1024, ... when a user block precedes it).
 HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
@@ -84,3 +84,28 @@ def read_hdf5(path, error=ValueError, what: str = "HDF5 file"):
         raise error(open_problem(path, exc, what)) from None
     with f:
         yield f
+
+
+def _datasets(f, limit: int):
+    """``(paths of up to limit datasets with their shapes, how many there are)`` of an open file."""
+    import h5py  # lazy: h5py only for HDF5 files
+
+    found = []
+
+    def visit(name, obj):
+        if isinstance(obj, h5py.Dataset):
+            found.append(f"/{name} {tuple(obj.shape)}")
+
+    f.visititems(visit)
+    return found[:limit], len(found)
+
+
+def missing_group(path, f, group: str, layout: str, convert: str, limit: int = 6) -> str:
+    """The message for an HDF5 file ``f`` (open) without vehsim's group ``group``: what it holds
+    (its top level and up to ``limit`` datasets, found anywhere in it), vehsim's ``layout``, and
+    ``convert``, how to bring a file laid out by another tool into it."""
+    shown, total = _datasets(f, limit)
+    holds = (f"it holds {total} dataset(s): {', '.join(shown)}{', ...' if total > len(shown) else ''}"
+             if total else f"it holds no dataset (top level: {list(f) or 'empty'})")
+    return (f"{path}: no group '/{group}', so this is not a vehsim file ({holds}). vehsim reads {layout}. "
+            f"{convert}")

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io.atomic import atomic_path
-from ..io.hdf5 import HDF5_SUFFIXES, read_hdf5
+from ..io.hdf5 import HDF5_SUFFIXES, missing_group, read_hdf5
 from .csvfast import read_csv_arrays, read_csv_columns
 from .schema import COLUMNS, MeasurementError, TireMeasurements, one_row_per_combined_sample, validate_columns
 
@@ -29,8 +29,12 @@ FORMAT = "vehsim-tire-measurements/1"
 def _read_hdf5_columns(path) -> tuple[dict, dict]:
     with read_hdf5(path, MeasurementError, "tire measurement file") as f:
         if HDF5_GROUP not in f:
-            raise MeasurementError(f"{path}: no group '/{HDF5_GROUP}'; vehsim tire measurements keep one "
-                                   f"dataset per column there (found {list(f)})")
+            raise MeasurementError(missing_group(
+                path, f, HDF5_GROUP, f"tire measurements as one dataset per column in '/{HDF5_GROUP}' "
+                "(docs/diagnosis.md, section 1)",
+                "A rig's own file: export its channels to CSV and convert them with `vehsim import FILE "
+                "--profile NAME|PROFILE.toml --out DATA.h5` (docs/import.md), which maps channels, units and "
+                "sign convention."))
         g = f[HDF5_GROUP]
         cols = {}
         for name, ds in g.items():

@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io.hdf5 import HDF5_SUFFIXES, read_hdf5
+from ..io.hdf5 import HDF5_SUFFIXES, missing_group, read_hdf5
 from ..plots import save_figure
 from ..tires import make_tire
 from ..vehicle import simulate
@@ -176,7 +176,12 @@ def read_vehicle_measurements(path, *, exclude_invalid: bool = False, convention
     if path.suffix.lower() in HDF5_SUFFIXES:
         with read_hdf5(path, MeasurementError, "vehicle measurement file") as f:
             if HDF5_GROUP not in f:
-                raise MeasurementError(f"{path}: no group '/{HDF5_GROUP}' (found {list(f)})")
+                raise MeasurementError(missing_group(
+                    path, f, HDF5_GROUP, f"a manoeuvre's time series as one dataset per column in "
+                    f"'/{HDF5_GROUP}' (docs/diagnosis.md, section 8)",
+                    "A logger's own file: export it to CSV (or MDF4) and convert it with `vehsim import-vehicle "
+                    "FILE --map MAP.toml --out RUN.h5` (docs/import.md), which maps channels, units and "
+                    "axes."))
             raw = {k: ds[()] for k, ds in f[HDF5_GROUP].items()}
     else:
         raw = read_csv_columns(path, expected=list(VEHICLE_COLUMNS))
