@@ -1,6 +1,7 @@
 """single_blas_thread: every BLAS threadpoolctl finds runs one thread inside the block, the counts come back after."""
 
 import numpy as np
+import pytest
 import scipy.linalg  # noqa: F401 - scipy's own BLAS is loaded too
 from threadpoolctl import threadpool_info, threadpool_limits
 
@@ -63,3 +64,37 @@ def test_the_vehicle_fit_iterates_on_one_blas_thread():
         assert blas_threads() == before
     assert res.success and np.allclose(res.x, target, atol=1e-6)
     assert len(seen) > 2 and all(s == {1} for s in seen)
+
+
+class _Stop(Exception):
+    pass
+
+
+def test_every_fit_and_diagnosis_entry_point_runs_on_one_blas_thread(monkeypatch):
+    """The verdicts' algebra (fits, F-tests, SVDs, the n-long dot products of the statistics) runs in
+    the same order whatever the machine's core count: OpenBLAS splits a threaded product by thread,
+    so 1 and 2 threads differ in the last bits (measured on the six runs of
+    benchmarks/vehicle_fit.py: the same verdict, rmse and p-values apart at 1e-15 relative). Each
+    entry point is stopped at its first argument check, inside the block."""
+    import vehsim.analysis.diagnosis as diagnosis
+    import vehsim.analysis.fit as fit
+    import vehsim.analysis.ladder as ladder
+    import vehsim.analysis.vehicle_diagnosis as vehicle_diagnosis
+    import vehsim.analysis.vehicle_fit as vehicle_fit
+
+    entries = [(diagnosis, "diagnose"), (ladder, "ladder"), (fit, "fit_model"),
+               (vehicle_diagnosis, "diagnose_vehicle"), (vehicle_fit, "fit_vehicle")]
+    seen = {}
+    with threadpool_limits(limits=2, user_api="blas"):
+        before = blas_threads()
+        for module, name in entries:
+            def spy(*args, name=name, **kwargs):
+                seen[name] = set(blas_threads().values())
+                raise _Stop
+            for check in ("check_count", "check_data"):
+                if hasattr(module, check):
+                    monkeypatch.setattr(module, check, spy)
+            with pytest.raises(_Stop):
+                getattr(module, name)(object())
+            assert blas_threads() == before, name
+    assert seen == {name: {1} for _, name in entries}

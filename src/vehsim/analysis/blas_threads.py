@@ -1,4 +1,4 @@
-"""One BLAS thread for the small dense algebra of the least-squares steps.
+"""One BLAS thread for the small dense algebra of the fits and diagnoses.
 
 The trust-region steps of :func:`scipy.optimize.least_squares` work on an n x p Jacobian with
 p <= ~12 parameters: matrix-vector products, norms and an SVD far too small to gain from threads.
@@ -41,8 +41,16 @@ def single_blas_thread():
 def on_one_blas_thread(function):
     """Decorator: ``function`` runs inside :func:`single_blas_thread`.
 
-    For the vehicle fits and diagnoses: their algebra is n x p with p small, and their replays run on
-    worker threads. Measured (issue 19, six runs, base single, 2 vCPU): with OpenBLAS's default
+    On the entry points of the fits and diagnoses (``fit_model``, ``diagnose``, ``ladder``,
+    ``fit_vehicle``, ``diagnose_vehicle``), for two reasons:
+
+    * **the same numbers on any machine's core count**: OpenBLAS splits a threaded product or dot
+      product by thread, so its sums are taken in another order with 1 and 2 threads, and the fits'
+      F-tests, SVDs and residual sums differ in the last bits (measured on the six runs of
+      ``benchmarks/vehicle_fit.py``: the same verdict, RMSEs and p-values apart by ~1e-15 relative);
+      on one thread the order no longer depends on the core count;
+    * **speed**: the algebra is n x p with p small, where threads only cost, and the vehicle fits'
+      replays run on worker threads beside it. Measured (issue 19, six runs, base single, 2 vCPU): with OpenBLAS's default
     second thread, that thread spun 14.0 s of CPU in a 16.8 s ``diagnose_vehicle``, taking a core from
     the replay threads (their compiled loops ran 6.1 s on CPU in 8.1 s of wall time); with one
     BLAS thread the diagnosis took 11.4 s, with the same replays and the same verdict.

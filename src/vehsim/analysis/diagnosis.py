@@ -64,6 +64,7 @@ from scipy import stats
 from ..measurements.schema import TireMeasurements
 from ..options import check_count
 from ..tires.kinematics import wheel_kinematics
+from .blas_threads import on_one_blas_thread
 from .candidates import (Candidate, Condition, add_candidates, applicable_candidates, get_candidates,
                          model_builder)
 from .fit import FitProblem, FitResult, fit_model, solve
@@ -571,6 +572,7 @@ def _fold_rmse(held, fold):
     return [float(np.sqrt(np.mean(held[fold == k] ** 2))) for k in range(int(fold.max()) + 1)]
 
 
+@on_one_blas_thread
 def diagnose(data: TireMeasurements, base="double", candidates=None, effects=(), *, base_params=None,
              fit_base: bool = True, folds: int = 5, starts: int = 3, loss: str = "linear", seed: int = 0,
              alpha: float = 0.01, min_improvement: float = 0.02, noise_factor: float = EXPLAIN_FACTOR,

@@ -27,7 +27,7 @@ from scipy.optimize import least_squares
 from ..measurements.schema import TireMeasurements
 from ..options import check_count, check_data
 from ..tires.kinematics import wheel_kinematics
-from .blas_threads import single_blas_thread
+from .blas_threads import on_one_blas_thread, single_blas_thread
 from .candidates import Candidate, Condition, add_candidates, get_candidates, model_builder
 from .identifiability import LabelOrder, gauss_newton, identifiability_report
 from .noise import noise_floor
@@ -353,6 +353,7 @@ def _as_candidates(effects):
     return get_candidates(builtin, user)
 
 
+@on_one_blas_thread
 def fit_model(data: TireMeasurements, model="double", *, effects=(), parameters=None, fixed=None,
               starts: int = 3, loss: str = "linear", f_scale: float | None = None, seed: int = 0,
               x0: dict | None = None, problem: FitProblem | None = None,

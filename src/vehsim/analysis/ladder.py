@@ -30,6 +30,7 @@ from scipy import stats
 from ..measurements.schema import TireMeasurements
 from ..options import check_count, name_list
 from ..plots import save_figure
+from .blas_threads import on_one_blas_thread
 from .candidates import add_candidates, applicable_candidates, check_candidate_fits_base, get_candidates, model_builder
 from .diagnosis import cross_validate, evaluate_model, nested_f_test, sample_blocks, sweep_folds
 from .fit import FitProblem, _as_candidates, fit_model
@@ -95,6 +96,7 @@ def _step(fit, cv, held, name, previous, blocks, alpha, min_improvement, t_crit,
     return row
 
 
+@on_one_blas_thread
 def ladder(data: TireMeasurements, base="single", add=None, effects=(), *, folds: int = 5, starts: int = 3,
            loss: str = "linear", seed: int = 0, alpha: float = 0.01, min_improvement: float = 0.02,
            max_samples: int | None = DEFAULT_MAX_FIT_SAMPLES, progress: bool = False) -> Ladder:
