@@ -23,6 +23,9 @@ its own state (its own compiled run, sampled at ten times):
 Against the compiled scalar right-hand side (``breakdown.rhs_cost``: ns per evaluation in a
 compiled loop over one case's samples). A ratio above 1 means the lanes cost more per car than
 the scalar code does.
+
+A third way, outside vehsim's stack, is measured on a stand-in kernel by ``benchmarks/lanes_jax.py``
+(XLA's vectorised transcendentals through JAX; they pay).
 """
 
 from __future__ import annotations
