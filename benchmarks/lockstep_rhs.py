@@ -40,29 +40,22 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 from breakdown import rhs_cost  # noqa: E402
-from common import machine, sweep_subset, write_json  # noqa: E402
-
-
-def _maneuvers(cases):
-    from vehsim.maneuvers import make_maneuver
-
-    return [make_maneuver("sine-steer", **{k.partition(".")[2]: v for k, v in c.params.items()
-                                           if k.startswith("maneuver.") and k != "maneuver.name"}) for c in cases]
+from common import machine, serial_case, sweep_subset, write_json  # noqa: E402
 
 
 def numpy_lanes(n_cars: int, times: int = 10, repeats: int = 5, seed: int = 19) -> dict:
     """ns per car and evaluation of the numpy right-hand side on ``n_cars`` stacked cars, each at
     its own state at ``times`` common times of its own compiled run."""
-    from vehsim.tires import make_tire
     from vehsim.vehicle.batch import BatchManeuver, simulate_batch
-    from vehsim.vehicle.params import VehicleParams
     from vehsim.vehicle.road import resolve_road
     from vehsim.vehicle.two_track import TwoTrackSystem
 
     cases = list(sweep_subset(10_000, "sine_steer_10000.toml").cases)
     picked = [cases[i] for i in np.random.default_rng(seed).choice(len(cases), n_cars, replace=False)]
-    maneuvers = _maneuvers(picked)
-    tire, vehicle = make_tire("multi"), VehicleParams()
+    cache = {}
+    built = [serial_case(c, cache) for c in picked]                # as the sweep builds each case
+    maneuvers = [maneuver for maneuver, _ in built]
+    tire, vehicle = built[0][1]["tire"], built[0][1]["vehicle"]
     runs = simulate_batch(maneuvers, tire=tire, vehicle=vehicle, contributions=False)
     road = resolve_road(None, tire)
     stacked = BatchManeuver([m.prepare(vehicle, road) for m in maneuvers]).instance(1)

@@ -50,10 +50,11 @@ def on_one_blas_thread(function):
       ``benchmarks/vehicle_fit.py``: the same verdict, RMSEs and p-values apart by ~1e-15 relative);
       on one thread the order no longer depends on the core count;
     * **speed**: the algebra is n x p with p small, where threads only cost, and the vehicle fits'
-      replays run on worker threads beside it. Measured (issue 19, six runs, base single, 2 vCPU): with OpenBLAS's default
-    second thread, that thread spun 14.0 s of CPU in a 16.8 s ``diagnose_vehicle``, taking a core from
-    the replay threads (their compiled loops ran 6.1 s on CPU in 8.1 s of wall time); with one
-    BLAS thread the diagnosis took 11.4 s, with the same replays and the same verdict.
+      replays run on worker threads beside it. Measured (issue 19, six runs, base single, 2 vCPU):
+      with OpenBLAS's default second thread, that thread spun 14.0 s of CPU in a 16.8 s
+      ``diagnose_vehicle``, taking a core from the replay threads (their compiled loops ran 6.1 s on
+      CPU in 8.1 s of wall time); with one BLAS thread the diagnosis took 11.4 s, with the same
+      replays and the same verdict.
     """
     @functools.wraps(function)
     def run(*args, **kwargs):

@@ -102,8 +102,9 @@ def _datasets(f, limit: int):
 
 def missing_group(path, f, group: str, layout: str, convert: str, limit: int = 6) -> str:
     """The message for an HDF5 file ``f`` (open) without vehsim's group ``group``: what it holds
-    (its top level and up to ``limit`` datasets, found anywhere in it), vehsim's ``layout``, and
-    ``convert``, how to bring a file laid out by another tool into it."""
+    (up to ``limit`` of its datasets, found anywhere in it, and how many there are; its top-level
+    names when it holds none), vehsim's ``layout``, and ``convert``, how to bring a file laid out by
+    another tool into it."""
     shown, total = _datasets(f, limit)
     holds = (f"it holds {total} dataset(s): {', '.join(shown)}{', ...' if total > len(shown) else ''}"
              if total else f"it holds no dataset (top level: {list(f) or 'empty'})")

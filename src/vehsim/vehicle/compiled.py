@@ -393,7 +393,8 @@ def _jit(numba, module, cache):
     from numba import types  # lazy: numba only when compiling
 
     vector = types.float64[::1]
-    jit = numba.njit(cache=cache, error_model="numpy")
+    options = {"cache": cache, "error_model": "numpy"}
+    jit = numba.njit(**options)
     for name in [n for n in vars(module) if n.startswith("tire_point")]:
         setattr(module, name, jit(getattr(module, name)))
     rhs = jit(module.rhs)
@@ -405,7 +406,7 @@ def _jit(numba, module, cache):
     # structure that is only integrated or linearised never calls it (0.23 s CPU each, measured); without
     # the GIL, as the grid replays: the vehicle fits call it from their replay threads for every replay's
     # signals (it held the GIL for ~1 s of each thread's 10 s in a six-run diagnose_vehicle, issue 19)
-    jac.samples = numba.njit(cache=cache, error_model="numpy", nogil=True)(module.rhs_samples)
+    jac.samples = numba.njit(**options, nogil=True)(module.rhs_samples)
     events = jit(module.events)
     events.compile(types.boolean(types.float64, vector, vector, vector))
     # the integration loops: compiled once for every model, taking these three as first-class functions
