@@ -57,7 +57,8 @@ def digging_kernel(kin, p):
     The ploughing region ``2 a(F_z) psi`` has the contact length ``a(F_z) = a sqrt(F_z / F_z,ref)``,
     so the force vanishes with the load (a lifted wheel has no claws in the snow).
     """
-    psi = minimum(np.hypot(kin.sigma_x / p.limit_slip_x, kin.sigma_y / p.limit_slip_y), 1.0)
+    x, y = kin.sigma_x / p.limit_slip_x, kin.sigma_y / p.limit_slip_y
+    psi = minimum(np.sqrt(x * x + y * y), 1.0)     # |sigma / sigma_limit| (a square root: brush_law's note)
     plough = p.ploughing_full_sliding_N * psi * np.sqrt(kin.Fz / p.reference_load_N)   # 2 a(Fz) psi, Eq. (5.25)
     a = p.half_length_m
     le = p.excavation_length_m
