@@ -108,10 +108,19 @@ def _csv_text(cases, params, metrics):
     return buf.getvalue()
 
 
+#: Most lines a summary figure labels one by one. With more (a grid sweep has one line per
+#: combination of its other parameters: 500 in ``sine_steer_10000.toml``) the lines are coloured by
+#: the group parameter instead: a 500-entry legend covered the axes and took ~10 s to draw.
+MAX_LABELLED_LINES = 12
+
+
 def plot_metric(cases: list[StoredCase], metric: str, x: str | None, group: str | None, title: str, ax=None):
     """Plot ``metric`` against parameter ``x``, one line per value of the other swept parameters.
 
-    Without a numeric ``x``, draws a bar per case grouped by ``group``.
+    Up to :data:`MAX_LABELLED_LINES` lines each get a legend entry; with more, each line is drawn
+    thin and coloured by the group parameter (the first of the others): a colour bar for a numeric
+    one, a legend entry per value otherwise. Without a numeric ``x``, draws a bar per case
+    grouped by ``group``.
 
     Returns
     -------
@@ -132,26 +141,59 @@ def plot_metric(cases: list[StoredCase], metric: str, x: str | None, group: str 
         others.insert(0, group)
     if x is not None:
         lines: dict[str, list] = {}
+        colour_value = {}
         for c in done:
             label = ", ".join(f"{k}={_format(c.params.get(k))}" for k in others) or metric
             lines.setdefault(label, []).append((c.params[x], c.metrics[metric]))
+            colour_value[label] = c.params.get(others[0]) if others else None
+        labelled = len(lines) <= MAX_LABELLED_LINES
+        colours = None if labelled else _line_colours(done, others[0], colour_value, fig, ax)
         for label, points in lines.items():
             points.sort()
             xs, ys = zip(*points)
-            ax.plot(xs, ys, marker="o", label=label)
+            if labelled:
+                ax.plot(xs, ys, marker="o", label=label)
+            else:
+                ax.plot(xs, ys, color=colours[label], linewidth=0.8, alpha=0.6)
         ax.set_xlabel(_label(x))
+        if not labelled:
+            title = f"{title}\n{len(lines)} lines, one per {', '.join(others)}; colour: {others[0]}"
     else:
         labels = [", ".join(f"{k}={_format(c.params.get(k))}" for k in others) or str(c.index + 1) for c in done]
         ax.bar(range(len(done)), [c.metrics[metric] for c in done])
         ax.set_xticks(range(len(done)), labels, rotation=45, ha="right", fontsize=8)
         ax.set_xlabel(", ".join(others) or "case")
     ax.set_ylabel(_label(metric))
-    ax.set_title(title, fontsize=10)
+    ax.set_title(title, fontsize=10 if x is None or len(ax.get_lines()) <= MAX_LABELLED_LINES else 9)
     ax.grid(True, alpha=0.3)
-    if x is not None and len(ax.get_lines()) > 0:
+    if x is not None and 0 < len(ax.get_lines()) <= MAX_LABELLED_LINES:
         ax.legend(fontsize=8, title=", ".join(others) if others else None, title_fontsize=8)
     fig.tight_layout()
     return fig
+
+
+def _line_colours(cases, key, value_of_line, fig, ax) -> dict:
+    """Colour of each line by its value of parameter ``key``: a colour bar for numbers, a legend
+    entry per value (up to :data:`MAX_LABELLED_LINES` values) otherwise."""
+    import matplotlib  # lazy: matplotlib only when plotting
+    from matplotlib.lines import Line2D  # lazy: matplotlib only when plotting
+
+    if _is_numeric(cases, key):
+        values = [float(v) for v in value_of_line.values()]
+        norm = matplotlib.colors.Normalize(min(values), max(values))
+        cmap = matplotlib.colormaps["viridis"]
+        bar = fig.colorbar(matplotlib.cm.ScalarMappable(norm=norm, cmap=cmap), ax=ax)
+        bar.set_label(key, fontsize=8)
+        return {label: cmap(norm(float(v))) for label, v in value_of_line.items()}
+    distinct = list(dict.fromkeys(_format(v) for v in value_of_line.values()))
+    if len(distinct) <= 10:
+        colour = {v: matplotlib.colormaps["tab10"](i) for i, v in enumerate(distinct)}
+    else:
+        colour = {v: matplotlib.colormaps["viridis"](i / (len(distinct) - 1)) for i, v in enumerate(distinct)}
+    if len(distinct) <= MAX_LABELLED_LINES:
+        ax.legend(handles=[Line2D([], [], color=colour[v], label=v) for v in distinct], fontsize=8, title=key,
+                  title_fontsize=8)
+    return {label: colour[_format(v)] for label, v in value_of_line.items()}
 
 
 def _spec_of(path: Path) -> SweepSpec | None:
