@@ -141,9 +141,9 @@ def brush_law(sigma_x, sigma_y, Fz, cos_beta, sin_beta, mu_static, mu_kinetic, C
         Forces [N]; they oppose the slip velocity.
     """
     # psi = |sigma / sigma_limit|, Eq. (4.25)-(4.27); sigma_limit = 3 mu_s / C. The norm as a square
-    # root, not np.hypot: glibc's hypot cost ~2.5x sqrt and was 14 % of a sweep's integration; its
+    # root, not np.hypot: glibc's hypot cost ~2.5x sqrt and was 12-15 % of a sweep's integration; its
     # guard against overflow and underflow is not needed here (|C sigma| above 1e154 still gives
-    # psi = 1, below 1e-154 a force below 1e-300 N)
+    # psi = 1; below 1e-154 the square underflows, which moves a force by less than 1e-150 N)
     x, y = Cx * sigma_x, Cy * sigma_y
     psi = minimum(np.sqrt(x * x + y * y) / (3.0 * mu_static), 1.0)
     sliding = mu_kinetic * Fz * psi**2 * (3.0 - 2.0 * psi)       # Eq. (4.24)
