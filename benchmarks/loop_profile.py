@@ -174,9 +174,13 @@ def main(argv=None) -> int:
         env = dict(os.environ, VEHSIM_CACHE_DIR=f"{tmp}/kernels", NUMBA_CACHE_DIR=f"{tmp}/numba",
                    PYTHONPATH=os.pathsep.join([str(ROOT / "src"), os.environ.get("PYTHONPATH", "")]))
         window, data = f"{tmp}/window.json", f"{tmp}/perf.data"
-        subprocess.run(["perf", "record", "-q", "-e", "cpu-clock", "-F", "2000", "-k", "CLOCK_MONOTONIC", "-o", data,
-                        "--", sys.executable, __file__, "--cases", str(args.cases), "--repeats", str(args.repeats),
-                        "--child", window], env=env, check=True)
+        done = subprocess.run(["perf", "record", "-q", "-e", "cpu-clock", "-F", "2000", "-k", "CLOCK_MONOTONIC", "-o",
+                               data, "--", sys.executable, __file__, "--cases", str(args.cases), "--repeats",
+                               str(args.repeats), "--child", window], env=env)
+        if done.returncode != 0 or not Path(window).exists():
+            print(f"perf record failed (exit {done.returncode}): perf may not be allowed to sample here "
+                  "(/proc/sys/kernel/perf_event_paranoid), or the sampled run failed (its error is above)")
+            return 2
         w = json.loads(Path(window).read_text())
         script = subprocess.run(["perf", "script", "-i", data, "-F", "time,ip,sym"], capture_output=True, text=True,
                                 env=env).stdout
