@@ -125,7 +125,7 @@ def jax_rhs(system, jnp, no_tables=False):
     rebind = Rebinder(jnp, no_tables)
     scope = {"np": jnp, "point_kinematics": rebind(kinematics.point_kinematics)}
     scope.update({name: rebind(getattr(laws, name)) for name in laws.__all__ if callable(getattr(laws, name))})
-    scope.update({k: rebind(v) if isinstance(v, (types.FunctionType, staticmethod)) else v for k, v in bindings.items()})
+    scope.update({k: rebind(v) for k, v in bindings.items()})          # rebind passes anything else through
     exec(compile(src, "<vehsim rhs traced by jax>", "exec"), scope)
     n = system.layout.size
 

@@ -102,12 +102,8 @@ def child(cases: int, repeats: int, window_path: str) -> None:
     run_maneuver_batch(list(sweep_subset(cases, "sine_steer_10000.toml").cases))
     c = captured
     n = len(c["prepared"])
-    t_end = np.array([float(p.duration_s) for p in c["prepared"]])
-    Y0 = np.ascontiguousarray(np.stack([s.initial_state(p.initial_speed_mps) for s, p in zip(c["systems"], c["prepared"])]))
-    max_step = np.array([float(getattr(p, "max_step_s", np.inf)) for p in c["prepared"]])
-    max_step = np.ascontiguousarray(np.where(np.isfinite(max_step), max_step, t_end))
-    grid = np.arange(0.0, t_end.max() + 0.5 * c["dt_out"], c["dt_out"])
-    directions = np.array([float(e.direction) for e in c["events"]], np.float64)
+    t_end, grid, Y0, max_step, directions = batch.batch_loop_inputs(c["prepared"], c["systems"], c["events"],
+                                                                     c["dt_out"])
     mapped = write_perf_map()
     nfev = 0.0
     start, cpu = time.clock_gettime(time.CLOCK_MONOTONIC), time.thread_time()

@@ -45,12 +45,9 @@ def test_extreme_slips_stay_finite_and_match(size):
     """Underflow (tiny slips) and overflow (a slip near 90 deg of a locked wheel and beyond) of the
     square: psi stays in [0, 1] and the forces within 1e-150 N of the hypot reading."""
     for sx, sy in ((size, 0.0), (0.0, -size), (size, 0.5 * size), (-0.3 * size, size)):
-        with np.errstate(over="raise", invalid="raise"):
-            if size > 1e150:
-                with np.errstate(over="ignore"):              # the square overflows to inf: psi = 1
-                    Fx, Fy = _law(sx, sy)
-            else:
-                Fx, Fy = _law(sx, sy)
+        # above 1e150 the square overflows to inf (psi = 1); nothing else may overflow or be invalid
+        with np.errstate(over="ignore" if size > 1e150 else "raise", invalid="raise"):
+            Fx, Fy = _law(sx, sy)
         ref = _reference(sx, sy)
         assert np.isfinite(Fx) and np.isfinite(Fy)
         assert abs(float(Fx) - ref[0]) <= max(1e-150, 1e-12 * abs(ref[0]))

@@ -89,7 +89,6 @@ def test_lock_problem_reads_hdf5s_messages():
 def _daq_file(path):
     """An HDF5 file laid out as a data logger might: channels in nested groups, a unit attribute,
     written with h5py alone (not with vehsim's writers)."""
-    import h5py
     import numpy as np
 
     with h5py.File(path, "w") as f:
@@ -112,8 +111,6 @@ def test_a_file_laid_out_by_another_tool_says_what_it_holds_and_how_to_convert_i
 
 
 def test_an_empty_hdf5_file_says_it_holds_nothing(tmp_path):
-    import h5py
-
     path = tmp_path / "empty.h5"
     with h5py.File(path, "w") as f:
         f.create_group("other")

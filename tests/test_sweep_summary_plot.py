@@ -14,7 +14,7 @@ from vehsim.sweep.summary import MAX_LABELLED_LINES, plot_metric  # noqa: E402
 
 
 def _cases(speeds, frequencies, amplitudes=(1.0, 2.0, 3.0, 4.0)):
-    """Cases of a grid written here (not by a sweep): metric = amplitude x speed / frequency."""
+    """Cases of a grid written here (not by a sweep): metric = amplitude x speed (x 1 for a named speed)."""
     out = []
     for i, (a, v, f) in enumerate(itertools.product(amplitudes, speeds, frequencies)):
         out.append(StoredCase(key=f"k{i}", index=i, kind="maneuver", status="done",

@@ -139,6 +139,7 @@ def plot_metric(cases: list[StoredCase], metric: str, x: str | None, group: str 
     if group in others:
         others.remove(group)
         others.insert(0, group)
+    labelled = True                 # each line its own legend entry (False: coloured by the group parameter)
     if x is not None:
         lines: dict[str, list] = {}
         colour_value = {}
@@ -164,9 +165,9 @@ def plot_metric(cases: list[StoredCase], metric: str, x: str | None, group: str 
         ax.set_xticks(range(len(done)), labels, rotation=45, ha="right", fontsize=8)
         ax.set_xlabel(", ".join(others) or "case")
     ax.set_ylabel(_label(metric))
-    ax.set_title(title, fontsize=10 if x is None or len(ax.get_lines()) <= MAX_LABELLED_LINES else 9)
+    ax.set_title(title, fontsize=10 if labelled else 9)
     ax.grid(True, alpha=0.3)
-    if x is not None and 0 < len(ax.get_lines()) <= MAX_LABELLED_LINES:
+    if x is not None and labelled and ax.get_lines():
         ax.legend(fontsize=8, title=", ".join(others) if others else None, title_fontsize=8)
     fig.tight_layout()
     return fig

@@ -410,21 +410,30 @@ class _CarSamples:
         return derivatives_at(self.samples, self.P, t, Y)
 
 
+def batch_loop_inputs(prepared, systems, events, dt_out):
+    """``(t_end, grid, Y0, max_step, directions)``: the inputs of a compiled batch loop
+    (:func:`vehsim.vehicle.ode_compiled.bdf_batch`) for the cars' prepared manoeuvres and systems:
+    each car's end time, the shared output grid, the start states (cars x states), each car's step
+    bound (its end time where the manoeuvre has none) and the events' directions."""
+    t_end = np.array([float(p.duration_s) for p in prepared])
+    grid = np.arange(0.0, t_end.max() + 0.5 * dt_out, dt_out)
+    Y0 = np.ascontiguousarray(np.stack([s.initial_state(p.initial_speed_mps) for s, p in zip(systems, prepared)]))
+    max_step = np.array([float(getattr(p, "max_step_s", np.inf)) for p in prepared])
+    max_step = np.ascontiguousarray(np.where(np.isfinite(max_step), max_step, t_end))
+    directions = np.array([float(e.direction) for e in events], np.float64)
+    return t_end, grid, Y0, max_step, directions
+
+
 def _run_compiled_batch(loop, P, prepared, systems, events, rtol, atol, dt_out):
     """Every car with its own step control in one compiled call across the cores
     (:func:`vehsim.vehicle.ode_compiled.bdf_batch`): per car ``(t, Y, event times, success,
     message, nfev)``, exactly what :func:`~vehsim.vehicle.simulate` gives that car alone."""
     n = len(prepared)
-    t_end = np.array([float(p.duration_s) for p in prepared])
-    grid = np.arange(0.0, t_end.max() + 0.5 * dt_out, dt_out)
-    Y0 = np.ascontiguousarray(np.stack([s.initial_state(p.initial_speed_mps) for s, p in zip(systems, prepared)]))
+    t_end, grid, Y0, max_step, directions = batch_loop_inputs(prepared, systems, events, dt_out)
     ns = Y0.shape[1]
-    max_step = np.array([float(getattr(p, "max_step_s", np.inf)) for p in prepared])
-    max_step = np.ascontiguousarray(np.where(np.isfinite(max_step), max_step, t_end))
     Yout = np.zeros((n, ns, grid.size))
     Y_event = np.zeros((n, ns))
     info = np.zeros((n, 8))
-    directions = np.array([float(e.direction) for e in events], np.float64)
     with np.errstate(all="ignore"):
         loop(0.0, t_end, Y0, P, grid, float(rtol), float(atol), max_step, directions, Yout, Y_event, info)
     out = []
