@@ -1,6 +1,6 @@
 """A compiled run's output signals (issue 19): the body accelerations from the compiled derivatives at
 the samples equal the numpy model on the same samples; the per-wheel arrays are evaluated when
-first read and are the numpy model's."""
+first read and are the numpy model's, and so are the effects' contributions."""
 
 import importlib
 import pickle
@@ -57,12 +57,35 @@ def test_wheels_are_evaluated_on_first_read_and_are_the_numpy_models(run):
     assert type(copy.wheels) is dict and np.array_equal(copy.wheels["Fy"], wheels["Fy"])
 
 
-def test_contributions_keep_the_numpy_signals():
+def test_contributions_are_evaluated_on_first_read_and_are_each_effects_force():
+    """contributions=True on the compiled engine: nothing is evaluated until the mapping is read;
+    then each effect's force is the tire's own component at the wheel's slips and load (its public
+    ``components``, on the numpy model's wheel quantities), they add up to the wheel forces, and
+    the run's metrics are those of a run without contributions."""
     maneuver = CASES["sine steer 2 Hz"]
-    eager = simulate(maneuver, contributions=True, engine="numba")
-    lazy = simulate(maneuver, contributions=False, engine="numba")
-    assert type(eager.wheels) is dict
-    for name in eager.wheels:
-        assert np.array_equal(eager.wheels[name], lazy.wheels[name]), name
-    for name, value in eager.metrics.items():
-        assert lazy.metrics[name] == pytest.approx(value, rel=1e-12, abs=1e-15), name
+    tire = make_tire("multi")
+    with_parts = simulate(maneuver, tire=tire, contributions=True, engine="numba")
+    without = simulate(maneuver, tire=tire, contributions=False, engine="numba")
+    parts = with_parts.contributions
+    assert isinstance(parts, simulate_module.LazyContributions) and "not evaluated" in repr(parts)
+    assert without.contributions == {}
+    wheels = with_parts.wheels
+    names = [effect.name for effect in tire.effects]
+    assert sorted(parts) == sorted(names) and len(names) >= 3
+    for i in range(4):
+        own = tire.components(wheels["slip_ratio"][:, i], wheels["slip_angle"][:, i], wheels["Fz"][:, i],
+                              wheels["vx_wheel"][:, i])
+        for name in names:
+            for k in range(2):
+                scale = np.max(np.abs(own[name][k])) + 1.0
+                assert np.max(np.abs(parts[name][k][:, i] - own[name][k])) <= 1e-9 * scale, (name, i, k)
+    for k, total in enumerate(("Fx", "Fy")):
+        summed = sum(parts[name][k] for name in names)
+        assert np.max(np.abs(summed - wheels[total])) <= 1e-9 * np.max(np.abs(wheels[total])), total
+    assert np.max(np.abs(wheels["Fy"])) > 500.0             # the case does load the tires sideways
+    for name in without.wheels:
+        assert np.array_equal(with_parts.wheels[name], without.wheels[name]), name
+    for name, value in with_parts.metrics.items():
+        assert without.metrics[name] == value, name
+    copy = pickle.loads(pickle.dumps(with_parts))
+    assert type(copy.contributions) is dict and np.array_equal(copy.contributions[names[0]][1], parts[names[0]][1])

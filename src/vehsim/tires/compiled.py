@@ -41,7 +41,7 @@ from ..kernels import as_record, law, register_with_numba
 from .base import TireModel, is_motion_resistance
 from .kinematics import point_kinematics
 
-__all__ = ["effect_kernel", "unsupported_effects", "numba_available", "as_record", "RecordPacker", "tire_source"]
+__all__ = ["effect_kernel", "tire_kernels", "unsupported_effects", "numba_available", "as_record", "RecordPacker", "tire_source"]
 
 
 def numba_available() -> bool:
@@ -174,16 +174,21 @@ def effect_kernel(effect):
     return kernel, record
 
 
-def unsupported_effects(tire) -> list[str]:
-    """``"name (Class): reason"`` for each effect of ``tire`` that has no kernel (empty: compilable)."""
+def tire_kernels(tire) -> list:
+    """:func:`effect_kernel` of each effect of ``tire``, in order (a ``(kernel, record)`` or a reason
+    string each): found once per tire object and passed to :func:`unsupported_effects` and
+    :func:`tire_source`, which would otherwise each build every record again."""
+    return [effect_kernel(effect) for effect in tire.effects]
+
+
+def unsupported_effects(tire, kernels=None) -> list[str]:
+    """``"name (Class): reason"`` for each effect of ``tire`` that has no kernel (empty: compilable);
+    ``kernels``: its :func:`tire_kernels`, if already found."""
     if not isinstance(tire, TireModel):
         return [f"<{type(tire).__name__}, not a TireModel>"]
-    out = []
-    for effect in tire.effects:
-        found = effect_kernel(effect)
-        if isinstance(found, str):
-            out.append(f"{getattr(effect, 'name', effect)!s} ({type(effect).__name__}): {found}")
-    return out
+    found = tire_kernels(tire) if kernels is None else kernels
+    return [f"{getattr(effect, 'name', effect)!s} ({type(effect).__name__}): {reason}"
+            for effect, reason in zip(tire.effects, found) if isinstance(reason, str)]
 
 
 class RecordPacker:
@@ -220,13 +225,14 @@ class RecordPacker:
         return np.concatenate(self.values) if self.values else np.zeros(0)
 
 
-def tire_source(wheel_tires, packer: RecordPacker, name="tire_point", prefix="K"):
+def tire_source(wheel_tires, packer: RecordPacker, name="tire_point", prefix="K", kernels=None):
     """Python source of ``name(wheel, slip_ratio, slip_angle, Fz, vx, P) -> (Fx, Fy, Fx_resistance)``
     for the tires of the wheels, and the kernels it calls as globals ``{name: function}``.
 
     Identical tire objects share their code; each effect's parameter record is laid out in the
     buffer ``P`` by ``packer`` and rebuilt by name inside the function; the kernels are bound as
-    globals ``<prefix>_<tire>_<effect>``.
+    globals ``<prefix>_<tire>_<effect>``. ``kernels``: ``{id(tire): tire_kernels(tire)}`` already
+    found (else found here).
     """
     distinct, wheel_of = [], []
     for tire in wheel_tires:
@@ -245,8 +251,8 @@ def tire_source(wheel_tires, packer: RecordPacker, name="tire_point", prefix="K"
         wheels = [i for i, kk in enumerate(wheel_of) if kk == k]
         condition = " or ".join(f"wheel == {i}" for i in wheels)
         lines.append(f"    if {condition}:")
-        for j, effect in enumerate(tire.effects):
-            kernel, record = effect_kernel(effect)
+        found = kernels[id(tire)] if kernels is not None and id(tire) in kernels else tire_kernels(tire)
+        for j, (effect, (kernel, record)) in enumerate(zip(tire.effects, found)):
             gname = f"{prefix}_{k}_{j}"
             bindings[gname] = kernel
             lines.append(f"        # {getattr(effect, 'name', '?')}: {getattr(kernel, '__qualname__', '?')}")

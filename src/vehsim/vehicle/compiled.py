@@ -54,6 +54,7 @@ from .. import kernels as _kernels_module
 from ..kernels import law, register_with_numba
 from ..tires import compiled as ctire, kinematics, make_tire
 from ..maneuvers.base import Maneuver
+from ..tires.base import TireModel
 from . import laws as vehicle_laws
 from .road import BlendedRoad, ResolvedRoad, resolve_road
 from .integrate import RightHandSide, fd_jacobian  # noqa: F401 - fd_jacobian: public here too
@@ -483,7 +484,9 @@ def _pack(system: TwoTrackSystem):
         blend = _road_blend(road)
         if isinstance(blend, str):
             return blend, None
-    bad = sorted({name for tires in road.surfaces for t in tires for name in ctire.unsupported_effects(t)})
+    distinct = {id(t): t for tires in road.surfaces for t in tires}      # four wheels: usually one tire object
+    kernels = {key: ctire.tire_kernels(t) for key, t in distinct.items() if isinstance(t, TireModel)}
+    bad = sorted({name for key, t in distinct.items() for name in ctire.unsupported_effects(t, kernels.get(key))})
     if bad:
         return f"tire effect(s) without a compiled kernel: {'; '.join(bad)}", None
     inputs = _maneuver_kernels(system.maneuver)
@@ -497,7 +500,7 @@ def _pack(system: TwoTrackSystem):
     events_body, event_kernels = _events_body(system, packer)     # the event records: with the inputs, per car
     tire_src, bindings = "", {}
     for k, tires in enumerate(road.surfaces):
-        src, found = ctire.tire_source(tires, packer, name=f"tire_point_{k}", prefix=f"K{k}")
+        src, found = ctire.tire_source(tires, packer, name=f"tire_point_{k}", prefix=f"K{k}", kernels=kernels)
         tire_src += src + "\n\n"
         bindings.update(found)
     tire_args = "i, slip_ratio, slip_angle, Fz, vx_tire, P"

@@ -43,15 +43,15 @@ class SimulationResult:
     states : dict of str -> ndarray (n,)
         Every ODE state by name (units in :data:`~vehsim.vehicle.two_track.STATE_UNITS`).
     wheels : mapping of str -> ndarray (n, 4)
-        :data:`WHEEL_QUANTITIES`: tire forces, loads, slips, steer, torques (a :class:`LazyWheels`,
-        evaluated when first read, on the compiled engine without contributions).
-    contributions : dict of str -> (Fx, Fy)
+        :data:`WHEEL_QUANTITIES`: tire forces, loads, slips, steer, torques (a :class:`LazyWheels`
+        on the compiled engine: the numpy model's values, evaluated when first read).
+    contributions : mapping of str -> (Fx, Fy)
         Each tire effect's share of the forces, arrays (n, 4) [N]; they add up to ``Fx, Fy``
-        (zero on wheels whose tire lacks the effect).
+        (zero on wheels whose tire lacks the effect); empty without ``contributions=True``; a
+        :class:`LazyContributions` on the compiled engine (evaluated when first read).
     signals : mapping of str -> ndarray (n,)
         Body accelerations ``ax, ay`` (CG, body axes), yaw moment, speed, side slip (a
-        :class:`LazyBodySignals` for a car of a compiled :func:`~vehsim.vehicle.batch.simulate_batch`:
-        the same values, evaluated when first read).
+        :class:`LazyBodySignals` on the compiled engine: the same values, evaluated when first read).
     metrics : dict of str -> float
     success : bool
     message : str
@@ -290,7 +290,8 @@ def simulate(maneuver, tire=None, vehicle: VehicleParams | None = None, road=Non
         attrs["engine_note"] = engine_note
     phases["attrs"] = clock() - attrs_start
     result = finish_result(system, prepared, t, Y, event_times, success, message, attrs, contributions,
-                           nfev=int(rhs.nfev), wall_time_s=wall, njev=int(getattr(rhs, "njev", 0)), rhs=compiled)
+                           nfev=int(rhs.nfev), wall_time_s=wall, njev=int(getattr(rhs, "njev", 0)), rhs=compiled,
+                           lazy_signals=True)
     result.phase_s = {**phases, **result.phase_s}
     return result
 
@@ -335,19 +336,19 @@ def finish_result(system, prepared, t, Y, event_times, success, message, attrs, 
     nfev, wall_time_s, njev : int, float, int
         Solver statistics to record.
     rhs : RightHandSide, optional
-        The car's compiled right-hand side: with one (that has ``derivatives_at``) and no
-        contributions, the body signals come from its derivatives at the samples in one compiled
-        loop and the per-wheel quantities are evaluated (numpy) only when first read
-        (:class:`LazyWheels`); otherwise everything is the numpy model on the samples.
+        The car's compiled right-hand side: with one (that has ``derivatives_at``) the body signals
+        come from its derivatives at the samples in one compiled loop, and the per-wheel quantities
+        and the contributions are the numpy model's, evaluated when first read (:class:`LazyWheels`,
+        :class:`LazyContributions`); without one everything is the numpy model on the samples, now.
     lazy_signals : bool
         With such an ``rhs``: the body signals too are evaluated only when first read
         (:class:`LazyBodySignals`; the same values), and a metric's peak of one of them is found by
-        evaluating the right-hand side near the peak only (:meth:`LazyBodySignals.peak_abs`). The
-        batch path (:func:`vehsim.vehicle.batch.simulate_batch`) uses it; ``simulate`` does not.
+        evaluating the right-hand side near the peak only (:meth:`LazyBodySignals.peak_abs`).
+        :func:`simulate` and :func:`vehsim.vehicle.batch.simulate_batch` use it.
     """
     t_end = float(prepared.duration_s)
     start = PHASE_CLOCK()
-    result = _assemble(system, prepared, t, Y, contributions, None if contributions else rhs, lazy_signals)
+    result = _assemble(system, prepared, t, Y, contributions, rhs, lazy_signals)
     signals_done = PHASE_CLOCK()
     result.success, result.message, result.events = success, message, event_times
     result.nfev, result.wall_time_s, result.njev = int(nfev), wall_time_s, int(njev)
@@ -367,30 +368,30 @@ def finish_result(system, prepared, t, Y, event_times, success, message, attrs, 
 
 
 def _assemble(system: TwoTrackSystem, maneuver, t, Y, with_contributions, rhs=None, lazy=False) -> SimulationResult:
-    """Every signal on the output samples: the numpy model in one batched call, or (``rhs``, a compiled
-    right-hand side) the body signals from its derivatives (``lazy``: when first read,
-    :class:`LazyBodySignals`) and the wheels when first read."""
+    """Every signal on the output samples. With a compiled right-hand side ``rhs`` (one with
+    ``derivatives_at``): the body signals from its derivatives (``lazy``: when first read,
+    :class:`LazyBodySignals`), the wheels and the contributions from the numpy model when first read
+    (:class:`LazyWheels`, :class:`LazyContributions`, one evaluation for both). Otherwise the numpy
+    model on the samples, in one batched call."""
     names = system.layout.names
     states = {n: Y[i].copy() for i, n in enumerate(names)}
     if len(t) == 0:
         empty4 = np.zeros((0, 4))
         return SimulationResult(t, states, {k: empty4 for k in WHEEL_QUANTITIES}, {}, {k: np.zeros(0) for k in SIGNAL_UNITS},
                                 {}, False, "")
-    if lazy and not with_contributions and getattr(rhs, "derivatives_at", None) is not None:
-        return SimulationResult(t, states, LazyWheels(system, t, Y), {}, LazyBodySignals(system, t, Y, states, rhs),
-                                {}, True, "")
-    body = _body_signals(system, t, Y, states, rhs) if rhs is not None and not with_contributions else None
-    if body is not None:
-        wheels = LazyWheels(system, t, Y)
-        signals = body
-    else:
-        _, out = system.evaluate(t, Y, full=True)
-        wheels = _wheel_arrays(out)
-        signals = {"ax": np.asarray(out["ax"], float), "ay": np.asarray(out["ay"], float),
-                   "Mz": np.asarray(out["Mz"], float)}
-    signals.update(speed=np.hypot(states["vx"], states["vy"]), sideslip=sideslip_law(states["vx"], states["vy"]))
+    if getattr(rhs, "derivatives_at", None) is not None:
+        body = LazyBodySignals(system, t, Y, states, rhs) if lazy else _body_signals(system, t, Y, states, rhs)
+        if body is not None:
+            samples = NumpySamples(system, t, Y)
+            contributions = LazyContributions(samples) if with_contributions else {}
+            if not lazy:
+                body.update(speed=np.hypot(states["vx"], states["vy"]), sideslip=sideslip_law(states["vx"], states["vy"]))
+            return SimulationResult(t, states, LazyWheels(samples), contributions, body, {}, True, "")
+    _, out = system.evaluate(t, Y, full=True)
+    signals = {"ax": np.asarray(out["ax"], float), "ay": np.asarray(out["ay"], float), "Mz": np.asarray(out["Mz"], float),
+               "speed": np.hypot(states["vx"], states["vy"]), "sideslip": sideslip_law(states["vx"], states["vy"])}
     contributions = _contributions(system, t, Y, out) if with_contributions else {}
-    return SimulationResult(t, states, wheels, contributions, signals, {}, True, "")
+    return SimulationResult(t, states, _wheel_arrays(out), contributions, signals, {}, True, "")
 
 
 def _wheel_arrays(out) -> dict:
@@ -523,19 +524,31 @@ def _body_estimate(system, t, states, name):
     return out if np.isfinite(out).all() else None
 
 
-class LazyWheels(Mapping):
-    """:data:`WHEEL_QUANTITIES` of a run (arrays (n, 4)), evaluated with the numpy model on the samples
-    the first time one is read: a sweep that records only metrics never pays for them. The keys are
-    known without evaluating; pickling gives a plain dict."""
+class NumpySamples:
+    """The numpy model on a run's samples (``TwoTrackSystem.evaluate(t, Y, full=True)``), evaluated
+    once, when :class:`LazyWheels` or :class:`LazyContributions` is first read."""
 
     def __init__(self, system, t, Y):
-        self._source, self._arrays = (system, t, Y), None
+        self.system, self.t, self.Y, self._out = system, t, Y, None
+
+    def outputs(self) -> dict:
+        if self._out is None:
+            self._out = self.system.evaluate(self.t, self.Y, full=True)[1]
+        return self._out
+
+
+class LazyWheels(Mapping):
+    """:data:`WHEEL_QUANTITIES` of a run (arrays (n, 4)) from the numpy model on the samples
+    (:class:`NumpySamples`), evaluated the first time one is read: a sweep that records only metrics
+    never pays for them. The keys are known without evaluating; pickling gives a plain dict."""
+
+    def __init__(self, samples: NumpySamples):
+        self._samples, self._arrays = samples, None
 
     def _values(self) -> dict:
         if self._arrays is None:
-            system, t, Y = self._source
-            self._arrays = _wheel_arrays(system.evaluate(t, Y, full=True)[1])
-            self._source = None
+            self._arrays = _wheel_arrays(self._samples.outputs())
+            self._samples = None
         return self._arrays
 
     def __getitem__(self, key):
@@ -555,6 +568,39 @@ class LazyWheels(Mapping):
 
     def __repr__(self):
         return f"LazyWheels({'evaluated' if self._arrays is not None else 'not evaluated'}: {', '.join(self)})"
+
+
+class LazyContributions(Mapping):
+    """Each tire effect's share of the forces, ``{effect: (Fx, Fy)}`` arrays (n, 4) [N]
+    (:func:`_contributions` of the numpy model on the samples, :class:`NumpySamples`), evaluated
+    the first time the mapping is read at all (its keys are the effects found then); pickling gives
+    a plain dict. ``simulate(contributions=True)`` on the compiled engine: a run whose contributions
+    are never read never pays for them (~4 ms of a 10 ms default sine steer, measured)."""
+
+    def __init__(self, samples: NumpySamples):
+        self._samples, self._parts = samples, None
+
+    def _values(self) -> dict:
+        if self._parts is None:
+            s = self._samples
+            self._parts = _contributions(s.system, s.t, s.Y, s.outputs())
+            self._samples = None
+        return self._parts
+
+    def __getitem__(self, key):
+        return self._values()[key]
+
+    def __iter__(self):
+        return iter(self._values())
+
+    def __len__(self):
+        return len(self._values())
+
+    def __reduce__(self):
+        return dict, (dict(self._values()),)
+
+    def __repr__(self):
+        return f"LazyContributions({', '.join(self._parts) if self._parts is not None else 'not evaluated'})"
 
 
 def _contributions(system, t, Y, out):
