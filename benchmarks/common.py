@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 import os
 import platform
+import shlex
+import sys
 import time
 from pathlib import Path
 
@@ -37,6 +39,37 @@ def machine() -> dict:
         pass
     return {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform(),
             "python": platform.python_version(), "numpy": np.__version__, "scipy": scipy.__version__}
+
+
+def repo_relative(path) -> str:
+    """``path`` relative to the repository root when it lies inside it, else as given."""
+    text = str(path)
+    if Path(text).is_absolute():
+        try:
+            return str(Path(text).resolve().relative_to(Path(__file__).resolve().parents[1]))
+        except ValueError:
+            return text
+    return text
+
+
+def command_line(script, argv=None) -> str:
+    """The command that runs ``script`` with ``argv`` (default ``sys.argv[1:]``) from the repository
+    root, ``python benchmarks/NAME.py ARGS``: what a result records so that it can be re-made. Paths
+    inside the repository (``--json /abs/.../docs/figures/x.json`` or ``--json=...``) are written
+    relative to its root (:func:`repo_relative`); others (a ``--work`` in /tmp) as given."""
+    args = []
+    for a in (sys.argv[1:] if argv is None else list(argv)):
+        if a.startswith("--") and "=" in a:
+            key, value = a.split("=", 1)
+            args.append(f"{key}={repo_relative(value)}")
+        else:
+            args.append(repo_relative(a))
+    return shlex.join(["python", repo_relative(Path(script).resolve())] + args)
+
+
+def utc_now() -> str:
+    """The time now, ISO 8601 in UTC to the second (``2026-12-22T09:15:02Z``)."""
+    return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
 
 
 def evaluations(method: str, nfev, njev, states: int) -> int:

@@ -18,6 +18,11 @@ Resumable: every case's result is a JSON file in ``--work`` (default ``/tmp/vehs
 stamped with a fingerprint of vehsim's and the benchmark's sources; a rerun skips the cases whose
 result has the current fingerprint. Not collected by pytest (``tests/test_calibration.py`` runs
 ``--quick``'s pieces).
+
+The JSON records the command that made it (``command``) and, when every result was made by the
+code running, the probe of that code's physics and rules (``physics``,
+``benchmarks/calibration_probe.py``): ``tests/test_calibration_current.py`` fails when the code's
+physics no longer matches it.
 """
 
 from __future__ import annotations
@@ -318,9 +323,17 @@ def main(argv=None):
     else:
         results = run_all(todo, work, stamp, a.workers)
     summary = summarize(results)
-    from common import machine, write_json
-    write_json(a.json, {"machine": machine(), "fingerprint": stamp, "strengths": STRENGTHS,
-                        "summary": summary, "cases": results}, indent=None)
+    from calibration_probe import probe_of_results
+    from common import command_line, machine, repo_relative, utc_now, write_json
+    record = {"machine": machine(), "date": utc_now(), "command": command_line(__file__, argv),
+              "figure": repo_relative(a.figure), "fingerprint": stamp, "strengths": STRENGTHS, "summary": summary,
+              "cases": results}
+    physics = probe_of_results(results, fingerprint())
+    if physics is not None:     # tests/test_calibration_current.py checks it against the code's physics
+        record["physics"] = physics
+    else:
+        print("no physics probe written: the results were not all made by the code running now")
+    write_json(a.json, record, indent=None)
     plot(summary, a.figure)
     for e, s in summary.items():
         print(f"ensemble {e}: false positives {s['false_positives']}/{s['controls']} "

@@ -20,7 +20,14 @@ units (an upper bound for any method that must also fit the base).
 
 ``--hold-base`` holds vehsim's base at Table 5.1/5.2 (ensemble A's truth values; in ensemble B
 the truth's flatter contacts then cannot be absorbed by a refit of the base) and fits only each
-candidate's own parameters, as the suite's test of the independent set does: ~5x cheaper.
+candidate's own parameters, as the suite's test of the independent set does: ~5x cheaper. Its
+defaults are ``WORK-held`` and ``*_held.json/png``; a ``--work``, ``--json`` or ``--figure`` given
+is used as given.
+
+The JSON records the command that made it (``command``) and, when every result was made by the
+code running, the probe of that code's physics and rules (``physics``,
+``benchmarks/calibration_probe.py``): ``tests/test_calibration_current.py`` fails when the code's
+physics no longer matches it.
 
 Resumable: every case's result is a JSON file in ``--work`` (default ``/tmp/vehsim-vehicle-calibration``),
 stamped with a fingerprint of vehsim's and the generator's sources; a rerun skips the cases whose
@@ -334,17 +341,19 @@ def main(argv=None):
     ap.add_argument("--controls", type=int, default=6, help="control sets per base, ensemble A")
     ap.add_argument("--seeds-b", type=int, default=1, help="run sets per effect at 100 %%, ensemble B")
     ap.add_argument("--controls-b", type=int, default=2, help="control sets per base, ensemble B")
-    ap.add_argument("--work", default="/tmp/vehsim-vehicle-calibration")
-    ap.add_argument("--json", default=str(HERE.parent / "docs" / "figures" / "vehicle_calibration.json"))
-    ap.add_argument("--figure", default=str(HERE.parent / "docs" / "figures" / "vehicle_calibration.png"))
+    ap.add_argument("--work", default=None, help="results folder (default /tmp/vehsim-vehicle-calibration)")
+    ap.add_argument("--json", default=None, help="result file (default docs/figures/vehicle_calibration.json)")
+    ap.add_argument("--figure", default=None, help="figure (default docs/figures/vehicle_calibration.png)")
     ap.add_argument("--summary-only", action="store_true", help="only summarise the results in --work")
     ap.add_argument("--hold-base", action="store_true",
                     help="hold the base at Table 5.1/5.2 (fit only the candidates' own parameters; ~5x cheaper); "
-                         "results in WORK-held, files *_held.json/png")
+                         "the defaults of --work, --json and --figure become WORK-held, *_held.json/png "
+                         "(a path given is used as given)")
     a = ap.parse_args(argv)
-    if a.hold_base:
-        a.work, a.json, a.figure = (a.work.rstrip("/") + "-held", a.json.replace(".json", "_held.json"),
-                                    a.figure.replace(".png", "_held.png"))
+    held = "_held" if a.hold_base else ""
+    a.work = a.work or "/tmp/vehsim-vehicle-calibration" + held.replace("_", "-")
+    a.json = a.json or str(HERE.parent / "docs" / "figures" / f"vehicle_calibration{held}.json")
+    a.figure = a.figure or str(HERE.parent / "docs" / "figures" / f"vehicle_calibration{held}.png")
     todo = cases(a.seeds, a.controls, a.controls_b, a.seeds_b)
     work = Path(a.work)
     stamp = fingerprint()
@@ -356,10 +365,18 @@ def main(argv=None):
     else:
         results = run_all(todo, work, stamp, a.workers, a.hold_base)
     summary = summarize(results)
-    from common import machine, write_json
-    write_json(a.json, {"machine": machine(), "fingerprint": stamp, "hold_base": a.hold_base, "strengths": STRENGTHS,
-                        "reference": V.REFERENCE, "duration_s": DURATION_S, "summary": summary, "cases": results},
-               indent=None)
+    from calibration_probe import probe_of_results
+    from common import command_line, machine, repo_relative, utc_now, write_json
+    record = {"machine": machine(), "date": utc_now(), "command": command_line(__file__, argv),
+              "figure": repo_relative(a.figure), "fingerprint": stamp, "hold_base": a.hold_base,
+              "strengths": STRENGTHS, "reference": V.REFERENCE, "duration_s": DURATION_S, "summary": summary,
+              "cases": results}
+    physics = probe_of_results(results, fingerprint())
+    if physics is not None:     # tests/test_calibration_current.py checks it against the code's physics
+        record["physics"] = physics
+    else:
+        print("no physics probe written: the results were not all made by the code running now")
+    write_json(a.json, record, indent=None)
     plot(summary, a.figure)
     for e, s in summary.items():
         print(f"ensemble {e}: false positives {s['false_positives']}/{s['controls']} (95 % upper bound "
