@@ -62,9 +62,19 @@ What is probed
     * every candidate's ``fit_bounds`` and ``plausible_bounds``, and the fit parameters (value and
       bounds) of the bases ``single`` and ``double``, on the 25 mm condition.
 
+``generator``
+    The oracle's side (``benchmarks/calibration/``, which does not import vehsim): a calibration is
+    stale just as well when the files it diagnoses would come out differently. The rig generator's
+    forces (:class:`calibration.rig.Truth`: each base and each hidden effect at strength 1, both
+    ensembles' pressure distributions) at the :data:`TIRE_POINTS`; the vehicle generator's tire
+    (:class:`calibration.vehicle.Tire`: the bases, and each effect at strength 1, at 25 and 10 mm)
+    at the :data:`GENERATOR_WHEELS` wheel states, and its two-track's derivatives
+    (``calibration.vehicle._evaluate``) at the :data:`VEHICLE_STATES` for each run kind; and the
+    generators' constants (effect scales, reference sizes, exponents, sweeps, loads, noise levels,
+    the car).
+
 Not probed: numbers written inside a function body (e.g. ``diagnose_vehicle``'s default candidate
-list), the compiled (numba) engine's right-hand side (tested against the numpy one elsewhere) and
-the calibrations' own generators (``benchmarks/calibration/``, hashed by the fingerprint).
+list) and the compiled (numba) engine's right-hand side (tested against the numpy one elsewhere).
 
 Size and cost: ~800 numbers, ~20 KB of JSON, about a second (mostly vehsim's penetration tables).
 """
@@ -79,11 +89,12 @@ import math
 import numpy as np
 
 __all__ = ["PROBE_VERSION", "TOLERANCE", "SCALE_FLOOR", "TIRE_POINTS", "VEHICLE_STATES", "CONSTANTS", "DEFAULTS_OF",
-           "probe", "compare", "probe_of_results", "tire_forces", "vehicle_rhs", "constants"]
+           "GENERATOR_WHEELS", "probe", "compare", "probe_of_results", "tire_forces", "vehicle_rhs", "constants",
+           "generator"]
 
 #: Changes whenever the probe's definition changes (its inputs or entries): a stored probe of
 #: another version cannot be compared entry by entry, and its calibration has to be re-run.
-PROBE_VERSION = 1
+PROBE_VERSION = 2           # 2: the generators' side (``generator``)
 #: Largest change of an entry, relative to its scale, that is not reported: far above the rounding
 #: between machines (~1e-15) and far below any physics change that could move a verdict.
 TOLERANCE = 1e-9
@@ -278,6 +289,69 @@ def constants() -> dict:
     return out
 
 
+#: Wheel states of the vehicle generator's tire: ``(v_xw, v_yw, R omega)`` [m/s] and ``Fz`` [N] -
+#: free rolling, braking, locked, drive, cornering, combined, slow.
+GENERATOR_WHEELS = ((13.9, 0.0, 13.9, 4000.0), (13.9, 0.0, 12.8, 4000.0), (10.0, 0.2, 0.0, 5000.0),
+                    (5.0, 0.0, 5.6, 4000.0), (13.0, 0.5, 13.0, 4500.0), (12.0, -0.6, 11.0, 3000.0),
+                    (1.0, 0.05, 0.9, 4000.0))
+
+
+def generator() -> dict:
+    """``{"rig_forces", "vehicle_tire", "vehicle_rhs", "constants"}`` of the calibrations' generators
+    (module docstring; ``benchmarks/`` must be on ``sys.path``, as for the drivers)."""
+    from calibration import rig as R, vehicle as V
+
+    s, alpha_deg, Fz, vx = (np.array(c, float) for c in zip(*TIRE_POINTS))
+    alpha = np.deg2rad(alpha_deg)
+
+    def listed(fx, fy, shape):
+        return {"Fx": [float(v) for v in np.broadcast_to(fx, shape)],
+                "Fy": [float(v) for v in np.broadcast_to(fy, shape)]}
+
+    rig = {}
+    for ensemble, pressure in R.ENSEMBLES.items():
+        for base in ("single", "double"):
+            truth = R.Truth(pressure, base, None, 0.0)
+            rig[f"{ensemble} base {base}"] = listed(*truth.base_forces(s, alpha, Fz), s.shape)
+        truth = R.Truth(pressure, "double", None, 0.0)
+        for effect in R.EFFECTS:
+            rig[f"{ensemble} effect {effect}"] = listed(*truth.effect_forces(s, alpha, Fz, vx, effect), s.shape)
+    vxw, vyw, vc, Fzw = (np.array(c, float) for c in zip(*GENERATOR_WHEELS))
+    truths = [(f"{pressure} {base}", V.Truth(base=base, pressure=pressure))
+              for pressure in ("parabolic", "flat") for base in ("single", "double")]
+    for effect in V.EFFECTS:
+        base = "single" if effect == "snow_snow" else "double"
+        for depth in DEPTHS:
+            truths.append((f"parabolic {base} + {effect} x1, {1e3 * depth:g} mm",
+                           V.Truth(base=base, effect=effect, strength=1.0, depth_m=depth)))
+    tire, rhs = {}, {}
+    for label, truth in truths:
+        fx, fr, fy = V.Tire(truth)(vxw, vyw, vc, Fzw)
+        tire[label] = {"Fx_shear": [float(v) for v in fx], "Fx_resistance": [float(v) for v in fr],
+                       "Fy": [float(v) for v in fy]}
+    car = V.Car()
+    for label, truth in [lt for lt in truths if lt[0] in ("parabolic single", "parabolic double")]:
+        model = V.Tire(truth)
+        for kind in V.MANOEUVRES:
+            rows = []
+            for _, t, vx0, vy0, r, spin, _, _ in VEHICLE_STATES:
+                y = np.zeros(9 if car.load_transfer else 7)
+                y[:3] = vx0, vy0, r
+                y[3:7] = np.asarray(spin) * vx0 / car.radius_m
+                rows.append(V._evaluate(y, 0.5 + t, V.Run(kind), car, model, np.zeros(4, bool))[0])
+            rhs[f"{label}, {kind}"] = {f"d y{j}/dt": [float(row[j]) for row in rows] for j in range(len(rows[0]))}
+    sweeps = [[test, load, [float(v) for v in sr], [float(v) for v in sa]] for test, load, sr, sa in R.sweeps()]
+    consts = {"rig.SNOW_BRAKING_SCALE": R.SNOW_BRAKING_SCALE, "rig.BULLDOZING_SCALE": R.BULLDOZING_SCALE,
+              "rig.DIGGING_EDGES_PER_M": R.DIGGING_EDGES_PER_M, "rig.REFERENCE": R.REFERENCE,
+              "rig.EXPONENT": R.EXPONENT, "rig.EFFECT_BASE": R.EFFECT_BASE, "rig.LOADS": R.LOADS,
+              "rig.SPEED": R.SPEED, "rig.WHITE": R.WHITE, "rig.SLOW": R.SLOW,
+              "rig.LOAD_OSCILLATION": R.LOAD_OSCILLATION, "rig.sweeps": sweeps,
+              "vehicle.REFERENCE": V.REFERENCE, "vehicle.SENSOR_NOISE": V.SENSOR_NOISE,
+              "vehicle.Car": {k: v for k, v in vars(car).items()}, "vehicle.MANOEUVRES": sorted(V.MANOEUVRES)}
+    return {"rig_forces": rig, "vehicle_tire": tire, "vehicle_rhs": rhs,
+            "constants": {k: _jsonable(v) for k, v in consts.items()}}
+
+
 def probe() -> dict:
     """The probe: JSON-able ``{"version", "tire_points", "vehicle_states", "tire_forces", "vehicle_rhs",
     "constants"}`` (module docstring). Deterministic: no adaptive step, no iteration."""
@@ -290,6 +364,7 @@ def probe() -> dict:
         "tire_forces": tire_forces(),
         "vehicle_rhs": vehicle_rhs(),
         "constants": constants(),
+        "generator": generator(),
     }
 
 
@@ -389,7 +464,15 @@ def compare(stored: dict, current: dict, tol: float = TOLERANCE, floor: float = 
                            tol, floor)
     out += _compare_arrays("vehicle_rhs", lambda i: f"state '{stored['vehicle_states'][i]['name']}'",
                            stored.get("vehicle_rhs", {}), current.get("vehicle_rhs", {}), tol, floor)
-    a, b = stored.get("constants", {}), current.get("constants", {})
+    gen_a, gen_b = stored.get("generator", {}), current.get("generator", {})
+    out += _compare_arrays("generator rig_forces", at_point, gen_a.get("rig_forces", {}), gen_b.get("rig_forces", {}),
+                           tol, floor)
+    out += _compare_arrays("generator vehicle_tire", lambda i: f"wheel state {GENERATOR_WHEELS[i]}",
+                           gen_a.get("vehicle_tire", {}), gen_b.get("vehicle_tire", {}), tol, floor)
+    out += _compare_arrays("generator vehicle_rhs", lambda i: f"state '{stored['vehicle_states'][i]['name']}'",
+                           gen_a.get("vehicle_rhs", {}), gen_b.get("vehicle_rhs", {}), tol, floor)
+    a = {**stored.get("constants", {}), **{f"generator {k}": v for k, v in gen_a.get("constants", {}).items()}}
+    b = {**current.get("constants", {}), **{f"generator {k}": v for k, v in gen_b.get("constants", {}).items()}}
     for name in sorted(set(a) | set(b)):
         if name not in b:
             out.append(f"constant {name}: entry missing from the current probe")

@@ -111,7 +111,7 @@ def test_probe_is_deterministic_small_and_survives_json(current):
     again = json.loads(json.dumps(CP.probe()))
     assert CP.compare(current, again) == []
     assert CP.compare(current, again, tol=0.0) == [], "two probes in one process differ: something is not deterministic"
-    assert len(json.dumps(current)) < 50_000
+    assert len(json.dumps(current)) < 80_000
     assert set(current["tire_forces"]) >= {"single (nordic, D7, 25 mm)", "double (nordic, D7, 25 mm)",
                                            "multi (nordic, D7, 10 mm)", SNOW_BRAKING,
                                            "candidate.rolling_resistance (nordic, D7, 25 mm)"}
@@ -119,7 +119,7 @@ def test_probe_is_deterministic_small_and_survives_json(current):
 
 def test_a_rounding_wiggle_is_not_reported(current):
     wiggled = copy.deepcopy(current)
-    for key in ("tire_forces", "vehicle_rhs", "constants"):
+    for key in ("tire_forces", "vehicle_rhs", "constants", "generator"):
         wiggled[key] = _scaled(current[key], 1 + 1e-13)
     assert CP.compare(current, wiggled) == []
     # and just above the tolerance it is, entry by entry
@@ -151,6 +151,26 @@ def test_a_moved_vehicle_derivative_is_reported(current):
     differences = CP.compare(current, moved)
     assert len(differences) == 1 and f"'{label}' d vx/dt moved" in differences[0], differences
     assert "state 'braking'" in differences[0], differences
+
+
+def test_a_changed_generator_is_reported(current):
+    """The oracle's side: the files a calibration diagnoses would come out differently."""
+    changed = copy.deepcopy(current)
+    rig = changed["generator"]["rig_forces"]["B effect bulldozing"]["Fy"]
+    point = [list(p) for p in CP.TIRE_POINTS].index([0.0, 20.0, 4000.0, 8.33])
+    assert abs(rig[point]) > 1.0                               # a bulldozing force to move [N]
+    rig[point] *= 1.5
+    car = changed["generator"]["vehicle_tire"]["parabolic double + snow_braking x1, 10 mm"]["Fx_resistance"]
+    assert min(car) < -10.0
+    car[:] = [0.9 * v for v in car]
+    changed["generator"]["constants"]["rig.SNOW_BRAKING_SCALE"] = 3.0
+    differences = CP.compare(current, changed)
+    assert len(differences) == 3, differences
+    assert differences[0].startswith("generator rig_forces 'B effect bulldozing' Fy moved by"), differences
+    assert "slip angle 20 deg" in differences[0], differences
+    assert differences[1].startswith("generator vehicle_tire 'parabolic double + snow_braking x1, 10 mm' "
+                                     "Fx_resistance moved by 1.0e-01"), differences
+    assert differences[2] == "constant generator rig.SNOW_BRAKING_SCALE: 4.0 -> 3.0", differences
 
 
 def test_a_changed_constant_is_reported(current):
