@@ -90,7 +90,7 @@ import numpy as np
 
 __all__ = ["PROBE_VERSION", "TOLERANCE", "SCALE_FLOOR", "TIRE_POINTS", "VEHICLE_STATES", "CONSTANTS", "DEFAULTS_OF",
            "GENERATOR_WHEELS", "probe", "compare", "probe_of_results", "tire_forces", "vehicle_rhs", "constants",
-           "generator"]
+           "generator", "calibration_record"]
 
 #: Changes whenever the probe's definition changes (its inputs or entries): a stored probe of
 #: another version cannot be compared entry by entry, and its calibration has to be re-run.
@@ -490,3 +490,20 @@ def probe_of_results(results, stamp: str):
     if not results or any(r.get("fingerprint") != stamp for r in results):
         return None
     return probe()
+
+
+def calibration_record(driver, argv, figure, stamp, running_stamp, results, summary, **fields) -> dict:
+    """The JSON a calibration driver writes: ``machine``, ``date``, ``command`` (``driver`` run with
+    ``argv``), ``figure``, ``fingerprint`` (``stamp``), then ``fields``, ``summary``, ``cases``
+    (``results``) and, when every result was made by the running code (``running_stamp``), its
+    ``physics`` (:func:`probe_of_results`; else a line says why there is none)."""
+    from common import command_line, machine, repo_relative, utc_now
+
+    record = {"machine": machine(), "date": utc_now(), "command": command_line(driver, argv),
+              "figure": repo_relative(figure), "fingerprint": stamp, **fields, "summary": summary, "cases": results}
+    physics = probe_of_results(results, running_stamp)
+    if physics is not None:     # tests/test_calibration_current.py checks it against the code's physics
+        record["physics"] = physics
+    else:
+        print("no physics probe written: the results were not all made by the code running now")
+    return record

@@ -365,18 +365,11 @@ def main(argv=None):
     else:
         results = run_all(todo, work, stamp, a.workers, a.hold_base)
     summary = summarize(results)
-    from calibration_probe import probe_of_results
-    from common import command_line, machine, repo_relative, utc_now, write_json
-    record = {"machine": machine(), "date": utc_now(), "command": command_line(__file__, argv),
-              "figure": repo_relative(a.figure), "fingerprint": stamp, "hold_base": a.hold_base,
-              "strengths": STRENGTHS, "reference": V.REFERENCE, "duration_s": DURATION_S, "summary": summary,
-              "cases": results}
-    physics = probe_of_results(results, fingerprint())
-    if physics is not None:     # tests/test_calibration_current.py checks it against the code's physics
-        record["physics"] = physics
-    else:
-        print("no physics probe written: the results were not all made by the code running now")
-    write_json(a.json, record, indent=None)
+    from calibration_probe import calibration_record
+    from common import write_json
+    write_json(a.json, calibration_record(__file__, argv, a.figure, stamp, fingerprint(), results, summary,
+                                          hold_base=a.hold_base, strengths=STRENGTHS, reference=V.REFERENCE,
+                                          duration_s=DURATION_S), indent=None)
     plot(summary, a.figure)
     for e, s in summary.items():
         print(f"ensemble {e}: false positives {s['false_positives']}/{s['controls']} (95 % upper bound "
