@@ -47,7 +47,7 @@ What is probed
       MAX_NFEV_PER_PARAM; ``vehsim.analysis.reduction``: DEFAULT_MAX_FIT_SAMPLES;
       ``vehsim.analysis.identifiability``: CORRELATION_LIMIT, CHI2_95, FLAT_SHARE;
     * ``vehsim.analysis.vehicle_fit``: DIFF_STEP, FIT_TOL, REFIT_TOL;
-      ``vehsim.analysis.vehicle_diagnosis``: VEHICLE_NOISE_FACTOR;
+      ``vehsim.analysis.vehicle_diagnosis``: VEHICLE_NOISE_FACTOR, VEHICLE_DEFAULT_CANDIDATES;
     * ``vehsim.analysis.candidates``: DEFAULT_CANDIDATES;
       ``vehsim.measurements.vehicle_tests``: MIN_NOISE; ``vehsim.measurements.replay``: REPLAY_RTOL;
     * the keyword defaults (numbers, strings, booleans, None; not the report's wording nor
@@ -73,10 +73,11 @@ What is probed
     generators' constants (effect scales, reference sizes, exponents, sweeps, loads, noise levels,
     the car).
 
-Not probed: numbers written inside a function body (e.g. ``diagnose_vehicle``'s default candidate
-list) and the compiled (numba) engine's right-hand side (tested against the numpy one elsewhere).
+Not probed: numbers written inside a function body and the compiled (numba) engine's right-hand
+side (tested against the numpy one elsewhere).
 
-Size and cost: ~800 numbers, ~20 KB of JSON, about a second (mostly vehsim's penetration tables).
+Size and cost: ~3,000 numbers, ~50 KB of JSON, about 2 s (mostly the penetration tables of vehsim
+and of the generators).
 """
 
 from __future__ import annotations
@@ -131,7 +132,7 @@ CONSTANTS = {
     "vehsim.analysis.reduction": ("DEFAULT_MAX_FIT_SAMPLES",),
     "vehsim.analysis.identifiability": ("CORRELATION_LIMIT", "CHI2_95", "FLAT_SHARE"),
     "vehsim.analysis.vehicle_fit": ("DIFF_STEP", "FIT_TOL", "REFIT_TOL"),
-    "vehsim.analysis.vehicle_diagnosis": ("VEHICLE_NOISE_FACTOR",),
+    "vehsim.analysis.vehicle_diagnosis": ("VEHICLE_NOISE_FACTOR", "VEHICLE_DEFAULT_CANDIDATES"),
     "vehsim.analysis.candidates": ("DEFAULT_CANDIDATES",),
     "vehsim.measurements.vehicle_tests": ("MIN_NOISE",),
     "vehsim.measurements.replay": ("REPLAY_RTOL",),

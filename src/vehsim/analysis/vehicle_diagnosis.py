@@ -57,7 +57,7 @@ from .verdict import BLOCK_Z_CRIT, EXPLAIN_FACTOR, block_gain_z, candidate_loop,
 from .vehicle_fit import (FIT_TOL, REFIT_TOL, VehicleFitProblem, refit_chord, result_from, screen_parameters,
                           solve_vehicle)
 
-__all__ = ["diagnose_vehicle", "VehicleDiagnosis", "time_block_folds", "run_folds", "run_blocks", "vehicle_variety",
+__all__ = ["diagnose_vehicle", "VEHICLE_DEFAULT_CANDIDATES", "VehicleDiagnosis", "time_block_folds", "run_folds", "run_blocks", "vehicle_variety",
            "separating_run", "correlated_vehicle_stderr"]
 
 #: CV / noise floor within which a candidate explains the runs: the rig's
@@ -265,6 +265,14 @@ def _transfer(problem, run_fold, names, start, res):
                 for i in range(len(problem.tests))}
 
 
+#: The built-in candidates :func:`diagnose_vehicle` tries when none are named: those of
+#: :data:`~vehsim.analysis.candidates.DEFAULT_CANDIDATES` but ``offset`` (a rig load-cell error, with
+#: no meaning on a car) and the load-sensitivity candidates ``rubber_snow_load`` and
+#: ``snow_snow_load`` (issue 18; named, they are tried like the others). The calibrations of
+#: docs/vehicle-diagnosis.md measure the verdicts with this set.
+VEHICLE_DEFAULT_CANDIDATES = ("snow_snow", "snow_braking", "bulldozing", "digging", "rolling_resistance")
+
+
 @on_one_blas_thread
 def diagnose_vehicle(tests, base="double", candidates=None, effects=(), *, base_params=None, fit_base: bool = True,
                      folds: int | None = None, starts: int = 2, alpha: float = 0.01, min_improvement: float = 0.02,
@@ -280,9 +288,8 @@ def diagnose_vehicle(tests, base="double", candidates=None, effects=(), *, base_
     base : str or TireModel
         Base tire model, e.g. ``"double"``.
     candidates : sequence of str, optional
-        Built-in candidates (default all of
-        :data:`~vehsim.analysis.candidates.DEFAULT_CANDIDATES` but ``offset``, a rig
-        load-cell error with no meaning on a car, and those already in the base).
+        Built-in candidates (default :data:`VEHICLE_DEFAULT_CANDIDATES`, but those already in the
+        base).
     effects : sequence
         User effects ``"FILE.py:NAME"`` or objects.
     base_params : mapping, optional
@@ -319,7 +326,7 @@ def diagnose_vehicle(tests, base="double", candidates=None, effects=(), *, base_
     base_name = getattr(base_builder, "model_name", "base")
     fixed = dict(base_params or {}) if not fit_base else None
     if candidates is None:
-        candidates = [c for c in ("snow_snow", "snow_braking", "bulldozing", "digging", "rolling_resistance")]
+        candidates = list(VEHICLE_DEFAULT_CANDIDATES)
     cands = get_candidates(candidates, effects)          # unknown names fail before any replay
     run_fold = run_folds(len(tests)) if transfer and len(tests) >= 2 else None
     K = int(folds or 5)
