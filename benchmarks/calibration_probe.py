@@ -204,9 +204,14 @@ def tire_forces() -> dict:
             fx, fy = model[0].components(s, alpha, Fz, vx)[model[1]]
         else:
             fx, fy = model.forces(s, alpha, Fz, vx)
-        out[label] = {"Fx": [float(v) for v in np.broadcast_to(fx, s.shape)],
-                      "Fy": [float(v) for v in np.broadcast_to(fy, s.shape)]}
+        out[label] = _listed(fx, fy, s.shape)
     return out
+
+
+def _listed(fx, fy, shape) -> dict:
+    """``{"Fx": [...], "Fy": [...]}`` of forces broadcast to ``shape`` (an effect may give a scalar)."""
+    return {"Fx": [float(v) for v in np.broadcast_to(fx, shape)],
+            "Fy": [float(v) for v in np.broadcast_to(fy, shape)]}
 
 
 def _system(tire, speed, steer_deg, torques):
@@ -305,18 +310,14 @@ def generator() -> dict:
     s, alpha_deg, Fz, vx = (np.array(c, float) for c in zip(*TIRE_POINTS))
     alpha = np.deg2rad(alpha_deg)
 
-    def listed(fx, fy, shape):
-        return {"Fx": [float(v) for v in np.broadcast_to(fx, shape)],
-                "Fy": [float(v) for v in np.broadcast_to(fy, shape)]}
-
     rig = {}
     for ensemble, pressure in R.ENSEMBLES.items():
         for base in ("single", "double"):
             truth = R.Truth(pressure, base, None, 0.0)
-            rig[f"{ensemble} base {base}"] = listed(*truth.base_forces(s, alpha, Fz), s.shape)
+            rig[f"{ensemble} base {base}"] = _listed(*truth.base_forces(s, alpha, Fz), s.shape)
         truth = R.Truth(pressure, "double", None, 0.0)
         for effect in R.EFFECTS:
-            rig[f"{ensemble} effect {effect}"] = listed(*truth.effect_forces(s, alpha, Fz, vx, effect), s.shape)
+            rig[f"{ensemble} effect {effect}"] = _listed(*truth.effect_forces(s, alpha, Fz, vx, effect), s.shape)
     vxw, vyw, vc, Fzw = (np.array(c, float) for c in zip(*GENERATOR_WHEELS))
     truths = [(f"{pressure} {base}", V.Truth(base=base, pressure=pressure))
               for pressure in ("parabolic", "flat") for base in ("single", "double")]
@@ -348,7 +349,7 @@ def generator() -> dict:
               "rig.SPEED": R.SPEED, "rig.WHITE": R.WHITE, "rig.SLOW": R.SLOW,
               "rig.LOAD_OSCILLATION": R.LOAD_OSCILLATION, "rig.sweeps": sweeps,
               "vehicle.REFERENCE": V.REFERENCE, "vehicle.SENSOR_NOISE": V.SENSOR_NOISE,
-              "vehicle.Car": {k: v for k, v in vars(car).items()}, "vehicle.MANOEUVRES": sorted(V.MANOEUVRES)}
+              "vehicle.Car": vars(car), "vehicle.MANOEUVRES": sorted(V.MANOEUVRES)}
     return {"rig_forces": rig, "vehicle_tire": tire, "vehicle_rhs": rhs,
             "constants": {k: _jsonable(v) for k, v in consts.items()}}
 

@@ -57,8 +57,8 @@ from .verdict import BLOCK_Z_CRIT, EXPLAIN_FACTOR, block_gain_z, candidate_loop,
 from .vehicle_fit import (FIT_TOL, REFIT_TOL, VehicleFitProblem, refit_chord, result_from, screen_parameters,
                           solve_vehicle)
 
-__all__ = ["diagnose_vehicle", "VEHICLE_DEFAULT_CANDIDATES", "VehicleDiagnosis", "time_block_folds", "run_folds", "run_blocks", "vehicle_variety",
-           "separating_run", "correlated_vehicle_stderr"]
+__all__ = ["diagnose_vehicle", "VEHICLE_DEFAULT_CANDIDATES", "VehicleDiagnosis", "time_block_folds", "run_folds",
+           "run_blocks", "vehicle_variety", "separating_run", "correlated_vehicle_stderr"]
 
 #: CV / noise floor within which a candidate explains the runs: the rig's
 #: (:data:`vehsim.analysis.verdict.EXPLAIN_FACTOR`, 1.5), one stated factor now that the folds lie

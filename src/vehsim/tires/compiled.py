@@ -41,7 +41,8 @@ from ..kernels import as_record, law, register_with_numba
 from .base import TireModel, is_motion_resistance
 from .kinematics import point_kinematics
 
-__all__ = ["effect_kernel", "tire_kernels", "unsupported_effects", "numba_available", "as_record", "RecordPacker", "tire_source"]
+__all__ = ["effect_kernel", "tire_kernels", "unsupported_effects", "numba_available", "as_record", "RecordPacker",
+           "tire_source"]
 
 
 def numba_available() -> bool:

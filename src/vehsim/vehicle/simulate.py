@@ -537,55 +537,21 @@ class NumpySamples:
         return self._out
 
 
-class LazyWheels(Mapping):
-    """:data:`WHEEL_QUANTITIES` of a run (arrays (n, 4)) from the numpy model on the samples
-    (:class:`NumpySamples`), evaluated the first time one is read: a sweep that records only metrics
-    never pays for them. The keys are known without evaluating; pickling gives a plain dict."""
+class _ReadOnce(Mapping):
+    """A mapping computed from a :class:`NumpySamples` (``_evaluate``) the first time it is read, then
+    held (the samples let go); pickling gives a plain dict."""
 
     def __init__(self, samples: NumpySamples):
-        self._samples, self._arrays = samples, None
+        self._samples, self._held = samples, None
+
+    def _evaluate(self, samples: NumpySamples) -> dict:
+        raise NotImplementedError
 
     def _values(self) -> dict:
-        if self._arrays is None:
-            self._arrays = _wheel_arrays(self._samples.outputs())
+        if self._held is None:
+            self._held = self._evaluate(self._samples)
             self._samples = None
-        return self._arrays
-
-    def __getitem__(self, key):
-        return self._values()[key]
-
-    def __iter__(self):
-        return iter(WHEEL_QUANTITIES)
-
-    def __len__(self):
-        return len(WHEEL_QUANTITIES)
-
-    def __contains__(self, key):
-        return key in WHEEL_QUANTITIES
-
-    def __reduce__(self):
-        return dict, (dict(self._values()),)
-
-    def __repr__(self):
-        return f"LazyWheels({'evaluated' if self._arrays is not None else 'not evaluated'}: {', '.join(self)})"
-
-
-class LazyContributions(Mapping):
-    """Each tire effect's share of the forces, ``{effect: (Fx, Fy)}`` arrays (n, 4) [N]
-    (:func:`_contributions` of the numpy model on the samples, :class:`NumpySamples`), evaluated
-    the first time the mapping is read at all (its keys are the effects found then); pickling gives
-    a plain dict. ``simulate(contributions=True)`` on the compiled engine: a run whose contributions
-    are never read never pays for them (~4 ms of a 10 ms default sine steer, measured)."""
-
-    def __init__(self, samples: NumpySamples):
-        self._samples, self._parts = samples, None
-
-    def _values(self) -> dict:
-        if self._parts is None:
-            s = self._samples
-            self._parts = _contributions(s.system, s.t, s.Y, s.outputs())
-            self._samples = None
-        return self._parts
+        return self._held
 
     def __getitem__(self, key):
         return self._values()[key]
@@ -599,8 +565,40 @@ class LazyContributions(Mapping):
     def __reduce__(self):
         return dict, (dict(self._values()),)
 
+
+class LazyWheels(_ReadOnce):
+    """:data:`WHEEL_QUANTITIES` of a run (arrays (n, 4)) from the numpy model on the samples
+    (:class:`NumpySamples`), evaluated the first time one is read: a sweep that records only metrics
+    never pays for them. The keys are known without evaluating; pickling gives a plain dict."""
+
+    def _evaluate(self, samples):
+        return _wheel_arrays(samples.outputs())
+
+    def __iter__(self):
+        return iter(WHEEL_QUANTITIES)
+
+    def __len__(self):
+        return len(WHEEL_QUANTITIES)
+
+    def __contains__(self, key):
+        return key in WHEEL_QUANTITIES
+
     def __repr__(self):
-        return f"LazyContributions({', '.join(self._parts) if self._parts is not None else 'not evaluated'})"
+        return f"LazyWheels({'evaluated' if self._held is not None else 'not evaluated'}: {', '.join(self)})"
+
+
+class LazyContributions(_ReadOnce):
+    """Each tire effect's share of the forces, ``{effect: (Fx, Fy)}`` arrays (n, 4) [N]
+    (:func:`_contributions` of the numpy model on the samples, :class:`NumpySamples`), evaluated
+    the first time the mapping is read at all (its keys are the effects found then); pickling gives
+    a plain dict. ``simulate(contributions=True)`` on the compiled engine: a run whose contributions
+    are never read never pays for them (~4 ms of a 10 ms default sine steer, measured)."""
+
+    def _evaluate(self, samples):
+        return _contributions(samples.system, samples.t, samples.Y, samples.outputs())
+
+    def __repr__(self):
+        return f"LazyContributions({', '.join(self._held) if self._held is not None else 'not evaluated'})"
 
 
 def _contributions(system, t, Y, out):
