@@ -310,9 +310,8 @@ def main(argv=None):
         todo = [rig.Case("A", None, 0.0, 0, "double"), rig.Case("A", "snow_braking", 2.0, 0)]
     else:
         todo = cases(a.seeds, a.controls)
-        for cell in filter(None, a.more.split(",")):
-            ens, eff, k = cell.split(":")
-            todo += [rig.Case(ens, eff, float(k), seed) for seed in range(a.seeds, a.more_seeds)]
+        for ens, eff, k in S.more_cells(a.more):
+            todo += [rig.Case(ens, eff, k, seed) for seed in range(a.seeds, a.more_seeds)]
     work = Path(a.work)
     stamp = fingerprint()
     if a.summary_only:

@@ -17,6 +17,10 @@ units (an upper bound for any method that must also fit the base).
     nice -n 10 python benchmarks/vehicle_calibration.py [--workers 2] [--seeds 2] [--controls 4]
         [--work DIR] [--json docs/figures/vehicle_calibration.json]
         [--figure docs/figures/vehicle_calibration.png] [--summary-only] [--hold-base]
+        [--more A:snow_snow:0.25,A:snow_snow:0.5 --more-seeds 10]
+
+``--more`` gives the cells it names ``--more-seeds`` run sets in all, run after the rest (seeds
+``--seeds`` to ``--more-seeds - 1``), as in ``benchmarks/diagnosis_calibration.py``.
 
 ``--hold-base`` holds vehsim's base at Table 5.1/5.2 (ensemble A's truth values; in ensemble B
 the truth's flatter contacts then cannot be absorbed by a refit of the base) and fits only each
@@ -344,6 +348,9 @@ def main(argv=None):
     ap.add_argument("--work", default=None, help="results folder (default /tmp/vehsim-vehicle-calibration)")
     ap.add_argument("--json", default=None, help="result file (default docs/figures/vehicle_calibration.json)")
     ap.add_argument("--figure", default=None, help="figure (default docs/figures/vehicle_calibration.png)")
+    ap.add_argument("--more", default="", metavar="E:EFFECT:STRENGTH,...",
+                    help="cells that get --more-seeds run sets in all (run after the rest), e.g. A:snow_snow:0.25")
+    ap.add_argument("--more-seeds", type=int, default=0, help="run sets in each --more cell")
     ap.add_argument("--summary-only", action="store_true", help="only summarise the results in --work")
     ap.add_argument("--hold-base", action="store_true",
                     help="hold the base at Table 5.1/5.2 (fit only the candidates' own parameters; ~5x cheaper); "
@@ -355,6 +362,8 @@ def main(argv=None):
     a.json = a.json or str(HERE.parent / "docs" / "figures" / f"vehicle_calibration{held}.json")
     a.figure = a.figure or str(HERE.parent / "docs" / "figures" / f"vehicle_calibration{held}.png")
     todo = cases(a.seeds, a.controls, a.controls_b, a.seeds_b)
+    for ens, eff, k in S.more_cells(a.more):
+        todo += [Case(ens, eff, k, seed, EFFECT_BASE[eff]) for seed in range(a.seeds, a.more_seeds)]
     work = Path(a.work)
     stamp = fingerprint()
     if a.summary_only:

@@ -42,6 +42,18 @@ def fingerprint(*driver_files) -> str:
     return h.hexdigest()[:16]
 
 
+def more_cells(text: str) -> list:
+    """The cells of a driver's ``--more`` option, ``"E:EFFECT:STRENGTH,..."``, as ``(ensemble, effect,
+    strength)`` tuples; a cell that does not have three fields is an error that names it."""
+    cells = []
+    for cell in filter(None, (c.strip() for c in text.split(","))):
+        parts = cell.split(":")
+        if len(parts) != 3:
+            raise SystemExit(f"--more: {cell!r} is not ENSEMBLE:EFFECT:STRENGTH (e.g. A:snow_snow:0.25)")
+        cells.append((parts[0], parts[1], float(parts[2])))
+    return cells
+
+
 def classify(d: dict) -> str:
     """Verdict class of a diagnosis ``d`` (its ``to_dict()``): the named effect, ``borderline``
     (the answer itself is borderline, not only a side decision such as a look-alike), ``partly``
