@@ -29,8 +29,6 @@ import calibration_probe as CP  # noqa: E402  (benchmarks/ on sys.path)
 HISTORICAL = {
     "vehicle_calibration.json": "docs/vehicle-diagnosis.md, 'Full mode (base fitted, the defaults, partial)': "
                                 "16 cases, issue 14 round 3's code",
-    "vehicle_calibration_held.json": "docs/vehicle-diagnosis.md, 'Measured (issue 14, round 4 ...)': 136 cases, "
-                                     "fingerprint e2352574b30c32c0, re-run since as vehicle_calibration_held_round8.json",
     "vehicle_calibration_full_cases.json": "docs/vehicle-diagnosis.md, 'Re-run in full mode with the block z': "
                                            "6 cases, round 4's code",
 }
