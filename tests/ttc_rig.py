@@ -105,9 +105,8 @@ def kappa(s):
     return np.where(s > 0, s / (1.0 - np.where(s > 0, s, 0.0)), s)
 
 
-def write_ttc(path, rows, units=SI, digits=6, title="Run 42: cornering / drive-brake / combined, TTC layout",
-              order=CHANNELS):
-    """Write ``rows`` (SI, vehsim signs) as a TTC text file in SAE J670 signs and ``units``."""
+def ttc_channels(rows, units=SI, order=CHANNELS) -> dict:
+    """The TTC channels of ``rows`` (SI, vehsim signs) in SAE J670 signs and ``units``, in ``order``."""
     r = rows
     n = len(r["vx_mps"])
     re_m, rl_m = 0.31, 0.30 - 2e-6 * r["Fz_N"]
@@ -122,6 +121,13 @@ def write_ttc(path, rows, units=SI, digits=6, title="Run 42: cornering / drive-b
     for name in order:
         factor, offset = _TO_FILE.get(units[name], (1.0, 0.0))
         values[name] = si[name] * factor + offset
+    return values
+
+
+def write_ttc(path, rows, units=SI, digits=6, title="Run 42: cornering / drive-brake / combined, TTC layout",
+              order=CHANNELS):
+    """Write ``rows`` (SI, vehsim signs) as a TTC text file in SAE J670 signs and ``units``."""
+    values = ttc_channels(rows, units, order)
     lines = [title, "\t".join(order), "\t".join(units[c] for c in order)]
     lines += ["\t".join(f"{v:.{digits}g}" for v in row) for row in zip(*[values[c] for c in order])]
     path.write_text("\n".join(lines) + "\n")

@@ -8,6 +8,9 @@ Layouts (``[profile] layout`` of :mod:`vehsim.measurements.profiles`):
   (physical value = stored value * FACTOR), ``**MEASURDATA`` rows of numbers, ``**CONSTANTS``
   lines ``NAME description UNIT VALUE`` (usable as channels that hold one value), ``**END``.
 * ``csv``: a header line of channel names, then data; units from the profile only.
+* ``mat`` and ``hdf5``: MATLAB ``.mat`` files (4 to 7.3) and HDF5 files, one variable or dataset
+  per channel (:mod:`vehsim.measurements.containers`). A MAT or HDF5 file is recognised by its
+  content whatever the layout, so the ``ttc`` profile reads the TTC's ``.mat`` files too.
 
 :func:`import_rig_file` maps the profile's channels onto vehsim's columns (and its
 ``[conditions]`` and ``[responses]`` onto extra columns), converts units, signs and the slip
@@ -27,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .containers import container_kind, read_container_channels
 from .conventions import get_convention, kappa_to_practical_slip
 from .profiles import (COLUMN_QUANTITY, Profile, SETTABLE, TARGET_UNIT, UNITS, condition_quantity, load_profile,
                        unit_conversion)
@@ -47,6 +51,8 @@ class RigChannels:
     units: dict
     source: str
     notes: tuple[str, ...] = ()
+    #: what the file was read as, where not the profile's text layout (a MAT or HDF5 container)
+    layout: str = ""
 
 
 def _numeric_or_text(values):
@@ -197,6 +203,13 @@ def read_rig_file(path, profile: Profile) -> RigChannels:
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"rig file {path} does not exist")
+    kind = container_kind(path)
+    if kind is not None:                     # MAT or HDF5: the container is read, whatever the text layout
+        return read_container_channels(path, profile.group, kind)
+    if profile.layout in ("mat", "hdf5"):
+        raise MeasurementError(f"{path}: the profile's layout is {profile.layout!r}, but the file is neither a MAT "
+                               f"file nor an HDF5 file (no MATLAB header, no HDF5 signature); give the .mat or .h5 "
+                               f"file, or a profile of the file's text layout (ttc, tydex, csv)")
     if profile.layout == "ttc":
         return read_ttc(path, profile.delimiter)
     if profile.layout == "tydex":
@@ -269,8 +282,11 @@ def _convert_channel(rig, spec, quantity, column, source, layout=None):
     else:
         unit = file_unit
         if unit is None:
+            none = all(u is None for u in rig.units.values())
             raise MeasurementError(f"{source}: the file gives no unit for {channel}; set it in the profile: "
-                                   f"{column} = {{channel = \"{channel}\", unit = \"...\"}}")
+                                   f"{column} = {{channel = \"{channel}\", unit = \"...\"}}"
+                                   + ("; the file gives no units at all, so give every mapped channel's unit there"
+                                      if none and len(rig.units) > 1 else ""))
     try:
         unit, factor, offset = unit_conversion(unit, quantity, f"{source}: channel {channel} ({column}): ")
     except MeasurementError as exc:
@@ -336,7 +352,7 @@ def import_rig_file(path, profile: Profile, settings: dict | None = None) -> Imp
     rig = read_rig_file(path, profile)
     source = rig.source
     conv = get_convention(profile.convention)
-    done: list[str] = [f"read {source} as {profile.layout} with profile {profile.name} ({conv.title})"]
+    done: list[str] = [f"read {source} as {rig.layout or profile.layout} with profile {profile.name} ({conv.title})"]
     done += list(rig.notes)
     n = len(next(iter(rig.values.values())))
     cols: dict[str, np.ndarray] = {}

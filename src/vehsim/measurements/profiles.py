@@ -5,7 +5,8 @@ A profile is a TOML file (read with :mod:`tomllib`); shipped ones live in
 same way::
 
     [profile]
-    layout = "ttc"             # file layout: ttc, tydex or csv (vehsim.measurements.importers)
+    layout = "ttc"             # file layout: ttc, tydex, csv, mat or hdf5 (vehsim.measurements.importers)
+    group = ""                 # MAT/HDF5 only: the struct or group holding the channels
     convention = "sae"         # sign convention of the file (docs/conventions.md)
     min_speed_mps = 0.5        # rows slower than this are dropped (standstill), reported
 
@@ -105,7 +106,7 @@ def condition_quantity(name: str) -> str:
 MAPPED_REQUIRED = ("vx_mps", "Fz_N", "slip_ratio", "slip_angle_deg", "Fx_N", "Fy_N")
 #: Columns given per file (``--set`` or ``[set]``) rather than per sample.
 SETTABLE = ("tire", "snow", "snow_depth_m", "test")
-LAYOUTS = ("ttc", "tydex", "csv")
+LAYOUTS = ("ttc", "tydex", "csv", "mat", "hdf5")
 
 #: Tolerances within which an input counts as held during a sweep [vehsim units: N, m/s, deg, 1,
 #: Pa]: ``[sweeps] hold`` overrides them per column (docs/import.md).
@@ -113,7 +114,7 @@ DEFAULT_HOLD = {"Fz_N": 150.0, "vx_mps": 0.5, "camber_deg": 0.3, "pressure_Pa": 
                 "slip_ratio": 0.005}
 _SWEEP_KEYS = ("channel", "slip_angle_range_deg", "slip_ratio_range", "hold", "min_sweep_rows",
                "combined_slip_angle_deg", "combined_slip_ratio")
-_SECTIONS = {"profile": ("layout", "convention", "min_speed_mps", "description", "delimiter"),
+_SECTIONS = {"profile": ("layout", "convention", "min_speed_mps", "description", "delimiter", "group"),
              "channels": tuple(COLUMN_QUANTITY),
              "conditions": (),
              "responses": (),
@@ -173,6 +174,8 @@ class Profile:
     source: str = "<memory>"
     description: str = ""
     delimiter: str | None = None
+    #: the MAT struct or HDF5 group holding the channels ("": the file's top level)
+    group: str = ""
     min_speed_mps: float = 0.5
     sweep_channel: str = ""
     slip_angle_range_deg: float = 1.0
@@ -262,6 +265,7 @@ def load_profile(name_or_path) -> Profile:
     _check_keys(fixed, SETTABLE, "[set]", source)
     return Profile(name=path.stem, layout=layout, convention=convention, channels=channels, source=source,
                    description=str(head.get("description", "")), delimiter=head.get("delimiter"),
+                   group=str(head.get("group", "")),
                    min_speed_mps=float(head.get("min_speed_mps", 0.5)),
                    sweep_channel=str(sweeps.get("channel", "")),
                    slip_angle_range_deg=float(sweeps.get("slip_angle_range_deg", 1.0)),

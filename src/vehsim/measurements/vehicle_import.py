@@ -1,4 +1,5 @@
-"""Vehicle logs as loggers write them: ASAM MDF4 (``.mf4``) or CSV, arbitrary names, units, rates.
+"""Vehicle logs as loggers write them: ASAM MDF4 (``.mf4``), MATLAB ``.mat`` (4 to 7.3), HDF5 or CSV,
+arbitrary names, units, rates.
 
 :func:`import_vehicle_log` maps a log's channels onto vehsim's vehicle-test columns with a **map**
 (a TOML file, e.g. ``vehsim/data/maps/example_logger.toml``, or ``"vehsim"`` for logs that
@@ -12,7 +13,9 @@ a channel sampled faster than ``1/h`` is averaged over each interval ``[t - h/2,
 anti-aliasing box filter), a channel at the output rate or slower is linearly interpolated. The
 time base spans the overlap of all mapped channels.
 
-MDF4 needs the optional ``asammdf`` package (``pip install vehsim[mdf]``).
+MDF4 needs the optional ``asammdf`` package (``pip install vehsim[mdf]``). A MAT or HDF5 log is
+recognised by its content and read as :mod:`vehsim.measurements.containers` reads rig files: one
+variable or dataset per channel (at the top level or in ``[map] group``), one time channel for all.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .containers import container_kind, read_container_channels
 from .importers import read_csv_channels
 from .profiles import unit_conversion
 from .schema import MeasurementError, _suggest
@@ -43,6 +47,7 @@ VEHICLE_LOG_COLUMNS = {**VEHICLE_COLUMNS, **OPTIONAL_VEHICLE_COLUMNS, **TORQUE_C
 _QUANTITY = {"s": ("time", 1.0), "m/s": ("speed", 1.0), "deg": ("angle", 1.0), "m/s^2": ("acceleration", 1.0),
              "rad/s": ("angular_speed", 1.0), "N m": ("moment", 1.0), "bar": ("pressure", 1e-5)}
 _MDF_SUFFIXES = (".mf4", ".mdf", ".mf3", ".dat")
+_MAP_KEYS = ("description", "rate_hz", "convention", "group")
 
 
 @dataclass(frozen=True)
@@ -55,6 +60,8 @@ class VehicleMap:
     rate_hz: float | None = None
     convention: str = "vehsim"
     source: str = "<memory>"
+    #: MAT/HDF5 logs: the struct or group holding the channels ("": the top level)
+    group: str = ""
 
 
 def shipped_maps() -> dict[str, Path]:
@@ -83,9 +90,8 @@ def load_vehicle_map(name_or_path) -> VehicleMap:
             raise MeasurementError(f"{path}: unknown section [{key}]{_suggest(key, ['map', 'channels', 'set'])}")
     head = doc.get("map", {})
     for key in head:
-        if key not in ("description", "rate_hz", "convention"):
-            raise MeasurementError(f"{path}: unknown key {key!r} in [map]"
-                                   f"{_suggest(key, ['description', 'rate_hz', 'convention'])}")
+        if key not in _MAP_KEYS:
+            raise MeasurementError(f"{path}: unknown key {key!r} in [map]{_suggest(key, list(_MAP_KEYS))}")
     channels = {}
     for column, spec in doc.get("channels", {}).items():
         if column not in VEHICLE_LOG_COLUMNS:
@@ -107,18 +113,23 @@ def load_vehicle_map(name_or_path) -> VehicleMap:
         if key not in CONDITION_KEYS:
             raise MeasurementError(f"{path}: unknown [set] {key}{_suggest(key, list(CONDITION_KEYS))}")
     return VehicleMap(path.stem, channels, dict(doc.get("set", {})), head.get("rate_hz"),
-                      head.get("convention", "vehsim"), str(path))
+                      head.get("convention", "vehsim"), str(path), str(head.get("group", "")))
 
 
-def read_log_channels(path, time_channel: str | None = None) -> dict[str, tuple[np.ndarray, np.ndarray, str]]:
-    """Channel name -> ``(time_s, values, unit)`` of an MDF4 (asammdf) or CSV log.
+def read_log_channels(path, time_channel: str | None = None,
+                      group: str = "") -> dict[str, tuple[np.ndarray, np.ndarray, str]]:
+    """Channel name -> ``(time_s, values, unit)`` of an MDF4 (asammdf), MAT, HDF5 or CSV log.
 
     A CSV log has one header line of channel names and a time column (``time_channel``, in s);
-    its units come from the map. MDF4 channels carry their own time stamps and units.
+    its units come from the map. MDF4 channels carry their own time stamps and units. A MAT or
+    HDF5 log (``group``: the struct or group holding its channels) has a time channel as a CSV
+    log, and units where the file gives them (``units`` attributes, a TTC-style ``channel`` struct).
     """
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"vehicle log {path} does not exist")
+    if container_kind(path) is not None:
+        return _timed(read_container_channels(path, group), path, time_channel)
     if path.suffix.lower() in _MDF_SUFFIXES:
         try:
             from asammdf import MDF  # lazy: asammdf (optional) only for MDF4 logs
@@ -137,15 +148,22 @@ def read_log_channels(path, time_channel: str | None = None) -> dict[str, tuple[
                                            f"one name")
                 out[name] = (np.asarray(sig.timestamps, float), np.asarray(sig.samples, float), str(sig.unit or ""))
         return out
-    rig = read_csv_channels(path)
+    return _timed(read_csv_channels(path), path, time_channel)
+
+
+def _timed(rig, path, time_channel):
+    """The numeric channels of a CSV or container log against its time channel."""
     names = list(rig.values)
     time_channel = time_channel or next((n for n in names if n.lower() in ("time", "time_s", "t")), None)
     if time_channel not in rig.values:
         raise MeasurementError(f"{path}: no time column {time_channel!r}{_suggest(str(time_channel), names)}; map "
                                f"time_s = {{channel = \"NAME\", unit = \"s\"}}")
     t = np.asarray(rig.values[time_channel], float)
-    return {n: (t, np.asarray(v, float), "") for n, v in rig.values.items() if n != time_channel
-            and np.asarray(v).dtype.kind in "fiu"}
+    if rig.units.get(time_channel):          # a container's own unit for its time channel (ms, say)
+        _, factor, offset = unit_conversion(rig.units[time_channel], "time", f"{path}: time channel {time_channel}: ")
+        t = t * factor + offset
+    return {n: (t, np.asarray(v, float), rig.units.get(n) or "") for n, v in rig.values.items()
+            if n != time_channel and np.asarray(v).dtype.kind in "fiu"}
 
 
 def resample(t_in, x_in, t_out, step) -> tuple[np.ndarray, str]:
@@ -167,9 +185,10 @@ def import_vehicle_log(path, vmap: VehicleMap, out, settings: dict | None = None
     path, out = Path(path), Path(out)
     time_spec = vmap.channels.get("time_s")
     log = read_log_channels(path, time_spec[0][0] if time_spec and path.suffix.lower() not in _MDF_SUFFIXES
-                            else None)
-    done = [f"read {path} ({'MDF4' if path.suffix.lower() in _MDF_SUFFIXES else 'CSV'}, {len(log)} channels) "
-            f"with map {vmap.name}"]
+                            else None, vmap.group)
+    kind = container_kind(path)
+    kind = {"mat": "MAT", "hdf5": "HDF5"}.get(kind) or ("MDF4" if path.suffix.lower() in _MDF_SUFFIXES else "CSV")
+    done = [f"read {path} ({kind}, {len(log)} channels) with map {vmap.name}"]
     picked = {}
     for column, (names, unit, optional) in vmap.channels.items():
         if column == "time_s":
