@@ -58,3 +58,28 @@ def test_csv_with_ragged_row_names_the_line(tmp_path):
                  "longitudinal,nordic,D7,0.025,8,4000,-0.1\n")
     with pytest.raises(MeasurementError, match=r"rows \[3\]"):
         read_measurements(p)
+
+
+def test_csv_rows_are_what_the_csv_module_writes(tmp_path, data):
+    """The CSV writer formats a row at a time (issue-19 round 10, 5x faster on 10^5 rows): its bytes
+    must be those of ``csv.writer`` with every finite float as ``%.9g``, a non-finite one as an
+    empty field, and text quoted where it holds a comma, a quote or a line break."""
+    import csv
+    import io
+
+    cols = dict(data.columns)
+    n = len(data)
+    odd = np.linspace(-1e-300, 3e300, n)
+    odd[1], odd[2], odd[3] = -0.0, np.inf, np.nan
+    cols["odd_value"] = odd
+    cols["note"] = np.array(['a,b', 'say "x"', "two\nlines", "", "plain"] * (n // 5) + ["x"] * (n % 5))
+    path = write_measurements(tmp_path / "m.csv", TireMeasurements(cols, data.report, data.meta))
+    expected = io.StringIO()
+    writer = csv.writer(expected)
+    names = list(read_measurements(path).columns)      # the writer's column order
+    writer.writerow(names)
+    for i in range(n):
+        writer.writerow([format(float(cols[c][i]), ".9g") if np.asarray(cols[c]).dtype.kind == "f"
+                         and np.isfinite(cols[c][i]) else "" if np.asarray(cols[c]).dtype.kind == "f"
+                         else str(cols[c][i]) for c in names])
+    assert path.read_bytes() == expected.getvalue().encode()
