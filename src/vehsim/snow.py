@@ -16,8 +16,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import cached_property
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-from scipy.interpolate import PchipInterpolator
+
+if TYPE_CHECKING:
+    from scipy.interpolate import PchipInterpolator
 
 from . import _thesis_data as thesis
 
@@ -173,6 +177,8 @@ class SnowMaterial:
     @cached_property
     def _curve(self) -> PchipInterpolator:
         # PCHIP: C1 and monotone between monotone data, no overshoot (unlike a cubic spline).
+        from scipy.interpolate import PchipInterpolator  # lazy: scipy.interpolate (0.7 s) only when a curve is read
+
         return PchipInterpolator(self.penetration_h_m, self.penetration_sigma_Pa, extrapolate=False)
 
     @cached_property

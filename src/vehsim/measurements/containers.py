@@ -33,6 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..io.hdf5 import read_hdf5
+from .channels import RigChannels
 from .schema import MeasurementError, _suggest
 
 __all__ = ["container_kind", "read_container_channels"]
@@ -132,8 +134,6 @@ def _h5_value(f, node):
 
 def _h5_variables(path, group: str):
     """``(variables, attribute units, the top level's channel struct or None)`` of ``group`` of an HDF5 file."""
-    from ..io.hdf5 import read_hdf5
-
     with read_hdf5(path, MeasurementError, "rig file") as f:
         channel = _h5_value(f, f["channel"]) if "channel" in f else None
         node = f
@@ -203,8 +203,6 @@ def read_container_channels(path, group: str = "", kind: str | None = None):
     MeasurementError
         Not a MAT or HDF5 file, damaged, no such group, or no channel in it.
     """
-    from .importers import RigChannels
-
     path = Path(path)
     kind = kind or container_kind(path)
     if kind == "mat":

@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .channels import RigChannels
 from .containers import container_kind, read_container_channels
 from .conventions import get_convention, kappa_to_practical_slip
 from .profiles import (COLUMN_QUANTITY, Profile, SETTABLE, TARGET_UNIT, UNITS, condition_quantity, load_profile,
@@ -40,19 +41,6 @@ from .segmentation import segment_sweeps
 
 __all__ = ["RigChannels", "read_ttc", "read_tydex", "read_csv_channels", "read_rig_file", "ImportResult",
            "import_rig_file"]
-
-
-@dataclass(frozen=True)
-class RigChannels:
-    """Channels read from a rig file: name -> values (float, or str for text) and name -> unit
-    (``None`` where the file does not say)."""
-
-    values: dict
-    units: dict
-    source: str
-    notes: tuple[str, ...] = ()
-    #: what the file was read as, where not the profile's text layout (a MAT or HDF5 container)
-    layout: str = ""
 
 
 def _numeric_or_text(values):

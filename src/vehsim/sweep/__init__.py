@@ -8,10 +8,18 @@
 See ``docs/sweeps.md`` for the spec format and the crash-safe results file.
 """
 
-from .cases import CaseResult, run_case, tire_characteristics
-from .runner import SweepAborted, SweepInterrupted, SweepReport, run_sweep
-from .spec import KINDS, Case, SpecError, SweepSpec, load_spec, parameter_names, parse_spec
-from .store import ResultsFileError, SpecMismatchError, StoreError, StoredCase, StoreLockedError, SweepStore, read_results
+from .._lazy import attach
+
+_EXPORTS = {
+    **dict.fromkeys(("CaseResult", "run_case", "tire_characteristics"), ".cases"),
+    **dict.fromkeys(("SweepAborted", "SweepInterrupted", "SweepReport", "run_sweep"), ".runner"),
+    **dict.fromkeys(("KINDS", "Case", "SpecError", "SweepSpec", "load_spec", "parameter_names", "parse_spec"), ".spec"),
+    **dict.fromkeys(("ResultsFileError", "SpecMismatchError", "StoreError", "StoredCase", "StoreLockedError",
+                     "SweepStore", "read_results"), ".store"),
+}
+# imported on first use (vehsim._lazy, SPEC 1): the CLI's parser reads the spec module only, and
+# the runner's engines and Dask load when a sweep runs
+__getattr__, __dir__ = attach(__name__, _EXPORTS)
 
 __all__ = [
     "KINDS", "Case", "SpecError", "SweepSpec", "load_spec", "parse_spec", "parameter_names",

@@ -8,7 +8,6 @@ analysis (:mod:`vehsim.analysis.linear`).
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 from .kinematics import wheel_kinematics
 
@@ -44,6 +43,8 @@ def peak_force(force_of, start, end, points=401):
     tol = 1e-12 * max(abs(top), 1.0)
     i = int(np.argmax(f >= top - tol))
     a, b = sorted((x[max(i - 1, 0)], x[min(i + 1, points - 1)]))
+    from scipy.optimize import minimize_scalar  # lazy: scipy.optimize only when a peak is searched
+
     res = minimize_scalar(lambda v: -float(force_of(np.array([v]))[0]), bounds=(a, b), method="bounded",
                           options={"xatol": 1e-7 * abs(end - start)})
     if -res.fun > f[i] + tol:

@@ -14,7 +14,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from scipy.optimize import brentq
 
 from ..kernels import clip, law, minimum, to_index
 from ..snow import SnowMaterial
@@ -111,6 +110,8 @@ def solve_penetration_depth(Fz_N: float, snow: SnowMaterial, geometry: TireGeome
         return 0.0
     if support_force(depth_m, snow, geometry) <= Fz_N:
         return float(depth_m)
+    from scipy.optimize import brentq  # lazy: scipy.optimize (0.4 s to import) only when a depth is solved
+
     return float(brentq(lambda h: support_force(h, snow, geometry) - Fz_N, 0.0, depth_m,
                         xtol=1e-12, rtol=1e-12))
 
