@@ -95,6 +95,30 @@ def test_slip_controller_design_places_the_poles():
     assert d.phase_margin_deg > 45
 
 
+@pytest.mark.parametrize("wn, zeta, a", [(40.0, 0.9, 0.0), (25.0, 0.6, 3.0), (60.0, 0.3, 12.0)])
+def test_slip_controller_gains_are_those_control_place_finds(wn, zeta, a):
+    """The closed-form gains (matching the closed-loop polynomial) against python-control's own
+    pole placement on the integrator-augmented plant x = [ds, z], u = -K x."""
+    import control as ct
+    from vehsim.maneuvers.controllers import slip_controller_gains
+
+    root = np.sqrt(1.0 - zeta ** 2)
+    K = ct.place(np.array([[-a, 0.0], [1.0, 0.0]]), np.array([[-1.0], [0.0]]),
+                 [complex(-zeta * wn, wn * root), complex(-zeta * wn, -wn * root)])
+    assert_allclose(slip_controller_gains(wn, zeta, a), (-K[0, 0], -K[0, 1]), rtol=1e-12)
+
+
+@pytest.mark.parametrize("zeta", [1.0, 1.5])
+def test_slip_controller_at_and_above_critical_damping_has_the_asked_polynomial(zeta):
+    """zeta >= 1: real poles whose sum is -2 zeta omega_n and product omega_n^2 (python-control's
+    poles of the closed loop, built from the plant and the PI law)."""
+    d = design_slip_controller(40.0, zeta)
+    poles = np.array(d.closed_loop_poles)
+    assert_allclose(poles.imag, 0.0, atol=1e-9)
+    assert_allclose(poles.real.sum(), -2 * zeta * 40.0, rtol=1e-9)
+    assert_allclose(np.prod(poles.real), 1600.0, rtol=1e-9)
+
+
 def test_slip_controller_holds_the_target_slip():
     tire = make_tire("multi")
     r = simulate(make_maneuver("brake", target_slip=-0.2), tire=tire)

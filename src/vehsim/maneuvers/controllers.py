@@ -1,7 +1,7 @@
 r"""Driver and wheel-slip controllers used by the manoeuvres.
 
-Wheel-slip controller (braking), designed with python-control
-----------------------------------------------------------------
+Wheel-slip controller (braking): pole placement, checked with python-control
+------------------------------------------------------------------------------
 Braking slip ``s = (R omega - v) / v`` of one wheel, speed ``v`` slow against the wheel, load
 ``F_z``, tire force ``Fx(s)`` (``Fx < 0`` braking). From ``I_w domega/dt = -T_b - R Fx``::
 
@@ -15,12 +15,15 @@ curve, ~0 at and beyond it for the brush model) and the torque scaled by the spe
 
 a first-order plant ``P(s) = -1 / (s + a)`` whose gain the scaling makes independent of speed
 (gain scheduling on ``v``). A PI law ``u = k_p e + k_i z``, ``dz/dt = e``, ``e = s - s*`` gives
-the closed-loop polynomial ``lambda^2 + (a + k_p) lambda + k_i``. The gains come from
-:func:`control.place` on the integrator-augmented plant, designed for ``a = 0`` (operating at
-the peak, the least damped case that is still stable open loop), poles at
-``omega_n (-zeta +- j sqrt(1 - zeta^2))`` with ``omega_n = 40 rad/s`` and ``zeta = 0.9``
-(a 6 Hz loop, within ABS hydraulics); :func:`design_slip_controller` also returns the loop's
-stability margins from :func:`control.stability_margins`. Any ``a > 0`` (slip below the
+the closed-loop polynomial ``lambda^2 + (a + k_p) lambda + k_i``. Placing its poles at the roots
+of ``lambda^2 + 2 zeta omega_n lambda + omega_n^2`` gives the gains in closed form,
+``k_p = 2 zeta omega_n - a`` and ``k_i = omega_n^2`` (:func:`slip_controller_gains`: what
+:func:`control.place` finds on the integrator-augmented plant, to 1e-14, without importing
+python-control in every braking run), designed for ``a = 0`` (operating at the peak, the least
+damped case that is still stable open loop) with ``omega_n = 40 rad/s`` and ``zeta = 0.9`` (a
+6 Hz loop, within ABS hydraulics). :func:`design_slip_controller` adds the loop's analysis with
+python-control: the stability margins (:func:`control.stability_margins`) and the closed-loop
+poles of the feedback loop built from the plant and the PI law. Any ``a > 0`` (slip below the
 peak) only adds damping. The feed-forward ``T_ff = -R Fx(s*)`` at the static load removes most of
 the integrator's work; the torque is limited to ``[0, T_max]`` with back-calculation
 anti-windup. Below ``handover_speed_mps`` (where the 1/v scaling and the slip lose meaning) the
@@ -53,7 +56,7 @@ from functools import lru_cache
 
 import numpy as np
 
-__all__ = ["SlipControllerDesign", "design_slip_controller", "peak_slip", "pure_pursuit_steer",
+__all__ = ["SlipControllerDesign", "design_slip_controller", "slip_controller_gains", "peak_slip", "pure_pursuit_steer",
            "speed_hold_torque", "smooth_step", "steering_rate"]
 
 
@@ -102,6 +105,19 @@ class SlipControllerDesign:
     closed_loop_poles: tuple
 
 
+def slip_controller_gains(natural_frequency_radps: float = 40.0, damping: float = 0.9,
+                          plant_pole_radps: float = 0.0) -> tuple[float, float]:
+    """PI gains ``(k_p, k_i)`` of the wheel-slip controller (module docstring).
+
+    Matching the closed-loop polynomial ``lambda^2 + (a + k_p) lambda + k_i`` of the integrator-
+    augmented plant ``d(ds)/dt = -a ds - u`` to ``lambda^2 + 2 zeta omega_n lambda + omega_n^2``:
+    ``k_p = 2 zeta omega_n - a``, ``k_i = omega_n^2`` (any ``zeta > 0``: complex poles below 1,
+    a double pole at 1, two real poles above).
+    """
+    wn, zeta, a = float(natural_frequency_radps), float(damping), float(plant_pole_radps)
+    return 2.0 * zeta * wn - a, wn * wn
+
+
 @lru_cache(maxsize=64)
 def design_slip_controller(natural_frequency_radps: float = 40.0, damping: float = 0.9,
                            plant_pole_radps: float = 0.0) -> SlipControllerDesign:
@@ -117,13 +133,7 @@ def design_slip_controller(natural_frequency_radps: float = 40.0, damping: float
     import control as ct  # lazy: python-control (and matplotlib) only for this analysis
 
     wn, zeta, a = float(natural_frequency_radps), float(damping), float(plant_pole_radps)
-    # x = [ds, z]; d(ds)/dt = -a ds - u ; dz/dt = ds ; u = -K x  (so kp = -K[0], ki = -K[1])
-    A = np.array([[-a, 0.0], [1.0, 0.0]])
-    B = np.array([[-1.0], [0.0]])
-    root = np.sqrt(max(1.0 - zeta * zeta, 0.0))
-    poles = [complex(-zeta * wn, wn * root), complex(-zeta * wn, -wn * root)] if root > 0 else [-wn, -1.0001 * wn]
-    K = ct.place(A, B, poles)
-    kp, ki = -float(K[0, 0]), -float(K[0, 1])
+    kp, ki = slip_controller_gains(wn, zeta, a)
     plant = ct.tf([-1.0], [1.0, a])                        # ds / u
     pi = ct.tf([kp, ki], [1.0, 0.0])                       # u / e, e = ds
     loop = -pi * plant                                     # negative feedback convention

@@ -11,7 +11,7 @@ import numpy as np
 from ..kernels import law, maximum, minimum, where
 from ..vehicle.params import WHEELS
 from .base import Event, Maneuver, Standstill, check_positive, kmh
-from .controllers import design_slip_controller, peak_slip, smooth_step
+from .controllers import peak_slip, slip_controller_gains, smooth_step
 
 __all__ = ["StraightBraking", "braking_metrics", "MODES", "OpenLoopBrakeParams", "brake_onset_law",
            "open_loop_brake_law", "SlipControlParams", "slip_control_law", "slip_control_kernel"]
@@ -173,9 +173,9 @@ class StraightBraking(Maneuver):
             target = [self.target_slip if self.target_slip is not None else peak_slip(tire, Fz, v0)
                       for tire, Fz in zip(tires, loads)]
             ff = [max(0.0, float(-R * tire.forces(s, 0.0, Fz, v0)[0])) for tire, s, Fz in zip(tires, target, loads)]
-            design = design_slip_controller(self.bandwidth_radps, self.damping)
             ff = [min(f, self.max_brake_torque_Nm) for f in ff]
-            changes.update(_target=tuple(target), _feedforward_Nm=tuple(ff), _gains=(design.kp, design.ki))
+            changes.update(_target=tuple(target), _feedforward_Nm=tuple(ff),
+                           _gains=slip_controller_gains(self.bandwidth_radps, self.damping))
         prepared = dataclasses.replace(self, **changes)
         return dataclasses.replace(prepared, **prepared.derived_fields())
 
