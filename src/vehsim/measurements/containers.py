@@ -148,12 +148,24 @@ def _h5_variables(path, group: str):
         for name, child in node.items():
             if name.startswith("#"):
                 continue
-            variables[name] = _h5_value(f, child)
+            variables[name] = _h5_summary(f, child)
             for key in _UNIT_ATTRIBUTES:
                 if key in child.attrs:
                     units[name] = _text(child.attrs[key]).strip()
                     break
+        if "channel" in variables and node is f:
+            variables["channel"] = channel          # decoded: the note names it as the units' source
     return variables, units, channel
+
+
+def _h5_summary(f, node):
+    """:func:`_h5_value` of a node that may be a channel; a group (a struct, another block of data)
+    or a matrix is not read, only named (an empty dict; a zero-memory array of the matrix's shape)."""
+    if hasattr(node, "items"):
+        return {}
+    if len(node.shape) > 1 and sorted(node.shape)[-2] > 1 and node.dtype.kind in "fiub":
+        return np.broadcast_to(np.zeros((), node.dtype), node.shape)
+    return _h5_value(f, node)
 
 
 def _parts(group: str) -> list[str]:
