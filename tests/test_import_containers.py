@@ -16,7 +16,7 @@ from mat_files import TIRE_ID, write_mat
 from test_import_vehicle import DATA, MAP, _logger_channels, _run
 from ttc_rig import CHANNELS, SI, US, schedule, ttc_channels, write_ttc
 from vehsim.cli import main
-from vehsim.measurements import MeasurementError
+from vehsim.measurements import MeasurementError, read_measurements
 from vehsim.measurements.containers import container_kind, read_container_channels
 from vehsim.measurements.importers import import_rig_file
 from vehsim.measurements.profiles import load_profile
@@ -99,6 +99,10 @@ def test_channels_inside_a_struct_are_read_when_the_profile_names_it(rig, text_i
     profile.write_text(text.replace('group = "data"', 'group = "dat"'))
     with pytest.raises(MeasurementError, match=r"no (struct|group) 'dat'.*did you mean 'data'"):
         import_rig_file(path, str(profile), SETS)
+    out = tmp_path / "nested.csv"                     # the shipped profile, the group on the command line
+    sets = [a for k, v in SETS.items() for a in ("--set", f"{k}={v}")]
+    assert main(["import", str(path), "--profile", "ttc", "--group", "data", "--out", str(out), *sets]) == 0
+    assert len(read_measurements(out)) == len(text_imports["si"].data)
 
 
 def test_an_hdf5_file_with_unit_attributes_imports_as_its_text_twin(rig, text_imports, tmp_path):

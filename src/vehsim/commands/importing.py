@@ -5,6 +5,7 @@ See ``docs/import.md`` for a walkthrough and ``docs/conventions.md`` for the sig
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 from ..errors import UserError
@@ -31,6 +32,8 @@ def _run_import(args):
     out = Path(args.out)     # not an input: vehsim.commands.outputs.check_outputs
     try:
         profile = load_profile(args.profile)
+        if args.group is not None:
+            profile = dataclasses.replace(profile, group=args.group)
         result = import_rig_file(args.file, profile, _settings(args.set))
     except MeasurementError as exc:
         raise UserError(str(exc)) from None
@@ -47,7 +50,7 @@ def _run_import(args):
 def register(subparsers) -> None:
     """Add ``import``."""
     p = subparsers.add_parser(
-        "import", help="convert a rig file (TTC, TYDEX, ...) into vehsim's measurement format",
+        "import", help="convert a rig file (TTC text or .mat, TYDEX, HDF5, CSV) into vehsim's measurement format",
         description="Read a rig file with a profile (shipped: ttc, tydex; or your PROFILE.toml) that maps its "
                     "channels, units and sign convention onto vehsim's columns; write the documented vehsim "
                     "format and print every conversion (units, signs, slip definition, dropped rows).")
@@ -57,5 +60,8 @@ def register(subparsers) -> None:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="a column the file does not hold: tire=nordic, snow=D7, snow_depth_m=0.025, "
                         "test=longitudinal|lateral (overrides the per-sweep recognition); repeatable")
+    p.add_argument("--group", default=None, metavar="PATH",
+                   help="MAT/HDF5 files: the struct or group holding the channels (e.g. rig/channels); "
+                        "overrides the profile's [profile] group")
     p.add_argument("--out", required=True, metavar="DATA.csv", help="output, .csv or .h5 (written atomically)")
     p.set_defaults(func=_run_import, outputs={"out": "table"})

@@ -32,9 +32,9 @@ def _read_hdf5_columns(path) -> tuple[dict, dict]:
             raise MeasurementError(missing_group(
                 path, f, HDF5_GROUP, f"tire measurements as one dataset per column in '/{HDF5_GROUP}' "
                 "(docs/diagnosis.md, section 1)",
-                "A rig's own file: export its channels to CSV and convert them with `vehsim import FILE "
-                "--profile NAME|PROFILE.toml --out DATA.h5` (docs/import.md), which maps channels, units and "
-                "sign convention."))
+                "A rig's own file: convert it with `vehsim import FILE --profile NAME|PROFILE.toml --out DATA.h5` "
+                "(docs/import.md; it reads HDF5 and MAT files as they are, one dataset per channel, `[profile] "
+                "group` naming the group that holds them), which maps channels, units and sign convention."))
         g = f[HDF5_GROUP]
         cols = {}
         for name, ds in g.items():

@@ -179,9 +179,9 @@ def read_vehicle_measurements(path, *, exclude_invalid: bool = False, convention
                 raise MeasurementError(missing_group(
                     path, f, HDF5_GROUP, f"a manoeuvre's time series as one dataset per column in "
                     f"'/{HDF5_GROUP}' (docs/diagnosis.md, section 8)",
-                    "A logger's own file: export it to CSV (or MDF4) and convert it with `vehsim import-vehicle "
-                    "FILE --map MAP.toml --out RUN.h5` (docs/import.md), which maps channels, units and "
-                    "axes."))
+                    "A logger's own file: convert it with `vehsim import-vehicle FILE --map MAP.toml --out "
+                    "RUN.h5` (docs/import.md; it reads HDF5 and MAT logs as they are, `[map] group` naming the "
+                    "group that holds the channels), which maps channels, units and axes."))
             raw = {k: ds[()] for k, ds in f[HDF5_GROUP].items()}
     else:
         raw = read_csv_columns(path, expected=list(VEHICLE_COLUMNS))
