@@ -157,6 +157,13 @@ def test_container_mistakes_are_named(rig, tmp_path):
                                        "units": np.array([[SI[n] for n in names[:-1]]], dtype=object)}})
     with pytest.raises(MeasurementError, match=rf"names {len(names)} channels but gives {len(names) - 1} units"):
         import_rig_file(odd, "ttc", SETS)
+    array = tmp_path / "struct_array.mat"          # channel(i).name, channel(i).units: a 1 x N struct array
+    scipy.io.savemat(array, {**{n: np.asarray(v).reshape(-1, 1) for n, v in ttc_channels(rows, SI).items()},
+                             "channel": np.array([(n, SI[n]) for n in names],
+                                                 dtype=[("name", object), ("units", object)]).reshape(1, -1)})
+    assert read_container_channels(array).units["V"] == "kph"
+    assert "channel: the names and units of 22 channels (the units read from it)" in \
+        import_rig_file(array, "ttc", SETS).conversions
     for bad in (torn, torn73):          # through the command line: one line, no traceback, nothing written
         out = tmp_path / f"{bad.stem}.csv"
         assert main(["import", str(bad), "--profile", "ttc", "--out", str(out),

@@ -185,8 +185,12 @@ def _descend(variables: dict, group: str, path) -> dict:
 
 
 def _channel_struct_units(variables: dict, path) -> dict:
-    """Name -> unit from a TTC-style ``channel`` struct (``name`` and ``units`` lists), if there is one."""
+    """Name -> unit from a TTC-style ``channel`` struct, if there is one: a struct of ``name`` and
+    ``units`` lists, or a struct array whose elements each hold a ``name`` and a ``units``."""
     struct = variables.get("channel")
+    if isinstance(struct, list) and struct and all(isinstance(e, dict) and {"name", "units"} <= set(e)
+                                                   for e in struct):
+        struct = {"name": [e["name"] for e in struct], "units": [e["units"] for e in struct]}  # channel(i).name
     if not isinstance(struct, dict) or "name" not in struct or "units" not in struct:
         return {}
     names, units = struct["name"], struct["units"]
@@ -233,7 +237,7 @@ def read_container_channels(path, group: str = "", kind: str | None = None):
         raise MeasurementError(f"{path}: neither a MAT file nor an HDF5 file (no MATLAB header, no HDF5 signature)")
     arrays, notes = {}, []
     for name, value in variables.items():
-        if name == "channel" and isinstance(value, dict) and {"name", "units"} <= set(value):
+        if name == "channel" and _channel_struct_units({"channel": value}, path):
             notes.append(f"channel: the names and units of {len(units)} channels (the units read from it)")
             continue
         if isinstance(value, str):
