@@ -72,3 +72,4 @@ def parse_numeric(values) -> tuple[np.ndarray, np.ndarray]:
         except (TypeError, ValueError):
             bad[i] = True
     return out, bad
+

@@ -37,19 +37,22 @@ from .profiles import (COLUMN_QUANTITY, Profile, SETTABLE, TARGET_UNIT, UNITS, c
                        unit_conversion)
 from .schema import (REQUIRED_COLUMNS, TEST_TYPES, MeasurementError, TireMeasurements, _parse_numeric, _suggest,
                      validate_columns)
+from .decimals import decimal_point
 from .segmentation import segment_sweeps
 
 __all__ = ["RigChannels", "read_ttc", "read_tydex", "read_csv_channels", "read_rig_file", "ImportResult",
            "import_rig_file"]
 
 
-def _numeric_or_text(values):
+def _numeric_or_text(values, decimal: str = ".", name: str = "", where: str = ""):
+    values = decimal_point(values, decimal, name, where)
     numeric, bad = _parse_numeric(np.asarray(values, dtype=str))
     return numeric if not bad.any() else np.char.strip(np.asarray(values, dtype=str))
 
 
-def read_ttc(path, delimiter: str | None = None) -> RigChannels:
-    """Read a TTC-style text file: title line, channel-name line, unit line, data (tab-separated)."""
+def read_ttc(path, delimiter: str | None = None, decimal: str = ".") -> RigChannels:
+    """Read a TTC-style text file: title line, channel-name line, unit line, data (tab-separated;
+    ``decimal`` "," for numbers written ``1,5``)."""
     path = Path(path)
     lines = [line.rstrip("\r\n") for line in path.read_text(encoding="utf-8-sig").splitlines()]
     lines = [line for line in lines if line.strip()]
@@ -76,7 +79,7 @@ def read_ttc(path, delimiter: str | None = None) -> RigChannels:
     if bad:
         raise MeasurementError(f"{path}: lines {bad[:12]} have a different number of fields than the "
                                f"{len(names)} channels of line 2")
-    values = {n: _numeric_or_text([r[j] for r in rows]) for j, n in enumerate(names)}
+    values = {n: _numeric_or_text([r[j] for r in rows], decimal, n, str(path)) for j, n in enumerate(names)}
     return RigChannels(values, dict(zip(names, units)), str(path), (f"title: {lines[0].strip()}",))
 
 
@@ -169,8 +172,9 @@ def read_tydex(path) -> RigChannels:
     return RigChannels(values, units, str(path), tuple(notes))
 
 
-def read_csv_channels(path, delimiter: str | None = None) -> RigChannels:
-    """Read a delimited file with one header line of channel names (units from the profile)."""
+def read_csv_channels(path, delimiter: str | None = None, decimal: str = ".") -> RigChannels:
+    """Read a delimited file with one header line of channel names (units from the profile;
+    ``decimal`` "," for numbers written ``1,5``, with a delimiter other than the comma)."""
     path = Path(path)
     with open(path, newline="", encoding="utf-8-sig") as f:
         rows = [r for r in csv.reader((ln for ln in f if not ln.lstrip().startswith("#")),
@@ -182,7 +186,7 @@ def read_csv_channels(path, delimiter: str | None = None) -> RigChannels:
     bad = [i + 2 for i, r in enumerate(rows[1:]) if len(r) != len(names)]
     if bad:
         raise MeasurementError(f"{path}: rows {bad[:12]} have a different number of fields than the header")
-    values = {n: _numeric_or_text([r[j] for r in rows[1:]]) for j, n in enumerate(names)}
+    values = {n: _numeric_or_text([r[j] for r in rows[1:]], decimal, n, str(path)) for j, n in enumerate(names)}
     return RigChannels(values, {n: None for n in names}, str(path))
 
 
@@ -199,10 +203,10 @@ def read_rig_file(path, profile: Profile) -> RigChannels:
                                f"file nor an HDF5 file (no MATLAB header, no HDF5 signature); give the .mat or .h5 "
                                f"file, or a profile of the file's text layout (ttc, tydex, csv)")
     if profile.layout == "ttc":
-        return read_ttc(path, profile.delimiter)
+        return read_ttc(path, profile.delimiter, profile.decimal)
     if profile.layout == "tydex":
         return read_tydex(path)
-    return read_csv_channels(path, profile.delimiter)
+    return read_csv_channels(path, profile.delimiter, profile.decimal)
 
 
 @dataclass(frozen=True)

@@ -6,6 +6,7 @@ same way::
 
     [profile]
     layout = "ttc"             # file layout: ttc, tydex, csv, mat or hdf5 (vehsim.measurements.importers)
+    decimal = "."              # text layouts: "," for numbers written 1,5 (with delimiter = ";" in csv)
     group = ""                 # MAT/HDF5 only: the struct or group holding the channels
     convention = "sae"         # sign convention of the file (docs/conventions.md)
     min_speed_mps = 0.5        # rows slower than this are dropped (standstill), reported
@@ -38,6 +39,7 @@ from pathlib import Path
 from .. import units
 from ..units import conversion_factor
 from .conventions import CONVENTION_NAMES
+from .decimals import check_separators
 from .schema import MeasurementError, _suggest
 
 __all__ = ["UNITS", "IMPORT_UNITS", "DIMENSIONLESS_SPELLINGS", "COLUMN_QUANTITY", "SETTABLE", "ChannelSpec",
@@ -114,7 +116,7 @@ DEFAULT_HOLD = {"Fz_N": 150.0, "vx_mps": 0.5, "camber_deg": 0.3, "pressure_Pa": 
                 "slip_ratio": 0.005}
 _SWEEP_KEYS = ("channel", "slip_angle_range_deg", "slip_ratio_range", "hold", "min_sweep_rows",
                "combined_slip_angle_deg", "combined_slip_ratio")
-_SECTIONS = {"profile": ("layout", "convention", "min_speed_mps", "description", "delimiter", "group"),
+_SECTIONS = {"profile": ("layout", "convention", "min_speed_mps", "description", "delimiter", "decimal", "group"),
              "channels": tuple(COLUMN_QUANTITY),
              "conditions": (),
              "responses": (),
@@ -174,6 +176,8 @@ class Profile:
     source: str = "<memory>"
     description: str = ""
     delimiter: str | None = None
+    #: text layouts: the decimal separator, "." or "," (a file written ``1,5``)
+    decimal: str = "."
     #: the MAT struct or HDF5 group holding the channels ("": the file's top level)
     group: str = ""
     min_speed_mps: float = 0.5
@@ -232,6 +236,12 @@ def load_profile(name_or_path) -> Profile:
     if layout not in LAYOUTS:
         raise MeasurementError(f"{source}: [profile] layout = {layout!r}"
                                f"{_suggest(str(layout), LAYOUTS)}; choose one of {', '.join(LAYOUTS)}")
+    decimal = head.get("decimal", ".")
+    if layout in ("ttc", "csv"):
+        check_separators(decimal, head.get("delimiter") or ("\t" if layout == "ttc" else ","), f"{source}: [profile]")
+    elif decimal != ".":
+        raise MeasurementError(f"{source}: [profile] decimal = {decimal!r}: layout {layout!r} fixes its own number "
+                               "format; decimal applies to the text layouts ttc and csv")
     convention = head.get("convention", "vehsim")
     if convention not in CONVENTION_NAMES:
         raise MeasurementError(f"{source}: [profile] convention = {convention!r}"
@@ -264,7 +274,7 @@ def load_profile(name_or_path) -> Profile:
     fixed = doc.get("set", {})
     _check_keys(fixed, SETTABLE, "[set]", source)
     return Profile(name=path.stem, layout=layout, convention=convention, channels=channels, source=source,
-                   description=str(head.get("description", "")), delimiter=head.get("delimiter"),
+                   description=str(head.get("description", "")), delimiter=head.get("delimiter"), decimal=decimal,
                    group=str(head.get("group", "")),
                    min_speed_mps=float(head.get("min_speed_mps", 0.5)),
                    sweep_channel=str(sweeps.get("channel", "")),

@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from .containers import container_kind, read_container_channels
+from .decimals import check_separators
 from .importers import read_csv_channels
 from .profiles import unit_conversion
 from .schema import MeasurementError, _suggest
@@ -47,7 +48,7 @@ VEHICLE_LOG_COLUMNS = {**VEHICLE_COLUMNS, **OPTIONAL_VEHICLE_COLUMNS, **TORQUE_C
 _QUANTITY = {"s": ("time", 1.0), "m/s": ("speed", 1.0), "deg": ("angle", 1.0), "m/s^2": ("acceleration", 1.0),
              "rad/s": ("angular_speed", 1.0), "N m": ("moment", 1.0), "bar": ("pressure", 1e-5)}
 _MDF_SUFFIXES = (".mf4", ".mdf", ".mf3", ".dat")
-_MAP_KEYS = ("description", "rate_hz", "convention", "group")
+_MAP_KEYS = ("description", "rate_hz", "convention", "group", "delimiter", "decimal")
 
 
 @dataclass(frozen=True)
@@ -62,6 +63,9 @@ class VehicleMap:
     source: str = "<memory>"
     #: MAT/HDF5 logs: the struct or group holding the channels ("": the top level)
     group: str = ""
+    #: CSV logs: the field delimiter and the decimal separator ("," for numbers written 1,5)
+    delimiter: str = ","
+    decimal: str = "."
 
 
 def shipped_maps() -> dict[str, Path]:
@@ -92,6 +96,8 @@ def load_vehicle_map(name_or_path) -> VehicleMap:
     for key in head:
         if key not in _MAP_KEYS:
             raise MeasurementError(f"{path}: unknown key {key!r} in [map]{_suggest(key, list(_MAP_KEYS))}")
+    delimiter, decimal = str(head.get("delimiter", ",")), str(head.get("decimal", "."))
+    check_separators(decimal, delimiter, f"{path}: [map]")
     channels = {}
     for column, spec in doc.get("channels", {}).items():
         if column not in VEHICLE_LOG_COLUMNS:
@@ -113,11 +119,11 @@ def load_vehicle_map(name_or_path) -> VehicleMap:
         if key not in CONDITION_KEYS:
             raise MeasurementError(f"{path}: unknown [set] {key}{_suggest(key, list(CONDITION_KEYS))}")
     return VehicleMap(path.stem, channels, dict(doc.get("set", {})), head.get("rate_hz"),
-                      head.get("convention", "vehsim"), str(path), str(head.get("group", "")))
+                      head.get("convention", "vehsim"), str(path), str(head.get("group", "")), delimiter, decimal)
 
 
-def read_log_channels(path, time_channel: str | None = None,
-                      group: str = "") -> dict[str, tuple[np.ndarray, np.ndarray, str]]:
+def read_log_channels(path, time_channel: str | None = None, group: str = "", delimiter: str = ",",
+                      decimal: str = ".") -> dict[str, tuple[np.ndarray, np.ndarray, str]]:
     """Channel name -> ``(time_s, values, unit)`` of an MDF4 (asammdf), MAT, HDF5 or CSV log.
 
     A CSV log has one header line of channel names and a time column (``time_channel``, in s);
@@ -148,7 +154,7 @@ def read_log_channels(path, time_channel: str | None = None,
                                            f"one name")
                 out[name] = (np.asarray(sig.timestamps, float), np.asarray(sig.samples, float), str(sig.unit or ""))
         return out
-    return _timed(read_csv_channels(path), path, time_channel)
+    return _timed(read_csv_channels(path, delimiter, decimal), path, time_channel)
 
 
 def _timed(rig, path, time_channel):
@@ -185,7 +191,7 @@ def import_vehicle_log(path, vmap: VehicleMap, out, settings: dict | None = None
     path, out = Path(path), Path(out)
     time_spec = vmap.channels.get("time_s")
     log = read_log_channels(path, time_spec[0][0] if time_spec and path.suffix.lower() not in _MDF_SUFFIXES
-                            else None, vmap.group)
+                            else None, vmap.group, vmap.delimiter, vmap.decimal)
     kind = container_kind(path)
     kind = {"mat": "MAT", "hdf5": "HDF5"}.get(kind) or ("MDF4" if path.suffix.lower() in _MDF_SUFFIXES else "CSV")
     done = [f"read {path} ({kind}, {len(log)} channels) with map {vmap.name}"]
