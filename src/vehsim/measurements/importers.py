@@ -33,11 +33,11 @@ import numpy as np
 from .channels import RigChannels
 from .containers import container_kind, read_container_channels
 from .conventions import get_convention, kappa_to_practical_slip
+from .decimals import decimal_point
 from .profiles import (COLUMN_QUANTITY, Profile, SETTABLE, TARGET_UNIT, UNITS, condition_quantity, load_profile,
                        unit_conversion)
 from .schema import (REQUIRED_COLUMNS, TEST_TYPES, MeasurementError, TireMeasurements, _parse_numeric, _suggest,
                      validate_columns)
-from .decimals import decimal_point
 from .segmentation import segment_sweeps
 
 __all__ = ["RigChannels", "read_ttc", "read_tydex", "read_csv_channels", "read_rig_file", "ImportResult",
