@@ -124,3 +124,18 @@ def test_map_errors_name_the_fix(tmp_path, logs):
     with pytest.raises(MeasurementError, match="the map says IMU_YawRate is in rad/s, the log says deg/s"):
         import_vehicle_log(logs / "brake.mf4", load_vehicle_map(wrong), tmp_path / "x.csv")
     assert not (tmp_path / "x.csv").exists()
+
+
+def test_a_dat_log_is_told_by_its_content(logs, tmp_path):
+    """``.dat`` is MDF 3's suffix and a text export's: a CSV export named .dat imports as CSV, an
+    MDF file named .dat as MDF, each as its twin of the plain suffix."""
+    import shutil
+
+    shutil.copy(logs / "brake.csv", tmp_path / "export.dat")
+    shutil.copy(logs / "brake.mf4", tmp_path / "logger.dat")
+    for twin, dat, kind in (("brake.csv", "export.dat", "CSV"), ("brake.mf4", "logger.dat", "MDF4")):
+        a, done = import_vehicle_log(tmp_path / dat, load_vehicle_map(MAP), tmp_path / f"{dat}.csv")
+        assert done[0].startswith(f"read {tmp_path / dat} ({kind},")
+        b, _ = import_vehicle_log(logs / twin, load_vehicle_map(MAP), tmp_path / f"{twin}.csv")
+        ta, tb = read_vehicle_test(a), read_vehicle_test(b)
+        np.testing.assert_array_equal(ta.data["speed_mps"], tb.data["speed_mps"])

@@ -51,6 +51,20 @@ _MDF_SUFFIXES = (".mf4", ".mdf", ".mf3", ".dat")
 _MAP_KEYS = ("description", "rate_hz", "convention", "group", "delimiter", "decimal")
 
 
+def _is_mdf(path: Path) -> bool:
+    """An ASAM MDF log: ``.mf4``, ``.mdf``, ``.mf3``, or a ``.dat`` that opens with MDF's
+    identification (``MDF`` and spaces; ``UnFinMF`` while a logger has not finalised it). ``.dat`` is
+    also the suffix of text exports, so for it the content decides."""
+    suffix = path.suffix.lower()
+    if suffix != ".dat":
+        return suffix in _MDF_SUFFIXES
+    try:
+        with open(path, "rb") as f:
+            return f.read(8).startswith((b"MDF ", b"UnFinMF"))
+    except OSError:
+        return True
+
+
 @dataclass(frozen=True)
 class VehicleMap:
     """A validated channel map: column -> (channel names, unit, optional)."""
@@ -136,7 +150,7 @@ def read_log_channels(path, time_channel: str | None = None, group: str = "", de
         raise FileNotFoundError(f"vehicle log {path} does not exist")
     if container_kind(path) is not None:
         return _timed(read_container_channels(path, group), path, time_channel)
-    if path.suffix.lower() in _MDF_SUFFIXES:
+    if _is_mdf(path):
         try:
             from asammdf import MDF  # lazy: asammdf (optional) only for MDF4 logs
         except ImportError:
@@ -190,10 +204,10 @@ def import_vehicle_log(path, vmap: VehicleMap, out, settings: dict | None = None
     validate it with :func:`read_vehicle_test`; returns ``(out, conversions)``."""
     path, out = Path(path), Path(out)
     time_spec = vmap.channels.get("time_s")
-    log = read_log_channels(path, time_spec[0][0] if time_spec and path.suffix.lower() not in _MDF_SUFFIXES
-                            else None, vmap.group, vmap.delimiter, vmap.decimal)
-    kind = container_kind(path)
-    kind = {"mat": "MAT", "hdf5": "HDF5"}.get(kind) or ("MDF4" if path.suffix.lower() in _MDF_SUFFIXES else "CSV")
+    mdf = _is_mdf(path)
+    log = read_log_channels(path, time_spec[0][0] if time_spec and not mdf else None, vmap.group, vmap.delimiter,
+                            vmap.decimal)
+    kind = {"mat": "MAT", "hdf5": "HDF5"}.get(container_kind(path)) or ("MDF4" if mdf else "CSV")
     done = [f"read {path} ({kind}, {len(log)} channels) with map {vmap.name}"]
     picked = {}
     for column, (names, unit, optional) in vmap.channels.items():
