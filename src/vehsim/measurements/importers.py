@@ -24,6 +24,7 @@ with :func:`vehsim.measurements.validate_columns`; every step is listed in
 from __future__ import annotations
 
 import csv
+import io
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -52,19 +53,21 @@ def _numeric_or_text(values, decimal: str = ".", name: str = "", where: str = ""
 
 def read_ttc(path, delimiter: str | None = None, decimal: str = ".") -> RigChannels:
     """Read a TTC-style text file: title line, channel-name line, unit line, data (tab-separated;
-    ``decimal`` "," for numbers written ``1,5``)."""
+    ``decimal`` "," for numbers written ``1,5``). A body of numbers only is parsed by numpy's C
+    reader (a 10^6-row run in seconds); anything else line by line, which names what is wrong."""
     path = Path(path)
-    lines = [line.rstrip("\r\n") for line in path.read_text(encoding="utf-8-sig").splitlines()]
-    lines = [line for line in lines if line.strip()]
-    if len(lines) < 4:
+    text = path.read_text(encoding="utf-8-sig")
+    head, body = _first_lines(text, 3)
+    if len(head) < 3 or not body.strip():
+        found = sum(1 for line in text.splitlines() if line.strip())
         raise MeasurementError(f"{path}: a TTC file has a title line, a channel-name line, a unit line and data; "
-                               f"found {len(lines)} non-empty line(s)")
+                               f"found {found} non-empty line(s)")
     sep = delimiter or "\t"
 
     def split(line):
         return [f.strip() for f in (line.split(sep) if sep != " " else line.split())]
 
-    names, units = split(lines[1]), split(lines[2])
+    names, units = split(head[1]), split(head[2])
     if units and all(_is_number(u) for u in units if u) and any(units):
         raise MeasurementError(f"{path}: line 3 holds numbers, not the units of the channels of line 2: a TTC file "
                                "has a title line, a channel-name line and a unit line (s, kph, N, ...) before the "
@@ -74,13 +77,41 @@ def read_ttc(path, delimiter: str | None = None, decimal: str = ".") -> RigChann
     if len(units) != len(names):
         raise MeasurementError(f"{path}: line 3 has {len(units)} units for the {len(names)} channels of line 2 "
                                f"(is the file {'tab' if sep == chr(9) else repr(sep)}-separated?)")
-    rows = [split(line) for line in lines[3:]]
-    bad = [i + 4 for i, r in enumerate(rows) if len(r) != len(names)]
-    if bad:
-        raise MeasurementError(f"{path}: lines {bad[:12]} have a different number of fields than the "
-                               f"{len(names)} channels of line 2")
-    values = {n: _numeric_or_text([r[j] for r in rows], decimal, n, str(path)) for j, n in enumerate(names)}
-    return RigChannels(values, dict(zip(names, units)), str(path), (f"title: {lines[0].strip()}",))
+    numbers = _numbers_only(body, sep, len(names)) if decimal == "." else None
+    if numbers is not None:
+        values = {n: numbers[:, j] for j, n in enumerate(names)}
+    else:
+        rows = [split(line) for line in body.splitlines() if line.strip()]
+        bad = [i + 4 for i, r in enumerate(rows) if len(r) != len(names)]
+        if bad:
+            raise MeasurementError(f"{path}: lines {bad[:12]} have a different number of fields than the "
+                                   f"{len(names)} channels of line 2")
+        values = {n: _numeric_or_text([r[j] for r in rows], decimal, n, str(path)) for j, n in enumerate(names)}
+    return RigChannels(values, dict(zip(names, units)), str(path), (f"title: {head[0].strip()}",))
+
+
+def _first_lines(text: str, count: int) -> tuple[list[str], str]:
+    """The first ``count`` non-empty lines of ``text`` (line ends stripped) and the text after them."""
+    lines, pos = [], 0
+    while len(lines) < count and pos < len(text):
+        end = text.find("\n", pos)
+        end = len(text) if end < 0 else end
+        line = text[pos:end].rstrip("\r")
+        if line.strip():
+            lines.append(line)
+        pos = end + 1
+    return lines, text[pos:]
+
+
+def _numbers_only(body: str, sep: str, n_fields: int):
+    """``body`` as an ``(rows, n_fields)`` float array if every field is a number (numpy's C reader,
+    the same correctly rounded values as ``float``), else None: the line-by-line reader decides."""
+    try:
+        values = np.loadtxt(io.StringIO(body, newline=None), delimiter=None if sep == " " else sep, dtype=float,
+                            comments=None, ndmin=2)
+    except ValueError:
+        return None
+    return values if values.shape[1] == n_fields and values.shape[0] > 0 else None
 
 
 _NUMBER = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)([eEdD][-+]?\d+)?$")
