@@ -184,3 +184,22 @@ def test_sweep_recognition_holds_under_a_1e9_perturbation(rig):
     for sign in (1, -1):
         moved, _ = segment_sweeps({c: v * (1 + sign * 1e-9 * e) for c, v in cols.items()}, DEFAULT_HOLD)
         assert [(s.kind, s.start, s.stop) for s in moved] == [(s.kind, s.start, s.stop) for s in base]
+
+
+def test_the_fast_and_the_line_by_line_reader_read_the_same_numbers(rig, tmp_path):
+    """A TTC body of numbers only goes to numpy's C reader; one text channel sends the file to the
+    line-by-line reader. Both must give the numbers to the last bit (17 digits written)."""
+    from vehsim.measurements.importers import read_ttc
+
+    rows, _ = rig
+    fast = write_ttc(tmp_path / "numbers.dat", rows, SI, digits=17)
+    lines = fast.read_text().splitlines()
+    lines[1] += "\tNOTE"
+    lines[2] += "\tnone"
+    lines[3:] = [line + ("\tok" if i % 3 else "\twarm") for i, line in enumerate(lines[3:])]
+    slow = tmp_path / "with_text.dat"
+    slow.write_text("\n".join(lines) + "\n")
+    a, b = read_ttc(fast), read_ttc(slow)
+    assert set(b.values["NOTE"]) == {"ok", "warm"}
+    for name, values in a.values.items():
+        np.testing.assert_array_equal(values, b.values[name], err_msg=name)
