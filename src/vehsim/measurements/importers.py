@@ -207,6 +207,9 @@ def read_csv_channels(path, delimiter: str | None = None, decimal: str = ".") ->
     """Read a delimited file with one header line of channel names (units from the profile;
     ``decimal`` "," for numbers written ``1,5``, with a delimiter other than the comma)."""
     path = Path(path)
+    fast = _csv_numbers_only(path, delimiter or ",") if decimal == "." else None
+    if fast is not None:
+        return fast
     with open(path, newline="", encoding="utf-8-sig") as f:
         rows = [r for r in csv.reader((ln for ln in f if not ln.lstrip().startswith("#")),
                                       delimiter=delimiter or ",") if r]
@@ -219,6 +222,24 @@ def read_csv_channels(path, delimiter: str | None = None, decimal: str = ".") ->
         raise MeasurementError(f"{path}: rows {bad[:12]} have a different number of fields than the header")
     values = {n: _numeric_or_text([r[j] for r in rows[1:]], decimal, n, str(path)) for j, n in enumerate(names)}
     return RigChannels(values, {n: None for n in names}, str(path))
+
+
+def _csv_numbers_only(path: Path, delimiter: str):
+    """:func:`read_csv_channels` of a plain file (no quotes, no comment lines) whose data are numbers
+    only, by numpy's C reader; None for anything else (the csv module reads it and names what is wrong)."""
+    text = path.read_text(encoding="utf-8-sig")
+    if '"' in text or "#" in text:
+        return None
+    head, body = _first_lines(text, 1)
+    if not head:
+        return None
+    names = [h.strip() for h in next(csv.reader(head, delimiter=delimiter))]
+    if len(set(names)) != len(names):
+        return None
+    numbers = _numbers_only(body, delimiter, len(names))
+    if numbers is None:
+        return None
+    return RigChannels({n: numbers[:, j] for j, n in enumerate(names)}, {n: None for n in names}, str(path))
 
 
 def read_rig_file(path, profile: Profile) -> RigChannels:
