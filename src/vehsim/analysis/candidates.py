@@ -176,6 +176,8 @@ def _import_object(spec: str):
         module_spec = importlib.util.spec_from_file_location(module_name, path)
         module = importlib.util.module_from_spec(module_spec)
         sys.modules[module_name] = module  # dataclasses need the module registered
+        keep_bytecode = sys.dont_write_bytecode
+        sys.dont_write_bytecode = True     # the user's folder gets no __pycache__ from vehsim
         try:
             module_spec.loader.exec_module(module)
         except (Exception, SystemExit) as exc:  # the user's file: its error is the message; an exit is an error
@@ -185,6 +187,8 @@ def _import_object(spec: str):
             raise PluginError(f"user effect file {path} failed to load{where}: {type(exc).__name__}"
                               f"{': ' + detail if detail else ''}"
                               + (" (a plug-in must not call sys.exit)" if isinstance(exc, SystemExit) else "")) from exc
+        finally:
+            sys.dont_write_bytecode = keep_bytecode
     else:
         try:
             module = importlib.import_module(target)
