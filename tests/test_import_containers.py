@@ -232,3 +232,17 @@ def test_a_vehicle_log_in_a_container_imports_as_its_csv_twin(tmp_path, kind):
     shipped = read_vehicle_test(DATA / "vt_brake_25mm.csv")     # the pressures came back as the run's torques
     n = min(len(shipped.data["time_s"]), len(a.data["time_s"]))
     np.testing.assert_allclose(a.torque[:n], shipped.torque[:n], atol=1e-6 * np.max(np.abs(shipped.torque)))
+
+
+def test_a_container_given_to_a_command_that_reads_vehsim_files_points_at_import(rig, tmp_path, capsys):
+    """`vehsim fit run.mat` used to say the file is not UTF-8 and to iconv it; it now names the
+    container and the import command that reads it as it is."""
+    rows, _ = rig
+    for version in ("5", "7.3"):
+        path = write_mat(tmp_path / f"run{version.replace('.', '')}.mat", ttc_channels(rows, SI), SI, version)
+        assert main(["fit", str(path), "--model", "single"]) == 2
+        err = capsys.readouterr().err
+        assert "a MAT file (MATLAB), not one of vehsim's measurement files" in err
+        assert f"vehsim import {path} --profile" in err and "iconv" not in err
+        assert main(["diagnose-vehicle", str(path)]) == 2
+        assert f"vehsim import-vehicle {path} --map" in capsys.readouterr().err

@@ -37,7 +37,7 @@ from ..io.hdf5 import read_hdf5
 from .channels import RigChannels
 from .schema import MeasurementError, _suggest
 
-__all__ = ["container_kind", "read_container_channels"]
+__all__ = ["container_kind", "read_container_channels", "foreign_container"]
 
 #: The text that opens a MAT file of version 5 to 7.2 (a 116-byte descriptive header).
 _MAT5_HEADER = b"MATLAB 5.0 MAT-file"
@@ -69,6 +69,18 @@ def container_kind(path) -> str | None:
     except OSError:
         return None
     return None
+
+
+def foreign_container(path) -> str | None:
+    """The message for a MAT or HDF5 file given where vehsim reads its own CSV (a reader that goes by
+    the suffix, e.g. ``vehsim fit run.mat``), or None for any other file."""
+    kind = container_kind(path)
+    if kind is None:
+        return None
+    what = "a MAT file (MATLAB)" if kind == "mat" or str(path).lower().endswith(".mat") else "an HDF5 file"
+    return (f"{path}: {what}, not one of vehsim's measurement files (CSV, or HDF5 with vehsim's group); convert it "
+            f"as it is with `vehsim import {path} --profile ttc|PROFILE.toml --out DATA.csv` (a rig file) or "
+            f"`vehsim import-vehicle {path} --map MAP.toml --out RUN.csv` (a vehicle log), docs/import.md section 5b")
 
 
 def _looks_like_mat4(head: bytes) -> bool:

@@ -16,6 +16,7 @@ import numpy as np
 
 from ..io.atomic import atomic_path
 from ..io.hdf5 import HDF5_SUFFIXES, missing_group, read_hdf5
+from .containers import foreign_container
 from .csvfast import read_csv_arrays, read_csv_columns
 from .schema import COLUMNS, MeasurementError, TireMeasurements, one_row_per_combined_sample, validate_columns
 
@@ -74,6 +75,9 @@ def read_measurements(path, *, exclude_invalid: bool = False, check_angle_unit: 
     if path.suffix.lower() in HDF5_SUFFIXES:
         raw, meta = _read_hdf5_columns(path)
     else:
+        foreign = foreign_container(path)
+        if foreign:
+            raise MeasurementError(foreign)
         raw, meta = read_csv_arrays(path), {}
     return validate_columns(raw, str(path), exclude_invalid=exclude_invalid,
                             check_angle_unit=check_angle_unit, meta=meta, convention=convention,

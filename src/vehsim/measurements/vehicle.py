@@ -40,6 +40,7 @@ from ..tires import make_tire
 from ..vehicle import simulate
 from ..vehicle.params import WHEELS
 from .column_names import match_columns
+from .containers import foreign_container
 from .conventions import check_vehicle_convention, vehicle_to_vehsim
 from .io import atomic_path, read_csv_columns
 from .replay import ReplayInputs, compared_columns, simulated_signal
@@ -184,6 +185,9 @@ def read_vehicle_measurements(path, *, exclude_invalid: bool = False, convention
                     "group that holds the channels), which maps channels, units and axes."))
             raw = {k: ds[()] for k, ds in f[HDF5_GROUP].items()}
     else:
+        foreign = foreign_container(path)
+        if foreign:
+            raise MeasurementError(foreign)
         raw = read_csv_columns(path, expected=list(VEHICLE_COLUMNS))
     return validate_vehicle_columns(raw, str(path), exclude_invalid=exclude_invalid, convention=convention,
                                     check_convention=check_convention)
