@@ -255,11 +255,12 @@ def read_container_channels(path, group: str = "", kind: str | None = None):
         if isinstance(value, str):
             notes.append(f"{name} = {value[:80]!r} (text, not a channel)")
             continue
-        if isinstance(value, (dict, list)):
-            kind = "a struct or group" if isinstance(value, dict) else "a cell array"
-            notes.append(f"{name}: {kind}, not a channel (skipped; [profile] group = \"{name}\" reads the "
-                         "channels inside a struct or group)" if isinstance(value, dict) else
-                         f"{name}: {kind}, not a channel (skipped)")
+        if isinstance(value, dict):
+            notes.append(f"{name}: a struct or group, not a channel (skipped; [profile] group = \"{name}\" reads "
+                         "the channels inside a struct or group)")
+            continue
+        if isinstance(value, list):
+            notes.append(f"{name}: a cell array, not a channel (skipped)")
             continue
         data = np.asarray(value)
         if data.dtype.kind == "c":

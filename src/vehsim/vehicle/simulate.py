@@ -385,13 +385,18 @@ def _assemble(system: TwoTrackSystem, maneuver, t, Y, with_contributions, rhs=No
             samples = NumpySamples(system, t, Y)
             contributions = LazyContributions(samples) if with_contributions else {}
             if not lazy:
-                body.update(speed=np.hypot(states["vx"], states["vy"]), sideslip=sideslip_law(states["vx"], states["vy"]))
+                body.update(_state_signals(states))
             return SimulationResult(t, states, LazyWheels(samples), contributions, body, {}, True, "")
     _, out = system.evaluate(t, Y, full=True)
     signals = {"ax": np.asarray(out["ax"], float), "ay": np.asarray(out["ay"], float), "Mz": np.asarray(out["Mz"], float),
-               "speed": np.hypot(states["vx"], states["vy"]), "sideslip": sideslip_law(states["vx"], states["vy"])}
+               **_state_signals(states)}
     contributions = _contributions(system, t, Y, out) if with_contributions else {}
     return SimulationResult(t, states, _wheel_arrays(out), contributions, signals, {}, True, "")
+
+
+def _state_signals(states) -> dict:
+    """``speed`` and ``sideslip`` of the body, from the states alone."""
+    return {"speed": np.hypot(states["vx"], states["vy"]), "sideslip": sideslip_law(states["vx"], states["vy"])}
 
 
 def _wheel_arrays(out) -> dict:
@@ -433,8 +438,7 @@ class LazyBodySignals(Mapping):
 
     def __init__(self, system, t, Y, states, rhs):
         self._source = (system, t, Y, states, rhs)
-        self._signals = {"speed": np.hypot(states["vx"], states["vy"]),
-                         "sideslip": sideslip_law(states["vx"], states["vy"])}
+        self._signals = _state_signals(states)
         self._body = None
 
     def _values(self) -> dict:
