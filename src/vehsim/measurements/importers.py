@@ -207,12 +207,14 @@ def read_csv_channels(path, delimiter: str | None = None, decimal: str = ".") ->
     """Read a delimited file with one header line of channel names (units from the profile;
     ``decimal`` "," for numbers written ``1,5``, with a delimiter other than the comma)."""
     path = Path(path)
-    fast = _csv_numbers_only(path, delimiter or ",") if decimal == "." else None
+    with open(path, newline="", encoding="utf-8-sig") as f:      # line ends as written, for the csv module
+        text = f.read()
+    fast = _csv_numbers_only(text, path, delimiter or ",") if decimal == "." else None
     if fast is not None:
         return fast
-    with open(path, newline="", encoding="utf-8-sig") as f:
-        rows = [r for r in csv.reader((ln for ln in f if not ln.lstrip().startswith("#")),
-                                      delimiter=delimiter or ",") if r]
+    lines = io.StringIO(text, newline="")
+    rows = [r for r in csv.reader((ln for ln in lines if not ln.lstrip().startswith("#")),
+                                  delimiter=delimiter or ",") if r]
     if len(rows) < 2:
         raise MeasurementError(f"{path}: expected a header line of channel names and data rows")
     names = [h.strip() for h in rows[0]]
@@ -224,10 +226,10 @@ def read_csv_channels(path, delimiter: str | None = None, decimal: str = ".") ->
     return RigChannels(values, {n: None for n in names}, str(path))
 
 
-def _csv_numbers_only(path: Path, delimiter: str):
-    """:func:`read_csv_channels` of a plain file (no quotes, no comment lines) whose data are numbers
-    only, by numpy's C reader; None for anything else (the csv module reads it and names what is wrong)."""
-    text = path.read_text(encoding="utf-8-sig")
+def _csv_numbers_only(text: str, path: Path, delimiter: str):
+    """:func:`read_csv_channels` of a plain file's ``text`` (no quotes, no comment lines) whose data
+    are numbers only, by numpy's C reader; None for anything else (the csv module reads it and names
+    what is wrong)."""
     if '"' in text or "#" in text:
         return None
     head, body = _first_lines(text, 1)

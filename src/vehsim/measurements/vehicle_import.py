@@ -65,6 +65,13 @@ def _is_mdf(path: Path) -> bool:
         return True
 
 
+def _log_kind(path: Path) -> str:
+    """How a log is read: ``"MAT"`` or ``"HDF5"`` (by content, whatever the suffix), ``"MDF4"``
+    (:func:`_is_mdf`) or ``"CSV"``."""
+    container = {"mat": "MAT", "hdf5": "HDF5"}.get(container_kind(path))
+    return container or ("MDF4" if _is_mdf(path) else "CSV")
+
+
 @dataclass(frozen=True)
 class VehicleMap:
     """A validated channel map: column -> (channel names, unit, optional)."""
@@ -148,9 +155,10 @@ def read_log_channels(path, time_channel: str | None = None, group: str = "", de
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"vehicle log {path} does not exist")
-    if container_kind(path) is not None:
+    kind = _log_kind(path)
+    if kind in ("MAT", "HDF5"):
         return _timed(read_container_channels(path, group), path, time_channel)
-    if _is_mdf(path):
+    if kind == "MDF4":
         try:
             from asammdf import MDF  # lazy: asammdf (optional) only for MDF4 logs
         except ImportError:
@@ -204,10 +212,9 @@ def import_vehicle_log(path, vmap: VehicleMap, out, settings: dict | None = None
     validate it with :func:`read_vehicle_test`; returns ``(out, conversions)``."""
     path, out = Path(path), Path(out)
     time_spec = vmap.channels.get("time_s")
-    mdf = _is_mdf(path)
-    log = read_log_channels(path, time_spec[0][0] if time_spec and not mdf else None, vmap.group, vmap.delimiter,
-                            vmap.decimal)
-    kind = {"mat": "MAT", "hdf5": "HDF5"}.get(container_kind(path)) or ("MDF4" if mdf else "CSV")
+    kind = _log_kind(path)                   # MDF4 channels carry their own time stamps
+    log = read_log_channels(path, time_spec[0][0] if time_spec and kind != "MDF4" else None, vmap.group,
+                            vmap.delimiter, vmap.decimal)
     done = [f"read {path} ({kind}, {len(log)} channels) with map {vmap.name}"]
     picked = {}
     for column, (names, unit, optional) in vmap.channels.items():
