@@ -73,9 +73,14 @@ _LOOPS = {}
 
 
 def _loops():
-    """Compiled loops calling a compiled RHS / Jacobian given as an argument (first-class dispatcher)."""
+    """Compiled loops calling a compiled RHS given as an argument (first-class dispatcher); the
+    Jacobian is the engine's own :func:`vehsim.vehicle.ode_compiled._fd_jacobian` of it."""
     if not _LOOPS:
         import numba
+        from vehsim.vehicle import ode_compiled
+
+        ode_compiled.compiled_loop("jacobian_at")        # makes the loops' helpers jitable
+        fd_jacobian = ode_compiled._fd_jacobian
 
         @numba.njit
         def rhs_loop(rhs, ts, ys, record, dy, repeats):
@@ -86,12 +91,12 @@ def _loops():
             return ok
 
         @numba.njit
-        def jac_loop(rhs, jac, ts, ys, record, f0, J, repeats):
+        def jac_loop(rhs, ts, ys, record, f0, J, repeats):
             ok = True
             for _ in range(repeats):
                 for k in range(ts.shape[0]):
                     ok = rhs(ts[k], ys[k], record, f0) and ok
-                    ok = jac(ts[k], ys[k], f0, record, J) and ok
+                    ok = fd_jacobian(rhs, ts[k], ys[k], f0, record, J) and ok
             return ok
 
         _LOOPS.update(rhs=rhs_loop, jac=jac_loop)
@@ -99,7 +104,7 @@ def _loops():
 
 
 def compiled_rhs(maneuver, tire, vehicle=None):
-    """``(compiled rhs, compiled jac, parameter record, n states)`` of the case, as ``simulate`` builds it."""
+    """``(compiled rhs, parameter record, state layout, n states)`` of the case, as ``simulate`` builds it."""
     from vehsim.vehicle import VehicleParams
     from vehsim.vehicle.compiled import compile_system
     from vehsim.vehicle.road import resolve_road
@@ -112,25 +117,25 @@ def compiled_rhs(maneuver, tire, vehicle=None):
     rhs = compile_system(system)
     if isinstance(rhs, str):
         raise RuntimeError(f"the case does not compile: {rhs}")
-    return rhs._rhs, rhs._jac, rhs.arrays[0], system.layout, rhs.n
+    return rhs._rhs, rhs.arrays[0], system.layout, rhs.n
 
 
 def rhs_cost(maneuver, tire, result, repeats: int = 5, counters: bool = True) -> dict:
     """ns (and instructions) per compiled RHS evaluation and per compiled Jacobian, in a compiled loop
     over the case's own output samples ``result``."""
-    rhs, jac, record, layout, n = compiled_rhs(maneuver, tire)
+    rhs, record, layout, n = compiled_rhs(maneuver, tire)
     ts = np.ascontiguousarray(result.t, float)
     ys = np.ascontiguousarray(np.column_stack([result.states[name] for name in layout.names]))
     dy, J = np.empty(n), np.empty((n, n))
     loops = _loops()
     loops["rhs"](rhs, ts, ys, record, dy, 1)               # compile the loops for this RHS
-    loops["jac"](rhs, jac, ts, ys, record, dy, J, 1)
+    loops["jac"](rhs, ts, ys, record, dy, J, 1)
     inner = max(1, 20_000 // ts.size)
     inner_jac = max(1, inner // n)
     best = {"rhs": np.inf, "jac": np.inf, "rhs_cpu": np.inf, "jac_cpu": np.inf}
     for _ in range(repeats):
         for name, call, count in (("rhs", lambda: loops["rhs"](rhs, ts, ys, record, dy, inner), inner),
-                                  ("jac", lambda: loops["jac"](rhs, jac, ts, ys, record, dy, J, inner_jac), inner_jac)):
+                                  ("jac", lambda: loops["jac"](rhs, ts, ys, record, dy, J, inner_jac), inner_jac)):
             start, cpu = time.perf_counter(), time.thread_time()
             call()
             best[name] = min(best[name], (time.perf_counter() - start) / (count * ts.size))

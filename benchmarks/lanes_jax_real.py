@@ -159,7 +159,7 @@ def run(lane_counts, no_tables=False, repeats=10) -> dict:
     result = simulate(maneuver, tire=tire, vehicle=vehicle)
     ts = np.ascontiguousarray(result.t, float)
     ys = np.ascontiguousarray(np.column_stack([result.states[k] for k in system.layout.names]))
-    rhs, _, record, _, _ = compiled_rhs(maneuver, tire, vehicle)
+    rhs, record, _, _ = compiled_rhs(maneuver, tire, vehicle)
     dy, loops = np.empty(n), _loops()
     one = jax.jit(f)
     diff, scale = np.zeros(n), np.zeros(n)

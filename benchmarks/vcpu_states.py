@@ -50,7 +50,7 @@ from vehsim.vehicle import simulate
 
 maneuver, tire = make_maneuver("sine-steer"), make_tire("multi")
 result = simulate(maneuver, tire=tire, contributions=False, rtol=1e-6)
-rhs, jac, record, layout, n = breakdown.compiled_rhs(maneuver, tire)
+rhs, record, layout, n = breakdown.compiled_rhs(maneuver, tire)
 ts = np.ascontiguousarray(result.t, float)
 ys = np.ascontiguousarray(np.column_stack([result.states[k] for k in layout.names]))
 dy = np.empty(n)

@@ -26,14 +26,14 @@ def test_batch_loops_run_with_the_cap_and_single_runs_untouched(monkeypatch, res
     monkeypatch.setattr(ode_compiled, "compiled_loop", lambda name: lambda *args: numba.get_num_threads())
     monkeypatch.setattr(ode_compiled, "_FunctionAddress", lambda function, function_type: function)
     monkeypatch.setenv(threads.THREADS_ENV, "1")
-    loops = ode_compiled.CompiledLoops(None, None, None)
+    loops = ode_compiled.CompiledLoops(None, None)
     for name in ("bdf_batch", "rodas_batch", "ros2_grid_batch"):
         numba.set_num_threads(ALL)
         assert loops[name]() == 1, name
     numba.set_num_threads(ALL)
     assert loops["bdf_solve"]() == ALL
     monkeypatch.delenv(threads.THREADS_ENV)
-    assert ode_compiled.CompiledLoops(None, None, None)["bdf_batch"]() == ALL      # no cap: numba's own
+    assert ode_compiled.CompiledLoops(None, None)["bdf_batch"]() == ALL      # no cap: numba's own
 
 
 def test_a_bad_cap_is_refused_with_what_to_give(monkeypatch):

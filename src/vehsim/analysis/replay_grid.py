@@ -492,7 +492,7 @@ def replay_copies_on_grid(test, tires, frozen: FrozenSteps, *, engine: str = "au
         attrs["engine"] = name
         if name == "numpy":
             attrs["copy_evaluation"] = how
-        rhs = _CarSamples(f._jac.samples, buffers[k]) if name == "numba" else None
+        rhs = _CarSamples(f.loops["samples_at"], buffers[k]) if name == "numba" else None
         results.append(finish_result(system, prepared, np.arange(g) * step, Y[k][:, :g], {}, ok, message, attrs,
                                      contributions=False, rhs=rhs))
     return results
@@ -641,7 +641,7 @@ def replay_many_on_grid(test, tires, *, engine: str = "auto", substeps: int | No
         attrs = run_attrs(prepared, test.vehicle, tire, None, "ros2-grid", step / substeps, 0.0)
         attrs["engine"] = name
         results.append(finish_result(system, prepared, np.arange(g) * step, Yc[:, :g], {}, ok, message, attrs,
-                                     contributions=False, rhs=_CarSamples(f0._jac.samples, row)))
+                                     contributions=False, rhs=_CarSamples(f0.loops["samples_at"], row)))
     return results
 
 

@@ -272,7 +272,7 @@ class PlannedReplay:
         self.t, self.success, self.message = t, success, message
         self.attrs = {"engine": "numba", "method": method}
         self.states = _StateRows(plan.index, Y)
-        self.signals = (LazyBodySignals(plan.system, t, Y, self.states, _CarSamples(plan.rhs._jac.samples, P))
+        self.signals = (LazyBodySignals(plan.system, t, Y, self.states, _CarSamples(plan.rhs.loops["samples_at"], P))
                         if len(t) else {})
 
 

@@ -391,10 +391,10 @@ def _compiled_cars(systems, prefix="bdf", batch: BatchManeuver | None = None):
             buffers.append(car)
         P = np.stack(buffers)
     try:
-        jac = engine._compile(source, bindings)[1]
+        loops = engine._compile(source, bindings)[1]
     except engine.CompileError:
         return None
-    return jac.loops[f"{prefix}_batch"], np.ascontiguousarray(P), getattr(jac, "samples", None)
+    return loops[f"{prefix}_batch"], np.ascontiguousarray(P), loops["samples_at"]
 
 
 class _CarSamples:

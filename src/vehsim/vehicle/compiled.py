@@ -86,10 +86,10 @@ _TEMPLATE = """\
 # ones on arrays), a manoeuvre's or road's kernel, or a tire effect's kernel; offsets come from StateLayout.
 import numpy as np
 from vehsim.tires.kinematics import point_kinematics
-from vehsim.vehicle.laws import (body_law, contact_shear_law, fd_quotient_law, fd_step_law, load_filter_law,
-                                 road_force_law, slip_lag_law, slip_law, surface_blend_law, tire_speed_law,
-                                 to_body_law, wheel_load_law, wheel_position_law, wheel_spin_law, wheel_steer_law,
-                                 wheel_velocity_law, yaw_moment_law)
+from vehsim.vehicle.laws import (body_law, contact_shear_law, load_filter_law, road_force_law, slip_lag_law,
+                                 slip_law, surface_blend_law, tire_speed_law, to_body_law, wheel_load_law,
+                                 wheel_position_law, wheel_spin_law, wheel_steer_law, wheel_velocity_law,
+                                 yaw_moment_law)
 
 {tire_source}
 
@@ -146,28 +146,6 @@ def rhs(t, y, P, dy):
         if not np.isfinite(dy[k]):
             finite = False
     return finite
-
-
-def rhs_samples(ts, ys, P, out):
-    # compiled without the GIL: the fits' replay threads evaluate their runs' signals side by side
-    ok = True
-    for k in range(ts.shape[0]):
-        ok = rhs_jit(ts[k], ys[k], P, out[k]) and ok
-    return ok
-
-
-def jac(t, y, f0, P, J):
-    n = y.shape[0]
-    yp = y.copy()
-    fp = np.empty(n)
-    ok = True
-    for j in range(n):
-        yp[j], h = fd_step_law(y[j])
-        ok = rhs_jit(t, yp, P, fp) and ok
-        for k in range(n):
-            J[k, j] = fd_quotient_law(fp[k], f0[k], h)
-        yp[j] = y[j]
-    return ok
 
 
 def events(t, y, P, g):
@@ -325,8 +303,9 @@ def _load(path: Path, name: str, bindings: dict):
 
 
 def _compile(source: str, bindings: dict):
-    """``(rhs, jac)`` njit functions of a generated source (in-process and on-disk cached);
-    ``jac.loops`` the integration loops of :mod:`.ode_compiled` (``bdf_solve``, ``bdf_batch``, ...).
+    """``(rhs, loops)`` of a generated source (in-process and on-disk cached): its njit right-hand
+    side and the compiled entry points of :mod:`.ode_compiled` bound to it (``bdf_solve``,
+    ``bdf_batch``, ..., ``jacobian_at``, ``samples_at``).
 
     Raises
     ------
@@ -389,8 +368,10 @@ def _numba_reason(exc) -> str:
 
 
 def _jit(numba, module, cache):
-    """Compile the generated module's ``rhs``, ``jac`` and ``events`` for their one signature, now
-    (``rhs_samples`` on its first call)."""
+    """Compile the generated module's ``rhs`` and ``events`` for their one signature, now; the
+    Jacobian and the derivatives at the output samples are :mod:`.ode_compiled`'s, for every model
+    (a structure's own linked and so compiled its whole right-hand side again: 0.4 and 0.3 s of its
+    ~1.9 s, measured on `vehsim compare`'s eight structures, docs/performance.md)."""
     from numba import types  # lazy: numba only when compiling
 
     vector = types.float64[::1]
@@ -399,20 +380,11 @@ def _jit(numba, module, cache):
     for name in [n for n in vars(module) if n.startswith("tire_point")]:
         setattr(module, name, jit(getattr(module, name)))
     rhs = jit(module.rhs)
-    module.rhs_jit = rhs
     rhs.compile(types.boolean(types.float64, vector, vector, vector))
-    jac = jit(module.jac)
-    jac.compile(types.boolean(types.float64, vector, vector, vector, types.float64[:, ::1]))
-    # the derivatives at the output samples (simulate's signals): compiled on its first call, since a
-    # structure that is only integrated or linearised never calls it (0.23 s CPU each, measured); without
-    # the GIL, as the grid replays: the vehicle fits call it from their replay threads for every replay's
-    # signals (it held the GIL for ~1 s of each thread's 10 s in a six-run diagnose_vehicle, issue 19)
-    jac.samples = numba.njit(**options, nogil=True)(module.rhs_samples)
     events = jit(module.events)
     events.compile(types.boolean(types.float64, vector, vector, vector))
-    # the integration loops: compiled once for every model, taking these three as first-class functions
-    jac.loops = CompiledLoops(rhs, jac, events)
-    return rhs, jac
+    # the integration loops: compiled once for every model, taking these two as first-class functions
+    return rhs, CompiledLoops(rhs, events)
 
 
 # -- which cases compile -----------------------------------------------------------------------------
@@ -603,8 +575,8 @@ def _road_blend(road: ResolvedRoad):
 
 
 def derivatives_at(samples, P, t, Y):
-    """``(dy/dt at every sample, all finite)`` of the generated module's ``rhs_samples`` (``samples``)
-    with the parameter buffer ``P``: ``t`` (k,), ``Y`` (n, k) as the solver returns them (one car of
+    """``(dy/dt at every sample, all finite)`` of ``samples``, :func:`.ode_compiled.samples_at` bound to
+    a right-hand side, with the parameter buffer ``P``: ``t`` (k,), ``Y`` (n, k) as the solver returns them (one car of
     a batch, :class:`vehsim.vehicle.batch._CarSamples`, or :meth:`CompiledRhs.derivatives_at`)."""
     ys = np.ascontiguousarray(np.asarray(Y, np.float64).T)
     out = np.empty_like(ys)
@@ -624,8 +596,7 @@ class CompiledRhs(RightHandSide):
         self.arrays = arrays
         self.n = system.layout.size
         self.source = source
-        self._rhs, self._jac = _compile(source, bindings)
-        self.loops = self._jac.loops
+        self._rhs, self.loops = _compile(source, bindings)
         self.events_supported = "EVENTS_UNSUPPORTED" not in source
 
     def evaluate(self, t, y):
@@ -640,7 +611,7 @@ class CompiledRhs(RightHandSide):
     def derivatives_at(self, t, Y):
         """``(dy/dt at every sample, all finite)``: ``t`` (k,), ``Y`` (n, k), both as the solver returns
         them; one compiled loop over the samples, no Python per sample. Not counted in :attr:`nfev`."""
-        return derivatives_at(self._jac.samples, self.arrays[0], t, Y)
+        return derivatives_at(self.loops["samples_at"], self.arrays[0], t, Y)
 
     def own_loop(self, events, method="rodas"):
         """``(<method>_solve, P)`` (``bdf_solve`` or ``rodas_solve``): the compiled loop bound to this right-hand
@@ -657,7 +628,7 @@ class CompiledRhs(RightHandSide):
         f0 = np.empty(self.n)
         J = np.empty((self.n, self.n))
         ok = self._rhs(float(t), y, *self.arrays, f0)
-        return J, self._jac(float(t), y, f0, *self.arrays, J) and ok
+        return J, self.loops["jacobian_at"](float(t), y, f0, *self.arrays, J) and ok
 
 
 def compile_system(system: TwoTrackSystem) -> CompiledRhs | str:

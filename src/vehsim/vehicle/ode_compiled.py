@@ -14,7 +14,7 @@ with ``J = df/dy`` and ``f_t = df/dt`` at ``(t, y)`` and ``E = I / (gamma h) - J
 Step control as ``rodas.f``: the RMS of ``k_6 / (atol + rtol max(|y|, |y_new|))``, new step
 ``h / max(1/6, min(5, err^(1/4) / 0.9))`` with Gustafsson's predictive controller after an accepted
 step, never above ``max_step`` (the manoeuvre's input time scale). ``J`` is the forward difference
-of the generated module's ``jac`` (the engines' rule, :func:`~vehsim.vehicle.laws.fd_step_law`),
+of the right-hand side (:func:`_fd_jacobian`, the engines' rule :func:`~vehsim.vehicle.laws.fd_step_law`),
 ``f_t`` a forward difference in time over ``sqrt(eps) max(|t|, 1)`` (one evaluation).
 
 Why this method (measured on the 10 s multi sine steer and the slip-controlled stop from 50 km/h,
@@ -28,16 +28,19 @@ with the last bit of a parameter).
 Compilation
 -----------
 The functions here are plain Python over scalars and 1-D/2-D float arrays. Each loop takes the
-model's three functions as its first arguments: ``rhs_jit(t, y, P, dy) -> finite``,
-``jac_jit(t, y, f0, P, J) -> finite`` and ``events_jit(t, y, P, g) -> True`` (the ``ros2_grid``
-loops only ``rhs_jit``). :func:`compiled_loop` compiles a loop once for every model, those three
-typed as numba first-class functions (:func:`function_types`), into numba's on-disk cache: a new
-model structure (another tire effect, manoeuvre or road) compiles only its generated right-hand
-side (:mod:`vehsim.vehicle.compiled`), and a run compiles (or loads) only the loop it calls.
-Measured (``benchmarks/compile_cost.py``, CPU seconds, cold caches): before, each structure
-compiled every loop it used again (BDF 8-10 s, RODAS4 4.7 s, their batches 9.1 and 6.4 s, ROS2
-1.8 s and its batch 4.4 s); now a second structure's first BDF run costs 1 ms on top of its
-right-hand side. The numpy engine runs the very same functions as Python on
+model's two functions as its first arguments: ``rhs_jit(t, y, P, dy) -> finite`` and
+``events_jit(t, y, P, g) -> True`` (the ``ros2_grid`` loops and the two evaluations
+:func:`jacobian_at` and :func:`samples_at` only ``rhs_jit``); the Jacobian is
+:func:`_fd_jacobian` of ``rhs_jit``. :func:`compiled_loop` compiles a loop once for every model,
+those two typed as numba first-class functions (:func:`function_types`), into numba's on-disk
+cache: a new model structure (another tire effect, manoeuvre or road) compiles only its generated
+right-hand side and events (:mod:`vehsim.vehicle.compiled`), and a run compiles (or loads) only
+the loop it calls. Measured (``benchmarks/compile_cost.py``, CPU seconds, cold caches): before,
+each structure compiled every loop it used again (BDF 8-10 s, RODAS4 4.7 s, their batches 9.1 and
+6.4 s, ROS2 1.8 s and its batch 4.4 s); now a second structure's first BDF run costs 1 ms on top of
+its right-hand side. Until round 11 each structure also compiled a Jacobian and a sample loop of
+its own, each of which linked (and so compiled again) the whole right-hand side: 0.4 and 0.3 s of
+its ~1.9 s (docs/performance.md). The numpy engine runs the very same functions as Python on
 :class:`~vehsim.vehicle.two_track.TwoTrackSystem` (:func:`python_loop`), so both engines take the
 same steps up to rounding.
 
@@ -55,6 +58,8 @@ from types import FunctionType as _PythonFunction
 
 import numpy as np
 
+from .laws import fd_quotient_law, fd_step_law
+
 __all__ = ["rodas_solve", "rodas_batch", "loop_source", "python_loop", "INFO_FIELDS", "GAMMA"]
 
 #: Meaning of the entries of ``info``.
@@ -64,6 +69,26 @@ GAMMA = 0.25
 #: The batch loops' parallel range: ``numba.prange`` once :func:`compiled_loop` compiles (numba is
 #: imported only then), ``range`` for Python.
 prange = range
+
+
+def _fd_jacobian(rhs_jit, t, y, f0, P, J):
+    """``J``, the forward-difference Jacobian of ``rhs_jit`` at ``(t, y)``, ``f0`` its derivative
+    there: column ``j`` from ``y`` with ``y_j`` stepped (:func:`~vehsim.vehicle.laws.fd_step_law`,
+    :func:`~vehsim.vehicle.laws.fd_quotient_law`, the numpy engine's rule). One function for
+    every model, the right-hand side an argument: a model structure compiles only its right-hand
+    side (a Jacobian of its own linked, and so compiled, the whole right-hand side again).
+    Returns whether every evaluation was finite."""
+    n = y.shape[0]
+    yp = y.copy()
+    fp = np.empty(n)
+    ok = True
+    for j in range(n):
+        yp[j], h = fd_step_law(y[j])
+        ok = rhs_jit(t, yp, P, fp) and ok
+        for k in range(n):
+            J[k, j] = fd_quotient_law(fp[k], f0[k], h)
+        yp[j] = y[j]
+    return ok
 
 
 def _lu_factor(A, piv):
@@ -208,7 +233,7 @@ def _illinois_update(bracket, x, gx, scale, tol):
     return (bracket[1] - bracket[0]) * scale <= tol or gx == 0.0
 
 
-def rodas_solve(rhs_jit, jac_jit, events_jit, t0, t1, y0, P, t_out, rtol, atol, max_step, directions, Yout, y_event,
+def rodas_solve(rhs_jit, events_jit, t0, t1, y0, P, t_out, rtol, atol, max_step, directions, Yout, y_event,
                 info):
     """Integrate ``rhs_jit`` from ``t0`` to ``t1`` with RODAS4 (module docstring).
 
@@ -332,7 +357,7 @@ def rodas_solve(rhs_jit, jac_jit, events_jit, t0, t1, y0, P, t_out, rtol, atol, 
             # Jacobian and time derivative at (t, y) (kept through rejected steps: Rosenbrock
             # methods need the exact Jacobian of the step's start for their order; measured:
             # keeping it over 3 accepted steps doubled the evaluations of the sine steer)
-            okj = jac_jit(t, y, f0, P, J)
+            okj = _fd_jacobian(rhs_jit, t, y, f0, P, J)
             nfev += n
             njev += 1
             dt = eps_t * max(abs(t), 1.0)
@@ -528,7 +553,7 @@ def _bdf_dense(t, t_now, h, order, D, out):
             out[c] += D[j + 1, c] * p
 
 
-def bdf_solve(rhs_jit, jac_jit, events_jit, t0, t1, y0, P, t_out, rtol, atol, max_step, directions, Yout, y_event,
+def bdf_solve(rhs_jit, events_jit, t0, t1, y0, P, t_out, rtol, atol, max_step, directions, Yout, y_event,
               info):
     """Integrate ``rhs_jit`` from ``t0`` to ``t1`` with the variable-order BDF/NDF method of
     :class:`scipy.integrate.BDF` (Shampine & Reichelt, SIAM J. Sci. Comput. 18, 1997: orders 1-5,
@@ -592,7 +617,7 @@ def bdf_solve(rhs_jit, jac_jit, events_jit, t0, t1, y0, P, t_out, rtol, atol, ma
     else:
         h1 = np.sqrt(0.01 / max(d1, d2))
     h_abs = min(100.0 * h0, h1, t1 - t0, max_step)
-    okj = jac_jit(t, y, f, P, J)
+    okj = _fd_jacobian(rhs_jit, t, y, f, P, J)
     nfev += n
     njev += 1
     if not okj:                  # a non-finite first Jacobian: no step can start (status -2, t0)
@@ -686,7 +711,7 @@ def bdf_solve(rhs_jit, jac_jit, events_jit, t0, t1, y0, P, t_out, rtol, atol, ma
                     if current_jac:
                         break
                     rhs_jit(t_new, y_pred, P, f)
-                    jac_jit(t_new, y_pred, f, P, J)
+                    _fd_jacobian(rhs_jit, t_new, y_pred, f, P, J)
                     nfev += n + 1
                     njev += 1
                     lu_ok = False
@@ -793,21 +818,21 @@ def bdf_solve(rhs_jit, jac_jit, events_jit, t0, t1, y0, P, t_out, rtol, atol, ma
     _finish(info, status, k_out, nfev, njev, steps, rejected, t, event)
 
 
-def bdf_batch(rhs_jit, jac_jit, events_jit, t0, t1, Y0, P, t_out, rtol, atol, max_step, directions, Yout, Y_event,
+def bdf_batch(rhs_jit, events_jit, t0, t1, Y0, P, t_out, rtol, atol, max_step, directions, Yout, Y_event,
               info):
     """:func:`bdf_solve` for many cases across the cores, as :func:`rodas_batch`."""
     for c in prange(Y0.shape[0]):
-        bdf_solve(rhs_jit, jac_jit, events_jit, t0, t1[c], Y0[c], P[c], t_out, rtol, atol, max_step[c], directions,
+        bdf_solve(rhs_jit, events_jit, t0, t1[c], Y0[c], P[c], t_out, rtol, atol, max_step[c], directions,
                   Yout[c], Y_event[c], info[c])
 
 
-def rodas_batch(rhs_jit, jac_jit, events_jit, t0, t1, Y0, P, t_out, rtol, atol, max_step, directions, Yout, Y_event,
+def rodas_batch(rhs_jit, events_jit, t0, t1, Y0, P, t_out, rtol, atol, max_step, directions, Yout, Y_event,
                 info):
     """:func:`rodas_solve` for many cases, each with its own step control, across the cores
     (``prange`` when compiled with ``parallel=True``): case ``c`` is ``t1[c]``, ``Y0[c]``, ``P[c]``, ``max_step[c]``,
     ``Yout[c]``, ``Y_event[c]``, ``info[c]`` (its samples are those of ``t_out`` up to ``t1[c]``)."""
     for c in prange(Y0.shape[0]):
-        rodas_solve(rhs_jit, jac_jit, events_jit, t0, t1[c], Y0[c], P[c], t_out, rtol, atol, max_step[c], directions,
+        rodas_solve(rhs_jit, events_jit, t0, t1[c], Y0[c], P[c], t_out, rtol, atol, max_step[c], directions,
                     Yout[c], Y_event[c], info[c])
 
 
@@ -955,13 +980,34 @@ def ros2_grid_frozen_batch(rhs_jit, Y0, P, step, n_out, substeps, jac_every, gam
         good[c] = ros2_grid_frozen(rhs_jit, Y0[c], P[c], step, n_out, substeps, jac_every, gamma, LU, PIV, FT, Y[c])
 
 
+def jacobian_at(rhs_jit, t, y, f0, P, J):
+    """:func:`_fd_jacobian` as an entry point: the compiled Jacobian that
+    :meth:`vehsim.vehicle.compiled.CompiledRhs.jacobian` hands a scipy solver or the linear analysis."""
+    return _fd_jacobian(rhs_jit, t, y, f0, P, J)
+
+
+def samples_at(rhs_jit, ts, ys, P, out):
+    """``out[k]``, the derivative at ``(ts[k], ys[k])`` for every sample ``k`` (a result's body
+    signals); whether all are finite. Compiled without the GIL: the fits' replay threads evaluate
+    their runs' signals side by side."""
+    ok = True
+    for k in range(ts.shape[0]):
+        ok = rhs_jit(ts[k], ys[k], P, out[k]) and ok
+    return ok
+
+
 #: The loops, in the order of their source (:func:`loop_source`), and the helpers they call.
-_LOOP_FUNCTIONS = (_lu_factor, _lu_solve, _dense, _event_arrays, _start, _finish, _crossed, _bracket,
+_LOOP_FUNCTIONS = (_fd_jacobian, _lu_factor, _lu_solve, _dense, _event_arrays, _start, _finish, _crossed, _bracket,
                    _illinois_point, _illinois_update, rodas_solve, _rms, _bdf_R, _bdf_change_D, _bdf_dense, bdf_solve,
-                   bdf_batch, rodas_batch, ros2_grid, ros2_grid_batch, ros2_grid_frozen, ros2_grid_frozen_batch)
-#: The entry points (:func:`bind`); the ``ros2_grid`` ones take the right-hand side only.
+                   bdf_batch, rodas_batch, ros2_grid, ros2_grid_batch, ros2_grid_frozen, ros2_grid_frozen_batch,
+                   jacobian_at, samples_at)
+#: The entry points (:func:`bind`); those of :data:`RHS_ONLY` take the right-hand side only.
 LOOPS = ("rodas_solve", "bdf_solve", "rodas_batch", "bdf_batch", "ros2_grid", "ros2_grid_batch", "ros2_grid_frozen",
-         "ros2_grid_frozen_batch")
+         "ros2_grid_frozen_batch", "jacobian_at", "samples_at")
+#: The entry points that take the right-hand side only (no events).
+RHS_ONLY = ("ros2_grid", "ros2_grid_batch", "ros2_grid_frozen", "ros2_grid_frozen_batch", "jacobian_at", "samples_at")
+#: The entry points compiled without the GIL (called from the fits' replay threads).
+NOGIL = ("ros2_grid", "ros2_grid_frozen", "samples_at")
 #: Called from other loop functions (every loop function but the entry points): registered with
 #: ``numba.extending.register_jitable``.
 _CALLEES = tuple(f for f in _LOOP_FUNCTIONS if f.__name__ not in LOOPS)
@@ -981,43 +1027,46 @@ def python_loop(rhs, jac, events):
     """The loops as plain Python on the given callables (the numpy engine): ``name -> function`` of the
     remaining arguments, as :func:`bind`. The small linear-algebra helpers are replaced by their
     numpy/LAPACK equivalents (:func:`_numpy_helpers`: the same operations, vectorised; element
-    loops in Python cost ~1 ms per step)."""
+    loops in Python cost ~1 ms per step), and the Jacobian by ``jac(t, y, f0, P, J) -> finite``
+    (the numpy engine's one vectorised call of the same rule)."""
     scope = {"np": np, "prange": range}
     exec(compile(loop_source(), __file__, "exec"), scope)   # noqa: S102 - this module's own source
     scope.update(_numpy_helpers())
-    return _bound({name: scope[name] for name in LOOPS}, rhs, jac, events)
+    scope["_fd_jacobian"] = lambda rhs_jit, t, y, f0, P, J: jac(t, y, f0, P, J)
+    return _bound({name: scope[name] for name in LOOPS}, rhs, events)
 
 
-def _bound(functions, rhs, jac, events):
-    return {name: functools.partial(function, rhs) if name.startswith("ros2") else
-            functools.partial(function, rhs, jac, events) for name, function in functions.items()}
+def _bound(functions, rhs, events):
+    return {name: functools.partial(function, rhs) if name in RHS_ONLY else
+            functools.partial(function, rhs, events) for name, function in functions.items()}
 
 
 def function_types():
-    """The numba types of the three functions a loop takes: ``rhs(t, y, P, dy) -> finite``,
-    ``jac(t, y, f0, P, J) -> finite`` and ``events(t, y, P, g) -> True`` (``y``, ``P``, ``dy``,
-    ``f0``, ``g`` C-contiguous float64 vectors, ``J`` a C-contiguous matrix)."""
+    """The numba types of the two functions a loop takes: ``rhs(t, y, P, dy) -> finite`` and
+    ``events(t, y, P, g) -> True`` (``y``, ``P``, ``dy``, ``g`` C-contiguous float64 vectors)."""
     from numba import types  # lazy: numba only when compiling
 
-    vector, matrix = types.float64[::1], types.float64[:, ::1]
+    vector = types.float64[::1]
     rhs = types.FunctionType(types.boolean(types.float64, vector, vector, vector))
-    jac = types.FunctionType(types.boolean(types.float64, vector, vector, vector, matrix))
-    return rhs, jac, rhs
+    return rhs, rhs
 
 
 def _signature(name):
     from numba import types  # lazy: numba only when compiling
 
-    f64, i64 = types.float64, types.int64
+    f64, i64, b1 = types.float64, types.int64, types.boolean
     vector, matrix, cube = f64[::1], f64[:, ::1], f64[:, :, ::1]
-    rhs, jac, events = function_types()
+    rhs, events = function_types()
     if name.endswith("_solve"):
-        return types.none(rhs, jac, events, f64, f64, vector, vector, vector, f64, f64, f64, vector, matrix, vector,
-                          vector)
+        return types.none(rhs, events, f64, f64, vector, vector, vector, f64, f64, f64, vector, matrix, vector, vector)
     if name.endswith("_batch") and not name.startswith("ros2"):
-        return types.none(rhs, jac, events, f64, vector, matrix, matrix, vector, f64, f64, vector, vector, cube,
-                          matrix, matrix)
+        return types.none(rhs, events, f64, vector, matrix, matrix, vector, f64, f64, vector, vector, cube, matrix,
+                          matrix)
     imatrix = i64[:, ::1]
+    if name == "jacobian_at":
+        return b1(rhs, f64, vector, vector, vector, matrix)
+    if name == "samples_at":
+        return b1(rhs, vector, matrix, vector, matrix)
     if name == "ros2_grid":
         return i64(rhs, vector, vector, f64, i64, i64, i64, f64, f64, matrix, i64, cube, imatrix, matrix)
     if name == "ros2_grid_batch":
@@ -1029,15 +1078,18 @@ def _signature(name):
 
 def compiled_loop(name):
     """The numba dispatcher of loop ``name`` (one of :data:`LOOPS`), compiled once for every model:
-    the right-hand side, Jacobian and events are arguments of :func:`function_types` (first-class
-    functions), so numba's on-disk cache holds one copy of each loop for all generated modules, and
-    a loop is compiled (or loaded) only when a call needs it. The ``*_batch`` loops run their cases
+    the right-hand side and events are arguments of :func:`function_types` (first-class functions),
+    so numba's on-disk cache holds one copy of each loop for all generated modules, and a loop is
+    compiled (or loaded) only when a call needs it. The ``*_batch`` loops run their cases
     across numba's threads (``parallel=True``)."""
     if name not in _JITTED:
         import numba  # lazy: numba only when compiling
         from numba.extending import register_jitable  # lazy: numba only when compiling
 
         if not _JITTED:
+            from ..kernels import register_with_numba  # lazy: numba only when compiling
+
+            register_with_numba()            # the laws _fd_jacobian calls
             for function in _CALLEES:
                 register_jitable(function)
             globals()["prange"] = numba.prange
@@ -1051,10 +1103,10 @@ def compiled_loop(name):
             clone = _PythonFunction(function.__code__, scope, function.__name__, function.__defaults__)
             clone.__qualname__, clone.__module__ = function.__qualname__, function.__module__
             function = clone
-        # ros2_grid and ros2_grid_frozen release the GIL: a fit replays its runs at one point, and takes their
-        # sensitivity copies, in Python threads (vehicle_fit.predict_runs, copy_predictions)
+        # NOGIL: a fit replays its runs at one point, takes their sensitivity copies and evaluates their
+        # signals in Python threads (vehicle_fit.predict_runs, copy_predictions)
         options = {"cache": True, "error_model": "numpy", "parallel": name.endswith("_batch"),
-                   "nogil": name in ("ros2_grid", "ros2_grid_frozen")}
+                   "nogil": name in NOGIL}
         _JITTED[name] = numba.njit(_signature(name), **options)(function)
     return _JITTED[name]
 
@@ -1068,12 +1120,12 @@ _JITTED = {}
 
 
 class CompiledLoops:
-    """``loops[name]``: the compiled loop ``name`` (:data:`LOOPS`) with the right-hand side, Jacobian
-    and events of one generated module bound as its first arguments (:func:`compiled_loop`; each
-    loop compiled or loaded from the cache on first use)."""
+    """``loops[name]``: the compiled loop ``name`` (:data:`LOOPS`) with the right-hand side and events
+    of one generated module bound as its first arguments (:func:`compiled_loop`; each loop compiled
+    or loaded from the cache on first use)."""
 
-    def __init__(self, rhs, jac, events):
-        self.dispatchers = (rhs, jac, events)
+    def __init__(self, rhs, events):
+        self.dispatchers = (rhs, events)
         self.functions = tuple(_FunctionAddress(f, t) for f, t in zip(self.dispatchers, function_types()))
         self._bound = {}
 
