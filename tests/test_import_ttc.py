@@ -203,3 +203,27 @@ def test_the_fast_and_the_line_by_line_reader_read_the_same_numbers(rig, tmp_pat
     assert set(b.values["NOTE"]) == {"ok", "warm"}
     for name, values in a.values.items():
         np.testing.assert_array_equal(values, b.values[name], err_msg=name)
+
+
+@pytest.mark.parametrize("how", ["crlf", "blank lines", "no final line end"])
+def test_line_ends_as_editors_write_them_read_the_same_numbers(rig, tmp_path, how):
+    """Windows line ends, blank lines between the data rows and a last row without a line end (a
+    file edited by hand) reach the C reader as the same rows: equal to the plain file to the bit."""
+    from vehsim.measurements.importers import read_ttc
+
+    rows, _ = rig
+    plain = write_ttc(tmp_path / "plain.dat", rows, SI, digits=17)
+    lines = plain.read_text().splitlines()
+    if how == "crlf":
+        text = "\r\n".join(lines) + "\r\n"
+    elif how == "blank lines":
+        text = "\n".join(lines[:3] + [x for i, line in enumerate(lines[3:]) for x in ((line, "") if i % 50 else
+                                                                                       (line, "  ", ""))]) + "\n"
+    else:
+        text = "\n".join(lines)
+    edited = tmp_path / "edited.dat"
+    edited.write_bytes(text.encode())
+    a, b = read_ttc(plain), read_ttc(edited)
+    assert len(b.values["ET"]) == len(a.values["ET"]) == len(lines) - 3
+    for name, values in a.values.items():
+        np.testing.assert_array_equal(values, b.values[name], err_msg=name)

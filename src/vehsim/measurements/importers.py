@@ -57,8 +57,8 @@ def read_ttc(path, delimiter: str | None = None, decimal: str = ".") -> RigChann
     reader (a 10^6-row run in seconds); anything else line by line, which names what is wrong."""
     path = Path(path)
     text = path.read_text(encoding="utf-8-sig")
-    head, body = _first_lines(text, 3)
-    if len(head) < 3 or not body.strip():
+    head, start = _first_lines(text, 3)
+    if len(head) < 3 or not _NOT_SPACE.search(text, start):
         found = sum(1 for line in text.splitlines() if line.strip())
         raise MeasurementError(f"{path}: a TTC file has a title line, a channel-name line, a unit line and data; "
                                f"found {found} non-empty line(s)")
@@ -77,11 +77,11 @@ def read_ttc(path, delimiter: str | None = None, decimal: str = ".") -> RigChann
     if len(units) != len(names):
         raise MeasurementError(f"{path}: line 3 has {len(units)} units for the {len(names)} channels of line 2 "
                                f"(is the file {'tab' if sep == chr(9) else repr(sep)}-separated?)")
-    numbers = _numbers_only(body, sep, len(names)) if decimal == "." else None
+    numbers = _numbers_only(text, start, sep, len(names)) if decimal == "." else None
     if numbers is not None:
         values = {n: numbers[:, j] for j, n in enumerate(names)}
     else:
-        rows = [split(line) for line in body.splitlines() if line.strip()]
+        rows = [split(line) for line in text[start:].splitlines() if line.strip()]
         bad = [i + 4 for i, r in enumerate(rows) if len(r) != len(names)]
         if bad:
             raise MeasurementError(f"{path}: lines {bad[:12]} have a different number of fields than the "
@@ -90,8 +90,9 @@ def read_ttc(path, delimiter: str | None = None, decimal: str = ".") -> RigChann
     return RigChannels(values, dict(zip(names, units)), str(path), (f"title: {head[0].strip()}",))
 
 
-def _first_lines(text: str, count: int) -> tuple[list[str], str]:
-    """The first ``count`` non-empty lines of ``text`` (line ends stripped) and the text after them."""
+def _first_lines(text: str, count: int) -> tuple[list[str], int]:
+    """The first ``count`` non-empty lines of ``text`` (line ends stripped) and where the text after
+    them starts (an index: a large file's body is not copied)."""
     lines, pos = [], 0
     while len(lines) < count and pos < len(text):
         end = text.find("\n", pos)
@@ -100,14 +101,29 @@ def _first_lines(text: str, count: int) -> tuple[list[str], str]:
         if line.strip():
             lines.append(line)
         pos = end + 1
-    return lines, text[pos:]
+    return lines, min(pos, len(text))
 
 
-def _numbers_only(body: str, sep: str, n_fields: int):
-    """``body`` as an ``(rows, n_fields)`` float array if every field is a number (numpy's C reader,
-    the same correctly rounded values as ``float``), else None: the line-by-line reader decides."""
+_NOT_SPACE = re.compile(r"\S")
+
+
+def _lines_from(text: str, start: int):
+    """The lines of ``text`` from index ``start`` on, one at a time, without their line ends."""
+    end = len(text)
+    while start < end:
+        stop = text.find("\n", start)
+        stop = end if stop < 0 else stop
+        yield text[start:stop].rstrip("\r")
+        start = stop + 1
+
+
+def _numbers_only(text: str, start: int, sep: str, n_fields: int):
+    """The lines of ``text`` from index ``start`` as an ``(rows, n_fields)`` float array if every
+    field is a number (numpy's C reader, the same correctly rounded values as ``float``), else
+    None: the line-by-line reader decides. The lines are handed over one at a time (a text buffer
+    of the body held four bytes per character, 544 MB for a 136 MB run)."""
     try:
-        values = np.loadtxt(io.StringIO(body, newline=None), delimiter=None if sep == " " else sep, dtype=float,
+        values = np.loadtxt(_lines_from(text, start), delimiter=None if sep == " " else sep, dtype=float,
                             comments=None, ndmin=2)
     except ValueError:
         return None
@@ -232,13 +248,13 @@ def _csv_numbers_only(text: str, path: Path, delimiter: str):
     what is wrong)."""
     if '"' in text or "#" in text:
         return None
-    head, body = _first_lines(text, 1)
+    head, start = _first_lines(text, 1)
     if not head:
         return None
     names = [h.strip() for h in next(csv.reader(head, delimiter=delimiter))]
     if len(set(names)) != len(names):
         return None
-    numbers = _numbers_only(body, delimiter, len(names))
+    numbers = _numbers_only(text, start, delimiter, len(names))
     if numbers is None:
         return None
     return RigChannels({n: numbers[:, j] for j, n in enumerate(names)}, {n: None for n in names}, str(path))
@@ -557,6 +573,7 @@ def import_rig_file(path, profile: Profile, settings: dict | None = None) -> Imp
                     f"{', '.join(responses)}")
     if extra:
         done.append(f"kept {len(extra)} other channel(s) as extra columns: {', '.join(extra)}")
+    del rig, merged, cols, conditions, responses, extra      # raw holds what is kept: a large run is not held twice
     try:
         data = validate_columns(raw, source)
     except MeasurementError as exc:    # `vehsim import` converts every row; it has no --exclude-invalid

@@ -493,10 +493,10 @@ def validate_columns(raw: Mapping[str, Sequence], source: str = "<memory>", *,
     if not keep_duplicates:
         ok = ok & ~duplicate
     if check_convention and ok.any():    # signs before row problems: a mirrored file fails as such
-        checked = {k: v[ok] for k, v in cols.items()}     # a combined sweep ramps its slip ratio: dFx/ds > 0
-        checked["test"] = np.where(combined[ok], "longitudinal", checked["test"])
-        check_tire_convention(TireMeasurements(checked,
-                                               ValidationReport(source, n)), convention, source)
+        checked = {k: cols[k][ok] for k in (*REQUIRED_COLUMNS, "sweep") if k in cols}   # what the check reads
+        checked["test"] = np.where(combined[ok], "longitudinal", checked["test"])   # dFx/ds > 0 in a combined sweep
+        check_tire_convention(TireMeasurements(checked, ValidationReport(source, n)), convention, source)
+        del checked
 
     if row_problems and not exclude_invalid:
         lines = [f"{reason}: rows {_rows_text(np.flatnonzero(mask) + 1)}" for reason, mask in row_problems.items()]
@@ -510,22 +510,25 @@ def validate_columns(raw: Mapping[str, Sequence], source: str = "<memory>", *,
     if not ok.any():
         raise MeasurementError(f"{source}: every row is invalid:\n  " + "\n  ".join(excluded))
 
-    cols = {k: v[ok] for k, v in cols.items()}
-    cols = _two_samples_per_combined_row(cols, notes)
+    del c, raw, file_raw
+    cols = _two_samples_per_combined_row(cols, np.flatnonzero(ok), notes)
     report = ValidationReport(source, n, excluded, tuple(notes), conversions)
     data = TireMeasurements(cols, report, dict(meta or {}))
     return data
 
 
-def _two_samples_per_combined_row(cols: dict, notes: list) -> dict:
-    """Each combined-slip row as two samples, its Fx sample in place and its Fy sample appended
-    after all rows (in file order); :data:`COMPARED_COLUMN` says the compared force of every sample."""
-    combined = cols["test"] == "combined"
+def _two_samples_per_combined_row(cols: dict, rows: np.ndarray, notes: list) -> dict:
+    """The rows ``rows`` of ``cols`` (new arrays, column by column: ``cols`` is emptied as they are
+    made, so a large file is not held twice), each combined-slip row as two samples, its Fx sample
+    in place and its Fy sample appended after all rows (in file order); :data:`COMPARED_COLUMN`
+    says the compared force of every sample."""
+    test = cols["test"][rows]
+    combined = test == "combined"
+    index = np.concatenate([rows, rows[combined]]) if combined.any() else rows
+    out = {k: cols.pop(k)[index] for k in list(cols)}
     if not combined.any():
-        return cols
-    index = np.concatenate([np.arange(len(combined)), np.flatnonzero(combined)])
-    out = {k: v[index] for k, v in cols.items()}
-    mark = np.where(combined | (cols["test"] == "longitudinal"), "Fx", "Fy")
+        return out
+    mark = np.where(combined | (test == "longitudinal"), "Fx", "Fy")
     out[COMPARED_COLUMN] = np.concatenate([mark, np.full(int(combined.sum()), "Fy")]).astype(str)
     notes.append(f"{int(combined.sum())} combined-slip row(s) compare Fx_N and Fy_N: each is two samples")
     return out
