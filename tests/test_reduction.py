@@ -117,6 +117,20 @@ def test_fast_csv_reader_reads_what_the_csv_module_reads(tmp_path):
         np.testing.assert_array_equal(a[name], b[name])
 
 
+def test_fast_csv_reader_reads_windows_line_ends_as_the_same_numbers(tmp_path):
+    """A CSV saved on Windows (CRLF line ends, a blank CRLF line inside) gives the fast reader the
+    same columns, to the bit, as the file with plain line ends."""
+    data = make_synthetic("double", "snow_braking", tests=("longitudinal",), n_per_sweep=30, seed=5)
+    path = write_measurements(tmp_path / "m.csv", data)
+    lines = path.read_text().splitlines()
+    windows = tmp_path / "windows.csv"
+    windows.write_bytes(("\r\n".join(lines[:20] + [""] + lines[20:]) + "\r\n").encode())
+    plain, crlf = read_csv_arrays(path), read_csv_arrays(windows)
+    assert list(plain) == list(crlf)
+    for name, values in plain.items():
+        np.testing.assert_array_equal(values, crlf[name], err_msg=name)
+
+
 def test_fast_reader_keeps_the_row_errors(tmp_path):
     data = make_synthetic("double", None, n_per_sweep=20, seed=4)
     path = write_measurements(tmp_path / "m.csv", data)

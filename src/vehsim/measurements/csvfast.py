@@ -15,11 +15,11 @@ before and gives its error messages.
 from __future__ import annotations
 
 import csv
-import io
 from pathlib import Path
 
 import numpy as np
 
+from .helpers import lines_from
 from .schema import COLUMNS, MeasurementError
 
 __all__ = ["read_csv_arrays", "read_csv_columns"]
@@ -53,8 +53,8 @@ def _same_field_counts(body: str, n_fields: int) -> bool:
 
 
 def _load(body: str, usecols, dtype):
-    return np.loadtxt(io.StringIO(body), delimiter=",", dtype=dtype, usecols=usecols, comments=None,
-                      ndmin=2, encoding=None)
+    return np.loadtxt(lines_from(body), delimiter=",", dtype=dtype, usecols=usecols, comments=None, ndmin=2,
+                      encoding=None)
 
 
 def _fast(path: Path):

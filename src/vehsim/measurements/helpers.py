@@ -3,7 +3,8 @@
 :class:`MeasurementError` is the one error of bad measurement data (tire rig, vehicle tests,
 imported rig files); :func:`suggest` names the nearest valid word, :func:`rows_text` lists row
 numbers, :func:`level_ids` clusters a nominal load or speed into levels and
-:func:`parse_numeric` reads a column of text as numbers.
+:func:`parse_numeric` reads a column of text as numbers; :func:`lines_from` hands a text's lines
+to numpy's C reader one at a time.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from typing import Sequence
 
 import numpy as np
 
-__all__ = ["MeasurementError", "suggest", "rows_text", "level_ids", "parse_numeric", "MAX_ROWS_LISTED"]
+__all__ = ["MeasurementError", "suggest", "rows_text", "level_ids", "parse_numeric", "lines_from", "MAX_ROWS_LISTED"]
 
 #: Rows listed in an error message before "... and N more".
 MAX_ROWS_LISTED = 12
@@ -73,3 +74,15 @@ def parse_numeric(values) -> tuple[np.ndarray, np.ndarray]:
             bad[i] = True
     return out, bad
 
+
+
+def lines_from(text: str, start: int = 0):
+    """The lines of ``text`` from index ``start`` on, one at a time, without their line ends
+    (``\n`` or ``\r\n``): what ``numpy.loadtxt`` reads a large body from. An ``io.StringIO`` of
+    the body instead holds it four bytes per character (544 MB for a 136 MB rig file)."""
+    end = len(text)
+    while start < end:
+        stop = text.find("\n", start)
+        stop = end if stop < 0 else stop
+        yield text[start:stop].rstrip("\r")
+        start = stop + 1

@@ -35,6 +35,7 @@ from .channels import RigChannels
 from .containers import container_kind, read_container_channels
 from .conventions import get_convention, kappa_to_practical_slip
 from .decimals import decimal_point
+from .helpers import lines_from
 from .profiles import (COLUMN_QUANTITY, Profile, SETTABLE, TARGET_UNIT, UNITS, condition_quantity, load_profile,
                        unit_conversion)
 from .schema import (REQUIRED_COLUMNS, TEST_TYPES, MeasurementError, TireMeasurements, _parse_numeric, _suggest,
@@ -107,23 +108,13 @@ def _first_lines(text: str, count: int) -> tuple[list[str], int]:
 _NOT_SPACE = re.compile(r"\S")
 
 
-def _lines_from(text: str, start: int):
-    """The lines of ``text`` from index ``start`` on, one at a time, without their line ends."""
-    end = len(text)
-    while start < end:
-        stop = text.find("\n", start)
-        stop = end if stop < 0 else stop
-        yield text[start:stop].rstrip("\r")
-        start = stop + 1
-
-
 def _numbers_only(text: str, start: int, sep: str, n_fields: int):
     """The lines of ``text`` from index ``start`` as an ``(rows, n_fields)`` float array if every
     field is a number (numpy's C reader, the same correctly rounded values as ``float``), else
-    None: the line-by-line reader decides. The lines are handed over one at a time (a text buffer
-    of the body held four bytes per character, 544 MB for a 136 MB run)."""
+    None: the line-by-line reader decides. The lines are handed over one at a time
+    (:func:`~vehsim.measurements.helpers.lines_from`)."""
     try:
-        values = np.loadtxt(_lines_from(text, start), delimiter=None if sep == " " else sep, dtype=float,
+        values = np.loadtxt(lines_from(text, start), delimiter=None if sep == " " else sep, dtype=float,
                             comments=None, ndmin=2)
     except ValueError:
         return None

@@ -586,8 +586,9 @@ def derivatives_at(samples, P, t, Y):
 
 class CompiledRhs(RightHandSide):
     """Compiled right-hand side of one :class:`~vehsim.vehicle.two_track.TwoTrackSystem`: the
-    :class:`~vehsim.vehicle.integrate.RightHandSide` whose ``evaluate`` and ``jacobian`` are the
-    generated functions (``y`` of shape (n,) or (n, k); the Jacobian is computed in compiled code).
+    :class:`~vehsim.vehicle.integrate.RightHandSide` whose ``evaluate`` is the generated ``rhs``
+    (``y`` of shape (n,) or (n, k)) and ``jacobian`` the compiled forward difference of it
+    (:func:`vehsim.vehicle.ode_compiled.jacobian_at`).
     """
 
     def __init__(self, system: TwoTrackSystem, source, bindings, arrays):
