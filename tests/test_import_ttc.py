@@ -205,10 +205,12 @@ def test_the_fast_and_the_line_by_line_reader_read_the_same_numbers(rig, tmp_pat
         np.testing.assert_array_equal(values, b.values[name], err_msg=name)
 
 
+@pytest.mark.filterwarnings("error::UserWarning")
 @pytest.mark.parametrize("how", ["crlf", "blank lines", "no final line end"])
 def test_line_ends_as_editors_write_them_read_the_same_numbers(rig, tmp_path, how):
     """Windows line ends, blank lines between the data rows and a last row without a line end (a
-    file edited by hand) reach the C reader as the same rows: equal to the plain file to the bit."""
+    file edited by hand) reach the C reader as the same rows: equal to the plain file to the bit.
+    No warning reaches the user (numpy's loadtxt warns of each empty line it is handed)."""
     from vehsim.measurements.importers import read_ttc
 
     rows, _ = rig

@@ -117,9 +117,11 @@ def test_fast_csv_reader_reads_what_the_csv_module_reads(tmp_path):
         np.testing.assert_array_equal(a[name], b[name])
 
 
+@pytest.mark.filterwarnings("error::UserWarning")
 def test_fast_csv_reader_reads_windows_line_ends_as_the_same_numbers(tmp_path):
     """A CSV saved on Windows (CRLF line ends, a blank CRLF line inside) gives the fast reader the
-    same columns, to the bit, as the file with plain line ends."""
+    same columns, to the bit, as the file with plain line ends. No warning reaches the user
+    (numpy's loadtxt warns of each empty line it is handed)."""
     data = make_synthetic("double", "snow_braking", tests=("longitudinal",), n_per_sweep=30, seed=5)
     path = write_measurements(tmp_path / "m.csv", data)
     lines = path.read_text().splitlines()

@@ -78,11 +78,14 @@ def parse_numeric(values) -> tuple[np.ndarray, np.ndarray]:
 
 def lines_from(text: str, start: int = 0):
     """The lines of ``text`` from index ``start`` on, one at a time, without their line ends
-    (``\n`` or ``\r\n``): what ``numpy.loadtxt`` reads a large body from. An ``io.StringIO`` of
-    the body instead holds it four bytes per character (544 MB for a 136 MB rig file)."""
+    (``\n`` or ``\r\n``), empty lines left out (``numpy.loadtxt`` skips them, but warns of each
+    one it is handed): what ``numpy.loadtxt`` reads a large body from. An ``io.StringIO`` of the
+    body instead holds it four bytes per character (544 MB for a 136 MB rig file)."""
     end = len(text)
     while start < end:
         stop = text.find("\n", start)
         stop = end if stop < 0 else stop
-        yield text[start:stop].rstrip("\r")
+        line = text[start:stop].rstrip("\r")
+        if line:
+            yield line
         start = stop + 1
