@@ -22,6 +22,7 @@ from .tires import MODELS, make_tire
 from .tires.models import _no_other_keywords, _renamed_tire_set
 from .tires.plugin import PluginError
 from .vehicle import VehicleParams, simulate
+from .vehicle.compile_ahead import compile_ahead
 
 __all__ = ["Comparison", "run_comparison", "write_outputs", "format_table", "with_user_effects", "DEFAULT_MANEUVERS",
            "DEFAULT_MODELS"]
@@ -145,17 +146,23 @@ def run_comparison(maneuvers=DEFAULT_MANEUVERS, models=DEFAULT_MODELS, snow=("D7
                     continue
                 jobs.append((name, man, s, model))
     tires = {}
+    for name, man, s, model in jobs:
+        key = (model, s if model != "asphalt" else "-")
+        if key not in tires:
+            tires[key] = with_user_effects(make_tire(model, tire_set=tire_set, snow=s, depth_m=depth_m),
+                                           effects, tire_set, s, depth_m, skip_missing=True)
     out = Comparison(snow_types=snow, models=models, maneuvers=maneuvers, depth_m=depth_m)
     bar = None
     if progress:
         from tqdm import tqdm  # lazy: tqdm only for a progress bar
         bar = tqdm(total=len(jobs), desc="vehsim compare", unit="run")
+        bar.set_postfix_str("compiling the model structures not in the cache")
     try:
+        # a first run compiles each structure: half of them in a helper process, on the other core
+        compile_ahead([(man, tires[(model, s if model != "asphalt" else "-")], vehicle or VehicleParams(), None)
+                       for name, man, s, model in jobs])
         for name, man, s, model in jobs:
             key = (model, s if model != "asphalt" else "-")
-            if key not in tires:
-                tires[key] = with_user_effects(make_tire(model, tire_set=tire_set, snow=s, depth_m=depth_m),
-                                               effects, tire_set, s, depth_m, skip_missing=True)
             if bar is not None:
                 bar.set_postfix_str(f"{name} {model} {s if model != 'asphalt' else ''}".strip())
             out.results[(name, s if model != "asphalt" else "-", model)] = simulate(man, tire=tires[key], vehicle=vehicle)

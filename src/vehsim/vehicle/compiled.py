@@ -302,6 +302,35 @@ def _load(path: Path, name: str, bindings: dict):
     return module
 
 
+def _module_key(source: str, bindings: dict) -> tuple:
+    """``(cache key, reachable functions)`` of a generated source with its bindings (the bound
+    kernels made laws and registered with numba on the way)."""
+    for function in bindings.values():
+        if callable(function) and not isinstance(function, type):
+            law(function)
+    register_with_numba()
+    # what the generated code calls: the template's laws and the bound kernels, and all they call
+    roots = [getattr(vehicle_laws, n) for n in vehicle_laws.__all__ if callable(getattr(vehicle_laws, n))]
+    roots += [kinematics.point_kinematics] + [f for f in bindings.values() if inspect.isfunction(f)]
+    memo = _REACHABLE.get(tuple(map(id, roots)))
+    if memo is None or any(a is not b for a, b in zip(memo[0], roots)):
+        memo = _REACHABLE[tuple(map(id, roots))] = (tuple(roots), _reachable(roots))   # roots kept: ids not reused
+    return _cache_key(source, memo[1]), memo[1]
+
+
+def structure_key(system: TwoTrackSystem) -> tuple[str | None, bool]:
+    """``(cache key of the system's generated module, whether it is compiled already)``: in this
+    process, or in numba's on-disk cache of the kernel cache (its index of ``rhs`` there); key None
+    for a case the generator does not handle. Packs the system, compiles nothing."""
+    reason, packed = _pack(system)
+    if reason:
+        return None, False
+    key = _module_key(packed[0], packed[1])[0]
+    if key in _COMPILED:
+        return key, True
+    return key, any((cache_dir() / "__pycache__").glob(f"vehsim_rhs_{key}.rhs-*.nbi"))
+
+
 def _compile(source: str, bindings: dict):
     """``(rhs, loops)`` of a generated source (in-process and on-disk cached): its njit right-hand
     side and the compiled entry points of :mod:`.ode_compiled` bound to it (``bdf_solve``,
@@ -314,19 +343,7 @@ def _compile(source: str, bindings: dict):
     """
     import numba  # lazy: numba only when compiling
 
-    for function in bindings.values():
-        if callable(function) and not isinstance(function, type):
-            law(function)
-    register_with_numba()
-
-    # what the generated code calls: the template's laws and the bound kernels, and all they call
-    roots = [getattr(vehicle_laws, n) for n in vehicle_laws.__all__ if callable(getattr(vehicle_laws, n))]
-    roots += [kinematics.point_kinematics] + [f for f in bindings.values() if inspect.isfunction(f)]
-    memo = _REACHABLE.get(tuple(map(id, roots)))
-    if memo is None or any(a is not b for a, b in zip(memo[0], roots)):
-        memo = _REACHABLE[tuple(map(id, roots))] = (tuple(roots), _reachable(roots))   # roots kept: ids not reused
-    reachable = memo[1]
-    key = _cache_key(source, reachable)
+    key, reachable = _module_key(source, bindings)
     if key in _COMPILED:
         return _COMPILED[key]
     _importable(reachable)
