@@ -144,13 +144,12 @@ def run_comparison(maneuvers=DEFAULT_MANEUVERS, models=DEFAULT_MODELS, snow=("D7
             for model in models:
                 if model == "asphalt" and s != snow[0]:
                     continue
-                jobs.append((name, man, s, model))
+                jobs.append((name, man, s, model, s if model != "asphalt" else "-"))   # asphalt ignores the snow
     tires = {}
-    for name, man, s, model in jobs:
-        key = (model, s if model != "asphalt" else "-")
-        if key not in tires:
-            tires[key] = with_user_effects(make_tire(model, tire_set=tire_set, snow=s, depth_m=depth_m),
-                                           effects, tire_set, s, depth_m, skip_missing=True)
+    for name, man, s, model, label in jobs:
+        if (model, label) not in tires:
+            tires[(model, label)] = with_user_effects(make_tire(model, tire_set=tire_set, snow=s, depth_m=depth_m),
+                                                      effects, tire_set, s, depth_m, skip_missing=True)
     out = Comparison(snow_types=snow, models=models, maneuvers=maneuvers, depth_m=depth_m)
     bar = None
     if progress:
@@ -158,14 +157,13 @@ def run_comparison(maneuvers=DEFAULT_MANEUVERS, models=DEFAULT_MODELS, snow=("D7
         bar = tqdm(total=len(jobs), desc="vehsim compare", unit="run")
         bar.set_postfix_str("compiling the model structures not in the cache")
     try:
-        # a first run compiles each structure: half of them in a helper process, on the other core
-        compile_ahead([(man, tires[(model, s if model != "asphalt" else "-")], vehicle or VehicleParams(), None)
-                       for name, man, s, model in jobs])
-        for name, man, s, model in jobs:
-            key = (model, s if model != "asphalt" else "-")
+        # a first run compiles each structure: a share of them in a helper process, on the other core
+        compile_ahead([(man, tires[(model, label)], vehicle or VehicleParams(), None)
+                       for name, man, s, model, label in jobs])
+        for name, man, s, model, label in jobs:
             if bar is not None:
-                bar.set_postfix_str(f"{name} {model} {s if model != 'asphalt' else ''}".strip())
-            out.results[(name, s if model != "asphalt" else "-", model)] = simulate(man, tire=tires[key], vehicle=vehicle)
+                bar.set_postfix_str(f"{name} {model} {'' if label == '-' else label}".strip())
+            out.results[(name, label, model)] = simulate(man, tire=tires[(model, label)], vehicle=vehicle)
             if bar is not None:
                 bar.update(1)
     finally:

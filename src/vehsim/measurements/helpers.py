@@ -75,7 +75,6 @@ def parse_numeric(values) -> tuple[np.ndarray, np.ndarray]:
     return out, bad
 
 
-
 def lines_from(text: str, start: int = 0):
     """The lines of ``text`` from index ``start`` on, one at a time, without their line ends
     (``\n`` or ``\r\n``), empty lines left out (``numpy.loadtxt`` skips them, but warns of each
