@@ -437,9 +437,10 @@ def _run_compiled_batch(loop, P, prepared, systems, events, rtol, atol, dt_out):
     with np.errstate(all="ignore"):
         loop(0.0, t_end, Y0, P, grid, float(rtol), float(atol), max_step, directions, Yout, Y_event, info)
     out = []
+    # the grid increases: a car's samples are a prefix of it (views; loop_result copies its own part)
+    ends = np.searchsorted(grid, t_end, side="right")
     for i in range(n):
-        keep = grid <= t_end[i]
-        sol = loop_result(info[i], grid[keep], Yout[i][:, keep], Y_event[i], len(events))
+        sol = loop_result(info[i], grid[:ends[i]], Yout[i][:, :ends[i]], Y_event[i], len(events))
         t, Y = sol.t, sol.y
         times = {}
         for e, te, ye in zip(events, sol.t_events, sol.y_events):

@@ -477,7 +477,7 @@ class LazyBodySignals(Mapping):
         signals are not evaluated, the right-hand side is evaluated near the peak only.
 
         Each inner sample's value is estimated from the states' central differences over the
-        samples (:func:`_body_estimate`). The right-hand side is evaluated at the first and last
+        samples (:func:`~vehsim.vehicle.peak_search.peak_candidates`, compiled). The right-hand side is evaluated at the first and last
         sample and at the candidates: the samples whose estimate, plus four times the largest second
         difference of the estimates around it (large where a derivative jumps, e.g. at a steer
         step), is within :attr:`PEAK_MARGIN` of the largest estimate. The peak is the largest exact
@@ -489,43 +489,19 @@ class LazyBodySignals(Mapping):
         if self._body is not None or name not in BODY_SIGNALS:
             return float(np.max(np.abs(self[name])))
         system, t, Y, states, rhs = self._source
-        estimate = _body_estimate(system, t, states, name)          # samples 1 .. n-2
-        if estimate is None:
-            return float(np.max(np.abs(self[name])))
-        size = np.abs(estimate)
-        wiggle = np.zeros(size.size + 2)
-        wiggle[2:-2] = np.abs(estimate[2:] - 2.0 * estimate[1:-1] + estimate[:-2])
-        wiggle = np.maximum(np.maximum(wiggle[2:], wiggle[:-2]), wiggle[1:-1])     # and its neighbours'
-        top = float(size.max())
-        margin = self.PEAK_MARGIN * top + 1e-12
-        inner = np.flatnonzero(size + 4.0 * wiggle >= top - margin)
-        if inner.size > t.size // 4:
+        # lazy: numba only for a compiled run's signals (this class exists only for one)
+        from .peak_search import BODY_SIGNAL_CODES, compiled_peak_candidates
+
+        count, inner, near, margin = compiled_peak_candidates()(
+            t, states["vx"], states["vy"], states["yaw_rate"], BODY_SIGNAL_CODES[name],
+            float(system.vehicle.yaw_inertia_kgm2), self.PEAK_MARGIN)
+        if count < 0 or count > t.size // 4:
             return float(np.max(np.abs(self[name])))
         picked = np.concatenate(([0], inner + 1, [t.size - 1]))
         exact = _body_signals(system, t[picked], Y[:, picked], {k: states[k][picked] for k in BODY_STATES}, rhs)
-        if exact is None or not np.max(np.abs(exact[name][1:-1] - estimate[inner])) <= 0.25 * margin:
+        if exact is None or not np.max(np.abs(exact[name][1:-1] - near)) <= 0.25 * margin:
             return float(np.max(np.abs(self[name])))
         return float(np.max(np.abs(exact[name])))
-
-
-def _body_estimate(system, t, states, name):
-    """Body signal ``name`` at the inner samples (1 to n - 2) estimated from the states' central
-    differences over the samples (``dvx, dvy, dr`` in the inverted :func:`~vehsim.vehicle.laws.body_law`,
-    as :func:`_body_signals`), or None (fewer than three strictly increasing samples, not finite)."""
-    if t.size < 3:
-        return None
-    dt = t[2:] - t[:-2]
-    if not dt.min() > 0.0:
-        return None
-    vx, vy, r = states["vx"], states["vy"], states["yaw_rate"]
-    with np.errstate(all="ignore"):
-        if name == "ax":
-            out = (vx[2:] - vx[:-2]) / dt - vy[1:-1] * r[1:-1]
-        elif name == "ay":
-            out = (vy[2:] - vy[:-2]) / dt + vx[1:-1] * r[1:-1]
-        else:
-            out = (r[2:] - r[:-2]) / dt * system.vehicle.yaw_inertia_kgm2
-    return out if np.isfinite(out).all() else None
 
 
 class NumpySamples:
