@@ -202,13 +202,14 @@ class RecordPacker:
     """
 
     def __init__(self):
-        self.values = []
+        self.values = []             # float64 arrays, in buffer order
         self.size = 0
         self.bindings = {}
         self._classes = {}
+        self._scalars = []           # the scalars since the last array, not yet in values
 
     def expression(self, record) -> str:
-        record = as_record(record)
+        record = as_record(record)   # every field a float or a C-contiguous float64 array
         cls = type(record)
         if cls not in self._classes:
             self._classes[cls] = f"R{len(self._classes)}_{cls.__name__}"
@@ -216,13 +217,25 @@ class RecordPacker:
         parts = []
         for value in record:
             start = self.size
-            value = np.ravel(np.asarray(value, np.float64))
-            self.values.append(value)
-            self.size += value.size
-            parts.append(f"P[{start}:{self.size}]" if isinstance(record[len(parts)], np.ndarray) else f"P[{start}]")
+            if isinstance(value, np.ndarray):
+                self._flush()
+                flat = value.ravel()
+                self.values.append(flat)
+                self.size += flat.size
+                parts.append(f"P[{start}:{self.size}]")
+            else:
+                self._scalars.append(value)
+                self.size += 1
+                parts.append(f"P[{start}]")
         return f"{self._classes[cls]}({', '.join(parts)})"
 
+    def _flush(self) -> None:
+        if self._scalars:
+            self.values.append(np.array(self._scalars, np.float64))
+            self._scalars = []
+
     def buffer(self) -> np.ndarray:
+        self._flush()
         return np.concatenate(self.values) if self.values else np.zeros(0)
 
 

@@ -210,12 +210,20 @@ def _code_text(function) -> bytes:
                  code.co_consts if code else ())).encode()
 
 
-def _cache_key(source: str, functions) -> tuple:
+def _files_of(functions) -> tuple:
+    """``(paths, fileless)`` of :func:`_cache_key`: the files that define ``functions`` (and
+    vehsim/kernels.py), sorted, and the code of those without a file."""
+    paths = tuple(sorted({p for p in map(_source_path, functions) if p} | {_kernels_module.__file__}))
+    return paths, tuple(sorted(_code_text(f) for f in functions if _source_path(f) is None))
+
+
+def _cache_key(source: str, files) -> tuple:
     """The cache key: the hash of the generated source, vehsim/kernels.py and the text of every file
-    that defines one of ``functions`` (memoised on the files' path, mtime and size)."""
-    paths = sorted({p for p in map(_source_path, functions) if p} | {_kernels_module.__file__})
-    fileless = sorted(_code_text(f) for f in functions if _source_path(f) is None)
-    stamp = (source, tuple((p, os.stat(p).st_mtime_ns, os.stat(p).st_size) for p in paths), tuple(fileless))
+    that defines one of the functions it calls (``files``, :func:`_files_of`; memoised on the
+    files' path, mtime and size)."""
+    paths, fileless = files
+    stats = [os.stat(p) for p in paths]
+    stamp = (source, tuple((p, st.st_mtime_ns, st.st_size) for p, st in zip(paths, stats)), fileless)
     if stamp in _KEYS:
         return _KEYS[stamp]
     digest = hashlib.sha256(source.encode())
@@ -229,8 +237,9 @@ def _cache_key(source: str, functions) -> tuple:
 
 _KEYS = {}
 _COMPILED = {}
-#: ``ids of the root functions -> (roots, _reachable(roots))``: the same kernels give the same graph,
-#: ~0.4 ms per case to walk (the files' texts still go into every cache key, :func:`_cache_key`).
+#: ``ids of the root functions -> (roots, _reachable(roots), _files_of(reachable))``: the same kernels
+#: give the same graph, ~0.4 ms per case to walk (the files' texts still go into every cache key,
+#: :func:`_cache_key`).
 _REACHABLE = {}
 #: Generated right-hand sides kept in the cache directory (the most recently used; older ones and
 #: numba's files of them are deleted when a new one is written, :func:`prune_cache`).
@@ -314,8 +323,9 @@ def _module_key(source: str, bindings: dict) -> tuple:
     roots += [kinematics.point_kinematics] + [f for f in bindings.values() if inspect.isfunction(f)]
     memo = _REACHABLE.get(tuple(map(id, roots)))
     if memo is None or any(a is not b for a, b in zip(memo[0], roots)):
-        memo = _REACHABLE[tuple(map(id, roots))] = (tuple(roots), _reachable(roots))   # roots kept: ids not reused
-    return _cache_key(source, memo[1]), memo[1]
+        reachable = _reachable(roots)         # roots kept: ids not reused
+        memo = _REACHABLE[tuple(map(id, roots))] = (tuple(roots), reachable, _files_of(reachable))
+    return _cache_key(source, memo[2]), memo[1]
 
 
 def structure_key(system: TwoTrackSystem) -> tuple[str | None, bool]:
