@@ -1,6 +1,10 @@
 """MAT files as MATLAB and the TTC write them, made without vehsim.
 
-Versions 4 and 5 come from scipy's own writer (``scipy.io.savemat``). Version 7.3 is HDF5 laid out
+Versions 4 and 5 come from scipy's own writer (``scipy.io.savemat``); a big-endian version 4 file,
+which scipy does not write (it writes the machine's byte order), is laid out here from the
+format's definition (MathWorks, "MAT-File Format", Level 4: per variable five int32, the type
+``1000 * machine + 10 * precision + kind`` with machine 1 IEEE big-endian, rows, columns,
+imaginary flag, name length; the NUL-terminated name; the values column by column). Version 7.3 is HDF5 laid out
 here with h5py the way MATLAB lays it out (MathWorks, "MAT-File Versions"; the layout as h5dump
 shows a MATLAB 7.3 file): a 512-byte user block holding MATLAB's text header, every variable a
 dataset with its ``MATLAB_class`` attribute, numeric arrays transposed (a MATLAB ``N x 1`` column
@@ -34,6 +38,17 @@ def write_mat(path, channels: dict, units: dict, version: str = "5", struct: str
     else:
         variables.update(columns)
     scipy.io.savemat(path, variables, format="5")
+    return path
+
+
+def write_mat4_big_endian(path, channels: dict):
+    """A MAT version 4 file as MATLAB writes it on a big-endian machine: one ``N x 1`` double per channel."""
+    with open(path, "wb") as f:
+        for name, values in channels.items():
+            column = np.asarray(values, float).reshape(-1)
+            f.write(np.array([1000, column.size, 1, 0, len(name) + 1], ">i4").tobytes())
+            f.write(name.encode("ascii") + b"\0")
+            f.write(column.astype(">f8").tobytes())
     return path
 
 

@@ -12,7 +12,7 @@ import h5py
 import numpy as np
 import pytest
 
-from mat_files import TIRE_ID, write_mat
+from mat_files import TIRE_ID, write_mat, write_mat4_big_endian
 from test_import_vehicle import DATA, MAP, _logger_channels, _run
 from ttc_rig import CHANNELS, SI, US, schedule, ttc_channels, write_ttc
 from vehsim.cli import main
@@ -68,9 +68,14 @@ def test_a_ttc_mat_file_imports_as_its_text_twin(rig, text_imports, tmp_path, ve
         assert any(line.startswith("FX: lb -> N") for line in result.conversions)
 
 
-def test_a_version_4_file_has_no_units_so_the_profile_must_give_them(rig, text_imports, tmp_path):
+@pytest.mark.parametrize("byte_order", ["little", "big"])
+def test_a_version_4_file_has_no_units_so_the_profile_must_give_them(rig, text_imports, tmp_path, byte_order):
+    # big-endian: as MATLAB writes on a big-endian machine (older rig computers), laid out by the test
     rows, _ = rig
-    path = write_mat(tmp_path / "v4.mat", ttc_channels(rows, SI), SI, "4")
+    if byte_order == "big":
+        path = write_mat4_big_endian(tmp_path / "v4.mat", ttc_channels(rows, SI))
+    else:
+        path = write_mat(tmp_path / "v4.mat", ttc_channels(rows, SI), SI, "4")
     assert container_kind(path) == "mat"
     with pytest.raises(MeasurementError, match=r"gives no unit for ET; set it in the profile.*no units at all"):
         import_rig_file(path, "ttc", SETS)
@@ -246,3 +251,44 @@ def test_a_container_given_to_a_command_that_reads_vehsim_files_points_at_import
         assert f"vehsim import {path} --profile" in err and "iconv" not in err
         assert main(["diagnose-vehicle", str(path)]) == 2
         assert f"vehsim import-vehicle {path} --map" in capsys.readouterr().err
+
+
+def _binary_files(folder):
+    """Binary files as other programs write them, made here: an .xlsx (a real ZIP archive, by the
+    zipfile module), the first bytes of an NI TDMS file and of an ASAM MDF file (their signatures,
+    as the formats define them), and bytes with NULs and no signature (a raw logger dump)."""
+    import zipfile
+
+    xlsx = folder / "run.xlsx"
+    with zipfile.ZipFile(xlsx, "w") as z:
+        z.writestr("[Content_Types].xml", "<Types/>")
+        z.writestr("xl/worksheets/sheet1.xml", "<worksheet><sheetData/></worksheet>")
+    tdms = folder / "run.tdms"
+    tdms.write_bytes(b"TDSm" + (14).to_bytes(4, "little") + (4713).to_bytes(4, "little") + bytes(200))
+    mdf = folder / "run.dat"
+    mdf.write_bytes(b"MDF     4.10    amdf6.0 " + bytes(40) + b"\xff\xfe" * 50)
+    dump = folder / "dump.txt"
+    dump.write_bytes(b"ET\tV\tSA\n" + bytes(range(256)) * 4)
+    return {"ZIP archive": xlsx, "TDMS": tdms, "ASAM MDF": mdf, "a binary file": dump}
+
+
+def test_a_binary_file_is_named_not_sent_to_iconv(tmp_path, capsys):
+    """A rig or logger export in a binary format vehsim does not read (an Excel workbook, NI TDMS,
+    MDF for the rig import) used to stop the text reader at its first byte that is not UTF-8, with
+    advice to re-encode it; it is now named, with what vehsim reads instead."""
+    for kind, path in _binary_files(tmp_path).items():
+        with pytest.raises(MeasurementError, match=rf"{path.name}: .*{kind}.*not text; vehsim reads rig files"):
+            import_rig_file(path, "ttc", SETS)
+        out = tmp_path / f"{path.stem}.csv"
+        assert main(["import", str(path), "--profile", "ttc", "--out", str(out),
+                     *[a for k, v in SETS.items() for a in ("--set", f"{k}={v}")]]) == 2
+        err = capsys.readouterr().err
+        assert kind in err and "iconv" not in err and "Traceback" not in err and not out.exists()
+        if kind != "ASAM MDF":      # MDF is a vehicle log format vehsim reads (asammdf)
+            with pytest.raises(MeasurementError, match=r"not text; vehsim reads vehicle logs as CSV, MDF4"):
+                import_vehicle_log(path, load_vehicle_map("example_logger"), tmp_path / "log.csv")
+    latin1 = tmp_path / "latin1.dat"         # a text file in another encoding: re-encoding is the fix
+    latin1.write_bytes("title\nET\tSA\ns\t\xb0\n0\t1\n".encode("latin-1"))
+    assert main(["import", str(latin1), "--profile", "ttc", "--out", str(tmp_path / "l.csv"),
+                 *[a for k, v in SETS.items() for a in ("--set", f"{k}={v}")]]) == 2
+    assert "iconv" in capsys.readouterr().err

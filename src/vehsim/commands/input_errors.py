@@ -13,6 +13,7 @@ import codecs
 from pathlib import Path
 
 from ..io.hdf5 import HDF5_SIGNATURE, HDF5_SUFFIXES, is_hdf5, open_problem
+from ..measurements.containers import binary_problem
 from .outputs import input_paths
 
 __all__ = ["explain_input_error", "HDF5_SIGNATURE"]
@@ -43,6 +44,9 @@ def explain_input_error(exc: BaseException, args) -> str | None:
         for path in paths:
             if path.suffix.lower() in HDF5_SUFFIXES:
                 continue
+            binary = binary_problem(path, "measurements as text (CSV, TTC, TYDEX)")
+            if binary:                    # an .xlsx, a TDMS file, ...: re-encoding would not help
+                return binary
             found = _first_non_utf8(path)
             if found:
                 offset, byte, line = found

@@ -37,7 +37,7 @@ from ..io.hdf5 import read_hdf5
 from .channels import RigChannels
 from .schema import MeasurementError, _suggest
 
-__all__ = ["container_kind", "read_container_channels", "foreign_container"]
+__all__ = ["container_kind", "read_container_channels", "foreign_container", "binary_kind", "binary_problem"]
 
 #: The text that opens a MAT file of version 5 to 7.2 (a 116-byte descriptive header).
 _MAT5_HEADER = b"MATLAB 5.0 MAT-file"
@@ -84,16 +84,64 @@ def foreign_container(path) -> str | None:
 
 
 def _looks_like_mat4(head: bytes) -> bool:
-    """A MAT version 4 header: five little-endian int32 (type 0-52 with a zero thousands digit,
-    rows, columns, imaginary flag 0/1, name length) and the name's NUL-terminated bytes."""
+    """A MAT version 4 header: five int32 (type 0-52 with the machine format in the thousands digit,
+    0 little-endian or 1 big-endian, the byte order of the ints too; rows, columns, imaginary flag
+    0/1, name length) and the name's NUL-terminated bytes. A big-endian file is what MATLAB writes
+    on a big-endian machine (SPARC, PowerPC, HP-UX), as older rig computers were; scipy reads both."""
     if len(head) < 21:
         return False
-    mopt, rows, cols, imag, namelen = np.frombuffer(head[:20], "<i4")
-    if not (0 <= mopt <= 52 and mopt // 1000 == 0 and rows >= 0 and cols >= 0 and imag in (0, 1)
-            and 1 < namelen <= 64 and 20 + namelen <= len(head)):
-        return False
-    name = head[20:20 + namelen]
-    return name.endswith(b"\x00") and name[:-1].replace(b"_", b"").isalnum()
+    for order, machine in (("<i4", 0), (">i4", 1)):
+        mopt, rows, cols, imag, namelen = (int(v) for v in np.frombuffer(head[:20], order))
+        if not (mopt // 1000 == machine and 0 <= mopt % 1000 <= 52 and rows >= 0 and cols >= 0 and imag in (0, 1)
+                and 1 < namelen <= 64 and 20 + namelen <= len(head)):
+            continue
+        name = head[20:20 + namelen]
+        if name.endswith(b"\x00") and name[:-1].replace(b"_", b"").isalnum():
+            return True
+    return False
+
+
+#: Signatures of binary formats vehsim does not read, with what to call them.
+_BINARY_SIGNATURES = (
+    (b"PK\x03\x04", "a ZIP archive (an Excel .xlsx workbook is one)"),
+    (b"\xd0\xcf\x11\xe0\xa1\xb1\x1a\xe1", "an OLE2 compound file (an Excel .xls workbook is one)"),
+    (b"TDSm", "a National Instruments TDMS file"),
+    (b"MDF ", "an ASAM MDF measurement file"),
+    (b"UnFinMF", "an unfinalised ASAM MDF measurement file"),
+    (b"PAR1", "a Parquet file"),
+    (b"\x1f\x8b", "a gzip-compressed file"),
+    (b"%PDF", "a PDF document"),
+)
+
+
+def binary_kind(path) -> str | None:
+    """What a binary file that vehsim does not read is (its signature: a ZIP archive such as an
+    ``.xlsx`` workbook, an NI TDMS or ASAM MDF file, Parquet, gzip, PDF; or ``"a binary file"`` for
+    NUL bytes in its first 8 KiB), or None for a text file, a MAT or HDF5 container, or an unreadable
+    path. A text reader given such a file would stop at its first byte that is not UTF-8, and
+    advice about text encodings would not help."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(8192)
+    except OSError:
+        return None
+    if container_kind(path) is not None:
+        return None
+    for signature, name in _BINARY_SIGNATURES:
+        if head.startswith(signature):
+            return name
+    return "a binary file" if b"\x00" in head else None
+
+
+def binary_problem(path, reads: str) -> str | None:
+    """The message for a binary file given where vehsim reads ``reads`` (e.g. "rig files as text
+    (TTC, TYDEX, CSV)"), or None if ``path`` is not one (:func:`binary_kind`)."""
+    kind = binary_kind(path)
+    if kind is None:
+        return None
+    return (f"{path}: {kind}, not text; vehsim reads {reads}, MAT files (MATLAB 4 to 7.3) and HDF5: export the "
+            f"channels from the program that wrote it as one of these (CSV or MAT are the common exports), "
+            f"docs/import.md section 5b")
 
 
 # -- MAT 4 to 7.2 --------------------------------------------------------------------------------

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .containers import binary_problem
 from .helpers import lines_from
 from .schema import COLUMNS, MeasurementError
 
@@ -124,7 +125,8 @@ def read_csv_columns(path, expected=None) -> dict[str, list[str]]:
         with open(path, newline="", encoding="utf-8-sig") as f:
             rows = [r for r in csv.reader(line for line in f if not line.lstrip().startswith("#")) if r]
     except UnicodeDecodeError as exc:
-        raise MeasurementError(f"{path}: not a text (UTF-8) CSV file (byte {exc.start} cannot be decoded); "
+        raise MeasurementError(binary_problem(path, "measurements as CSV text") or
+                               f"{path}: not a text (UTF-8) CSV file (byte {exc.start} cannot be decoded); "
                                "give a .csv or .h5 measurement file") from None
     if not rows:
         raise MeasurementError(f"{path}: empty file, expected a header line {','.join(expected or COLUMNS)}")

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from .channels import RigChannels
-from .containers import container_kind, read_container_channels
+from .containers import binary_problem, container_kind, read_container_channels
 from .conventions import get_convention, kappa_to_practical_slip
 from .decimals import decimal_point
 from .helpers import lines_from
@@ -259,6 +259,9 @@ def read_rig_file(path, profile: Profile) -> RigChannels:
     kind = container_kind(path)
     if kind is not None:                     # MAT or HDF5: the container is read, whatever the text layout
         return read_container_channels(path, profile.group, kind)
+    binary = binary_problem(path, "rig files as text (TTC, TYDEX, CSV)")
+    if binary:                               # an .xlsx, a TDMS file, ...: not a text layout either
+        raise MeasurementError(binary)
     if profile.layout in ("mat", "hdf5"):
         raise MeasurementError(f"{path}: the profile's layout is {profile.layout!r}, but the file is neither a MAT "
                                f"file nor an HDF5 file (no MATLAB header, no HDF5 signature); give the .mat or .h5 "

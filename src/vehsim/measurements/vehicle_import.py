@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .containers import container_kind, read_container_channels
+from .containers import binary_problem, container_kind, read_container_channels
 from .decimals import check_separators
 from .importers import read_csv_channels
 from .profiles import unit_conversion
@@ -158,6 +158,9 @@ def read_log_channels(path, time_channel: str | None = None, group: str = "", de
     kind = _log_kind(path)
     if kind in ("MAT", "HDF5"):
         return _timed(read_container_channels(path, group), path, time_channel)
+    binary = binary_problem(path, "vehicle logs as CSV, MDF4") if kind == "CSV" else None
+    if binary:                               # an .xlsx, a TDMS file, ...: not a CSV log
+        raise MeasurementError(binary)
     if kind == "MDF4":
         try:
             from asammdf import MDF  # lazy: asammdf (optional) only for MDF4 logs
