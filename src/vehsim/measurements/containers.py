@@ -35,6 +35,7 @@ import numpy as np
 
 from ..io.hdf5 import read_hdf5
 from .channels import RigChannels
+from .helpers import text_encoding
 from .schema import MeasurementError, _suggest
 
 __all__ = ["container_kind", "read_container_channels", "foreign_container", "binary_kind", "binary_problem"]
@@ -117,7 +118,8 @@ _BINARY_SIGNATURES = (
 def binary_kind(path) -> str | None:
     """What a binary file that vehsim does not read is (its signature: a ZIP archive such as an
     ``.xlsx`` workbook, an NI TDMS or ASAM MDF file, Parquet, gzip, PDF; or ``"a binary file"`` for
-    NUL bytes in its first 8 KiB), or None for a text file, a MAT or HDF5 container, or an unreadable
+    NUL bytes in its first 8 KiB), or None for a text file (UTF-16 included,
+    :func:`~vehsim.measurements.helpers.text_encoding`), a MAT or HDF5 container, or an unreadable
     path. A text reader given such a file would stop at its first byte that is not UTF-8, and
     advice about text encodings would not help."""
     try:
@@ -125,8 +127,8 @@ def binary_kind(path) -> str | None:
             head = f.read(8192)
     except OSError:
         return None
-    if container_kind(path) is not None:
-        return None
+    if container_kind(path) is not None or text_encoding(path) != "utf-8-sig":
+        return None                          # a container, or UTF-16 text (its NULs are not binary)
     for signature, name in _BINARY_SIGNATURES:
         if head.startswith(signature):
             return name

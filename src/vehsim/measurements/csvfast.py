@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from .containers import binary_problem
-from .helpers import lines_from
+from .helpers import lines_from, text_encoding
 from .schema import COLUMNS, MeasurementError
 
 __all__ = ["read_csv_arrays", "read_csv_columns"]
@@ -59,7 +59,7 @@ def _load(body: str, usecols, dtype):
 
 
 def _fast(path: Path):
-    text = path.read_text(encoding="utf-8-sig")
+    text = path.read_text(encoding=text_encoding(path))
     split = _split_header(text)
     if split is None:
         return None
@@ -122,7 +122,7 @@ def read_csv_columns(path, expected=None) -> dict[str, list[str]]:
     """
     path = Path(path)
     try:
-        with open(path, newline="", encoding="utf-8-sig") as f:
+        with open(path, newline="", encoding=text_encoding(path)) as f:
             rows = [r for r in csv.reader(line for line in f if not line.lstrip().startswith("#")) if r]
     except UnicodeDecodeError as exc:
         raise MeasurementError(binary_problem(path, "measurements as CSV text") or

@@ -4,7 +4,8 @@
 imported rig files); :func:`suggest` names the nearest valid word, :func:`rows_text` lists row
 numbers, :func:`level_ids` clusters a nominal load or speed into levels and
 :func:`parse_numeric` reads a column of text as numbers; :func:`lines_from` hands a text's lines
-to numpy's C reader one at a time.
+to numpy's C reader one at a time; :func:`text_encoding` says how a text file is encoded (UTF-8,
+or UTF-16 as Excel's "Unicode Text" export and Windows tools write it).
 """
 
 from __future__ import annotations
@@ -14,10 +15,32 @@ from typing import Sequence
 
 import numpy as np
 
-__all__ = ["MeasurementError", "suggest", "rows_text", "level_ids", "parse_numeric", "lines_from", "MAX_ROWS_LISTED"]
+__all__ = ["MeasurementError", "suggest", "rows_text", "level_ids", "parse_numeric", "lines_from", "text_encoding", "MAX_ROWS_LISTED"]
 
 #: Rows listed in an error message before "... and N more".
 MAX_ROWS_LISTED = 12
+
+
+def text_encoding(path) -> str:
+    """The encoding to read the text file ``path`` with: ``"utf-16"`` after a UTF-16 byte-order
+    mark (Excel's "Unicode Text" export, Windows PowerShell 5's ``Out-File``), ``"utf-16-le"`` or
+    ``"utf-16-be"`` for UTF-16 without one (every other byte of the first 4 KiB a NUL, the others
+    not), else ``"utf-8-sig"`` (UTF-8, a byte-order mark skipped). An unreadable path gives
+    ``"utf-8-sig"`` (the reader then says what is wrong)."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(4096)
+    except OSError:
+        return "utf-8-sig"
+    if head.startswith((b"\xff\xfe", b"\xfe\xff")) and not head.startswith(b"\xff\xfe\x00\x00"):
+        return "utf-16"
+    head = head[:len(head) // 2 * 2]
+    if len(head) >= 8 and b"\x00" in head:
+        even, odd = head[0::2], head[1::2]
+        for zeros, others, name in ((odd, even, "utf-16-le"), (even, odd, "utf-16-be")):
+            if zeros.count(0) >= 0.95 * len(zeros) and others.count(0) <= 0.05 * len(others):
+                return name
+    return "utf-8-sig"
 
 
 class MeasurementError(ValueError):

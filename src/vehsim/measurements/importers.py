@@ -35,7 +35,7 @@ from .channels import RigChannels
 from .containers import binary_problem, container_kind, read_container_channels
 from .conventions import get_convention, kappa_to_practical_slip
 from .decimals import decimal_point
-from .helpers import lines_from
+from .helpers import lines_from, text_encoding
 from .profiles import (COLUMN_QUANTITY, Profile, SETTABLE, TARGET_UNIT, UNITS, condition_quantity, load_profile,
                        unit_conversion)
 from .schema import (REQUIRED_COLUMNS, TEST_TYPES, MeasurementError, TireMeasurements, _parse_numeric, _suggest,
@@ -57,7 +57,7 @@ def read_ttc(path, delimiter: str | None = None, decimal: str = ".") -> RigChann
     ``decimal`` "," for numbers written ``1,5``). A body of numbers only is parsed by numpy's C
     reader (a 10^6-row run in seconds); anything else line by line, which names what is wrong."""
     path = Path(path)
-    text = path.read_text(encoding="utf-8-sig")
+    text = path.read_text(encoding=text_encoding(path))
     head, start = _first_lines(text, 3)
     if len(head) < 3 or not _NOT_SPACE.search(text, start):
         found = sum(1 for line in text.splitlines() if line.strip())
@@ -155,7 +155,7 @@ def read_tydex(path) -> RigChannels:
     constants: dict[str, tuple[str, float]] = {}
     rows: list[list[str]] = []
     seen = set()
-    for number, line in enumerate(path.read_text(encoding="utf-8-sig", errors="replace").splitlines(), start=1):
+    for number, line in enumerate(path.read_text(encoding=text_encoding(path), errors="replace").splitlines(), start=1):
         content = line.strip()
         if content.startswith("**"):
             section = content[2:].split()[0].upper() if len(content) > 2 else ""
@@ -214,7 +214,7 @@ def read_csv_channels(path, delimiter: str | None = None, decimal: str = ".") ->
     """Read a delimited file with one header line of channel names (units from the profile;
     ``decimal`` "," for numbers written ``1,5``, with a delimiter other than the comma)."""
     path = Path(path)
-    with open(path, newline="", encoding="utf-8-sig") as f:      # line ends as written, for the csv module
+    with open(path, newline="", encoding=text_encoding(path)) as f:      # line ends as written, for the csv module
         text = f.read()
     fast = _csv_numbers_only(text, path, delimiter or ",") if decimal == "." else None
     if fast is not None:
@@ -408,7 +408,10 @@ def import_rig_file(path, profile: Profile, settings: dict | None = None) -> Imp
     rig = read_rig_file(path, profile)
     source = rig.source
     conv = get_convention(profile.convention)
-    done: list[str] = [f"read {source} as {rig.layout or profile.layout} with profile {profile.name} ({conv.title})"]
+    encoding = "utf-8-sig" if rig.layout else text_encoding(path)     # no layout of its own: a text file
+    as_text = "" if encoding == "utf-8-sig" else f" ({encoding.upper()} text)"
+    done: list[str] = [f"read {source} as {rig.layout or profile.layout}{as_text} with profile {profile.name} "
+                       f"({conv.title})"]
     done += list(rig.notes)
     n = len(next(iter(rig.values.values())))
     cols: dict[str, np.ndarray] = {}

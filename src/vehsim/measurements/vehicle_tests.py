@@ -49,6 +49,7 @@ from ..tires.params import TIRE_TYPES
 from ..vehicle import VehicleParams, load_vehicle
 from .condition import Condition
 from .replay import ReplayInputs
+from .helpers import text_encoding
 from .schema import MeasurementError
 from .vehicle import (BRAKE_PRESSURE_COLUMNS, HDF5_GROUP, TORQUE_COLUMNS, VehicleMeasurements, WHEEL_SPEED_COLUMNS,
                       initial_speed, read_vehicle_measurements, replayed_steer_deg, sensor_noise,
@@ -109,7 +110,7 @@ def _header_conditions(path: Path) -> dict:
         return parse_conditions(text, f"{path}: attribute 'vehsim'")
     out = {}
     try:
-        with open(path, encoding="utf-8-sig") as f:
+        with open(path, encoding=text_encoding(path)) as f:
             for line in f:
                 stripped = line.strip()
                 if not stripped.startswith("#"):
