@@ -13,6 +13,12 @@ a channel sampled faster than ``1/h`` is averaged over each interval ``[t - h/2,
 anti-aliasing box filter), a channel at the output rate or slower is linearly interpolated. The
 time base spans the overlap of all mapped channels.
 
+A CSV or container log's time column is seconds (a container may give its own unit), ISO 8601
+time stamps or times of day (seconds from the first, a day added past midnight), and must not
+go backwards (refused, with the row). A channel without a value on some rows (empty cells, as a
+multi-rate export writes on its fastest channel's rows, or NaN) keeps the rows it has one on; a
+text channel is skipped; each is listed with the conversions.
+
 MDF4 needs the optional ``asammdf`` package (``pip install vehsim[mdf]``). A MAT or HDF5 log is
 recognised by its content and read as :mod:`vehsim.measurements.containers` reads rig files: one
 variable or dataset per channel (at the top level or in ``[map] group``), one time channel for all.
@@ -32,12 +38,13 @@ from .containers import binary_problem, container_kind, read_container_channels
 from .decimals import check_separators
 from .importers import read_csv_channels
 from .profiles import unit_conversion
+from .helpers import parse_numeric
 from .schema import MeasurementError, _suggest
 from .vehicle import OPTIONAL_VEHICLE_COLUMNS, TORQUE_COLUMNS, VEHICLE_COLUMNS
 from .vehicle_tests import (BRAKE_PRESSURE_COLUMNS, CONDITION_KEYS, WHEEL_SPEED_COLUMNS, parse_conditions,
                             read_vehicle_test, write_vehicle_test)
 
-__all__ = ["VehicleMap", "load_vehicle_map", "read_log_channels", "resample", "import_vehicle_log",
+__all__ = ["VehicleMap", "LogChannels", "load_vehicle_map", "read_log_channels", "resample", "import_vehicle_log",
            "VEHICLE_LOG_COLUMNS", "shipped_maps"]
 
 #: Every column a map can fill -> its vehsim unit.
@@ -144,8 +151,9 @@ def load_vehicle_map(name_or_path) -> VehicleMap:
 
 
 def read_log_channels(path, time_channel: str | None = None, group: str = "", delimiter: str = ",",
-                      decimal: str = ".") -> dict[str, tuple[np.ndarray, np.ndarray, str]]:
-    """Channel name -> ``(time_s, values, unit)`` of an MDF4 (asammdf), MAT, HDF5 or CSV log.
+                      decimal: str = ".") -> LogChannels:
+    """Channel name -> ``(time_s, values, unit)`` of an MDF4 (asammdf), MAT, HDF5 or CSV log
+    (:class:`LogChannels`: a dict, and the ``notes`` of how it was read).
 
     A CSV log has one header line of channel names and a time column (``time_channel``, in s);
     its units come from the map. MDF4 channels carry their own time stamps and units. A MAT or
@@ -166,7 +174,7 @@ def read_log_channels(path, time_channel: str | None = None, group: str = "", de
             from asammdf import MDF  # lazy: asammdf (optional) only for MDF4 logs
         except ImportError:
             raise MeasurementError(f"{path}: reading MDF4 needs asammdf: pip install 'vehsim[mdf]'") from None
-        out = {}
+        out = LogChannels()
         with MDF(str(path)) as mdf:
             for name in mdf.channels_db:
                 if name in ("t", "time", "Time") or name.startswith("$"):
@@ -182,19 +190,130 @@ def read_log_channels(path, time_channel: str | None = None, group: str = "", de
     return _timed(read_csv_channels(path, delimiter, decimal), path, time_channel)
 
 
+class LogChannels(dict):
+    """:func:`read_log_channels`' channels (name -> ``(time_s, values, unit)``) and ``notes``: what
+    was read in a way the file does not say by itself (timestamps converted, channels with empty
+    cells kept on their own rows, text channels skipped), for the import's list of conversions."""
+
+    def __init__(self, channels=(), notes=()):
+        super().__init__(channels)
+        self.notes = list(notes)
+
+
+def _row_spans(rows) -> str:
+    """Data rows (1 = the first below the header) as ``"101-110, 250"``, the first few spans."""
+    rows = np.asarray(rows)
+    if not rows.size:
+        return ""
+    breaks = np.flatnonzero(np.diff(rows) != 1)
+    starts, stops = rows[np.r_[0, breaks + 1]], rows[np.r_[breaks, rows.size - 1]]
+    spans = [f"{a}" if a == b else f"{a}-{b}" for a, b in zip(starts, stops)]
+    return ", ".join(spans[:6]) + (f" and {len(spans) - 6} more" if len(spans) > 6 else "")
+
+
+def _timestamps(cells, path, name):
+    """Seconds from the first sample of a time column of text: ISO 8601 date-times
+    (``2026-12-22T10:00:00.125``, a space for the ``T``, a trailing ``Z``) or times of day
+    (``10:00:00.125``, a day added where one passes midnight); ``(seconds, note)``. A MeasurementError
+    names the first cell that is neither."""
+    text = np.char.strip(np.asarray(cells, dtype=str))
+    if text.size == 0:
+        raise MeasurementError(f"{path}: the time column {name!r} is empty")
+    _, bad = parse_numeric(text)
+    if not bad.all():                          # seconds, but for some cells: name the first of them
+        k = int(np.flatnonzero(bad)[0])
+        raise MeasurementError(f"{path}: the time column {name!r} holds {str(text[k])!r} on data row {k + 1}, "
+                               f"among numbers of seconds; every row needs its time as a number (or every row "
+                               f"an ISO 8601 time stamp)")
+    clock = bool(np.char.count(text[:1], "-")[0] == 0 and np.char.count(text[:1], ":")[0] >= 1)
+    parsed = np.char.rstrip(np.char.replace(text, " ", "T"), "Z")
+    if clock:
+        parsed = np.char.add("1970-01-01T", parsed)
+    try:
+        stamps = parsed.astype("datetime64[ns]")
+        good = ~np.isnat(stamps)
+    except ValueError:                         # find the cell, one by one (only to name it)
+        good = np.array([_is_timestamp(v) for v in parsed.tolist()])
+    if not good.all():
+        k = int(np.flatnonzero(~good)[0])
+        raise MeasurementError(f"{path}: the time column {name!r} holds {str(text[k])!r} on data row {k + 1}, neither "
+                               f"a number of seconds nor an ISO 8601 time stamp (2026-12-22T10:00:00.125, or "
+                               f"10:00:00.125 for a time of day); map time_s to a column of numbers, or fix the cell")
+    seconds = (stamps - stamps[0]).astype(np.int64) / 1e9
+    if clock:                                  # a time of day: past midnight it starts again from 0
+        wraps = np.cumsum(np.r_[0.0, np.diff(seconds) < -43200.0]) * 86400.0
+        seconds = seconds + wraps
+    form = "times of day" if clock else "ISO 8601 time stamps"
+    return seconds, f"{name}: {form} ({text[0]} .. {text[-1]}) -> seconds from the first"
+
+
+def _is_timestamp(value) -> bool:
+    try:
+        return not np.isnat(np.datetime64(value, "ns"))
+    except ValueError:
+        return False
+
+
 def _timed(rig, path, time_channel):
-    """The numeric channels of a CSV or container log against its time channel."""
+    """The channels of a CSV or container log against its time channel (:class:`LogChannels`).
+
+    The time column is seconds (or the container's own unit), or text time stamps
+    (:func:`_timestamps`); it must not go backwards (a logger's clock reset: the message names
+    the rows). A channel with empty cells (a multi-rate log written on the fastest channel's
+    rows) keeps the rows it has a value on; a channel of text is skipped; both are noted."""
     names = list(rig.values)
     time_channel = time_channel or next((n for n in names if n.lower() in ("time", "time_s", "t")), None)
     if time_channel not in rig.values:
         raise MeasurementError(f"{path}: no time column {time_channel!r}{_suggest(str(time_channel), names)}; map "
-                               f"time_s = {{channel = \"NAME\", unit = \"s\"}}")
-    t = np.asarray(rig.values[time_channel], float)
-    if rig.units.get(time_channel):          # a container's own unit for its time channel (ms, say)
+                               f"time_s = {{channel = \"{time_channel}\", unit = \"s\"}}")
+    notes = []
+    raw = np.asarray(rig.values[time_channel])
+    if raw.dtype.kind in "fiu":
+        t = raw.astype(float)
+    else:
+        t, note = _timestamps(raw, path, time_channel)
+        notes.append(note)
+    if rig.units.get(time_channel) and raw.dtype.kind in "fiu":   # a container's own unit for its time (ms, say)
         _, factor, offset = unit_conversion(rig.units[time_channel], "time", f"{path}: time channel {time_channel}: ")
         t = t * factor + offset
-    return {n: (t, np.asarray(v, float), rig.units.get(n) or "") for n, v in rig.values.items()
-            if n != time_channel and np.asarray(v).dtype.kind in "fiu"}
+    finite = np.isfinite(t)
+    if not finite.all():
+        raise MeasurementError(f"{path}: the time column {time_channel!r} is not a number on data row(s) "
+                               f"{_row_spans(np.flatnonzero(~finite) + 1)}; a log needs a time on every row")
+    back = np.flatnonzero(np.diff(t) < 0.0)
+    if back.size:
+        k = int(back[0])
+        raise MeasurementError(f"{path}: the time column {time_channel!r} goes backwards at data row {k + 2} "
+                               f"({t[k]:.6g} -> {t[k + 1]:.6g} s) and {back.size - 1} more time(s); a log's time must "
+                               f"not decrease (a logger's clock reset or two recordings joined: split the log there)")
+    out = LogChannels()
+    out.notes = notes                        # the same list: the channels' notes follow
+    for name, values in rig.values.items():
+        if name == time_channel:
+            continue
+        values = np.asarray(values)
+        if values.dtype.kind in "fiu":
+            numbers, missing = values.astype(float), np.zeros(values.shape, bool)
+        else:
+            numbers, bad = parse_numeric(values)
+            missing = np.char.str_len(np.char.strip(np.asarray(values, dtype=str))) == 0
+            if (bad & ~missing).any():
+                first = np.asarray(values, dtype=str)[np.flatnonzero(bad & ~missing)[0]]
+                notes.append(f"{name}: text, not a number ({first.strip()!r}, ...): skipped")
+                continue
+        missing |= ~np.isfinite(numbers)      # a logger's NaN for a sample it does not have
+        if not missing.any():
+            out[name] = (t, numbers, rig.units.get(name) or "")
+            continue
+        kept = ~missing
+        if kept.sum() < 2:
+            notes.append(f"{name}: {int(kept.sum())} value(s) in {values.size} rows: skipped")
+            continue
+        notes.append(f"{name}: no value on {int(missing.sum())} row(s) (empty or not finite; data rows "
+                     f"{_row_spans(np.flatnonzero(missing) + 1)}): its samples are the {int(kept.sum())} rows that "
+                     f"have one")
+        out[name] = (t[kept], numbers[kept], rig.units.get(name) or "")
+    return out
 
 
 def resample(t_in, x_in, t_out, step) -> tuple[np.ndarray, str]:
@@ -218,7 +337,7 @@ def import_vehicle_log(path, vmap: VehicleMap, out, settings: dict | None = None
     kind = _log_kind(path)                   # MDF4 channels carry their own time stamps
     log = read_log_channels(path, time_spec[0][0] if time_spec and kind != "MDF4" else None, vmap.group,
                             vmap.delimiter, vmap.decimal)
-    done = [f"read {path} ({kind}, {len(log)} channels) with map {vmap.name}"]
+    done = [f"read {path} ({kind}, {len(log)} channels) with map {vmap.name}", *getattr(log, "notes", ())]
     picked = {}
     for column, (names, unit, optional) in vmap.channels.items():
         if column == "time_s":
@@ -253,7 +372,7 @@ def import_vehicle_log(path, vmap: VehicleMap, out, settings: dict | None = None
     if stop <= start:
         raise MeasurementError(f"{path}: the mapped channels do not overlap in time")
     t_out = start + step * np.arange(int(np.floor((stop - start) / step + 1e-9)) + 1)
-    done.append(f"resampled onto one time base: {rate:g} Hz, t = {start:g} .. {t_out[-1]:g} s ({len(t_out)} samples)")
+    done.append(f"resampled onto one time base: {rate:g} Hz, t = {start:.10g} .. {t_out[-1]:.10g} s ({len(t_out)} samples)")
     columns = {"time_s": t_out - t_out[0]}
     for column, (name, t, values) in picked.items():
         columns[column], how = resample(t, values, t_out, step)
