@@ -47,9 +47,26 @@ __all__ = ["RigChannels", "read_ttc", "read_tydex", "read_csv_channels", "read_r
 
 
 def _numeric_or_text(values, decimal: str = ".", name: str = "", where: str = ""):
+    """A column of cells as numbers (an empty cell is a missing value, NaN, which the validation
+    then names with its row: fix it or ``--exclude-invalid``), or as text if a cell is text."""
     values = decimal_point(values, decimal, name, where)
-    numeric, bad = _parse_numeric(np.asarray(values, dtype=str))
-    return numeric if not bad.any() else np.char.strip(np.asarray(values, dtype=str))
+    text = np.char.strip(np.asarray(values, dtype=str))
+    numeric, bad = _parse_numeric(text)
+    return numeric if not (bad & (np.char.str_len(text) > 0)).any() else text
+
+
+def _without_trailing_delimiter(names, rows, what):
+    """``(names, rows, notes)`` with the empty last field dropped where every line ends with the
+    delimiter (as some exporters write: ``1.5\t2.0\t``): the header's trailing empty name, and each
+    data row's empty field past the header's channels."""
+    notes = []
+    if len(names) > 1 and names[-1] == "":
+        names = names[:-1]
+    n = len(names)
+    if rows and all(len(r) == n + 1 and not r[-1].strip() for r in rows):
+        rows = [r[:n] for r in rows]
+        notes.append(f"every {what} ends with the delimiter: its empty last field ignored")
+    return names, rows, notes
 
 
 def read_ttc(path, delimiter: str | None = None, decimal: str = ".") -> RigChannels:
@@ -69,6 +86,8 @@ def read_ttc(path, delimiter: str | None = None, decimal: str = ".") -> RigChann
         return [f.strip() for f in (line.split(sep) if sep != " " else line.split())]
 
     names, units = split(head[1]), split(head[2])
+    if len(names) > 1 and names[-1] == "" and len(units) == len(names) and units[-1] == "":
+        names, units = names[:-1], units[:-1]     # the channel and unit lines end with the delimiter
     if units and all(_is_number(u) for u in units if u) and any(units):
         raise MeasurementError(f"{path}: line 3 holds numbers, not the units of the channels of line 2: a TTC file "
                                "has a title line, a channel-name line and a unit line (s, kph, N, ...) before the "
@@ -79,16 +98,19 @@ def read_ttc(path, delimiter: str | None = None, decimal: str = ".") -> RigChann
         raise MeasurementError(f"{path}: line 3 has {len(units)} units for the {len(names)} channels of line 2 "
                                f"(is the file {'tab' if sep == chr(9) else repr(sep)}-separated?)")
     numbers = _numbers_only(text, start, sep, len(names)) if decimal == "." else None
+    notes = [f"title: {head[0].strip()}"]
     if numbers is not None:
         values = {n: numbers[:, j] for j, n in enumerate(names)}
     else:
         rows = [split(line) for line in text[start:].splitlines() if line.strip()]
+        names, rows, trailing = _without_trailing_delimiter(names, rows, "data line")
+        notes += trailing
         bad = [i + 4 for i, r in enumerate(rows) if len(r) != len(names)]
         if bad:
             raise MeasurementError(f"{path}: lines {bad[:12]} have a different number of fields than the "
                                    f"{len(names)} channels of line 2")
         values = {n: _numeric_or_text([r[j] for r in rows], decimal, n, str(path)) for j, n in enumerate(names)}
-    return RigChannels(values, dict(zip(names, units)), str(path), (f"title: {head[0].strip()}",))
+    return RigChannels(values, dict(zip(names, units)), str(path), tuple(notes))
 
 
 def _first_lines(text: str, count: int) -> tuple[list[str], int]:
@@ -224,13 +246,13 @@ def read_csv_channels(path, delimiter: str | None = None, decimal: str = ".") ->
                                   delimiter=delimiter or ",") if r]
     if len(rows) < 2:
         raise MeasurementError(f"{path}: expected a header line of channel names and data rows")
-    names = [h.strip() for h in rows[0]]
+    names, body, notes = _without_trailing_delimiter([h.strip() for h in rows[0]], rows[1:], "row")
     _refuse_duplicates(names, path, "the header")
-    bad = [i + 2 for i, r in enumerate(rows[1:]) if len(r) != len(names)]
+    bad = [i + 2 for i, r in enumerate(body) if len(r) != len(names)]
     if bad:
         raise MeasurementError(f"{path}: rows {bad[:12]} have a different number of fields than the header")
-    values = {n: _numeric_or_text([r[j] for r in rows[1:]], decimal, n, str(path)) for j, n in enumerate(names)}
-    return RigChannels(values, {n: None for n in names}, str(path))
+    values = {n: _numeric_or_text([r[j] for r in body], decimal, n, str(path)) for j, n in enumerate(names)}
+    return RigChannels(values, {n: None for n in names}, str(path), tuple(notes))
 
 
 def _csv_numbers_only(text: str, path: Path, delimiter: str):
@@ -354,7 +376,10 @@ def _convert_channel(rig, spec, quantity, column, source, layout=None):
                                f"[channels] {column} = {{channel = \"{channel}\", unit = \"...\"}}") from None
     values = np.asarray(rig.values[channel])
     if values.dtype.kind not in "fiu":
-        raise MeasurementError(f"{source}: channel {channel} ({column}) holds text, not numbers")
+        cells = np.char.strip(values.astype(str))
+        text = np.flatnonzero(_parse_numeric(cells)[1] & (np.char.str_len(cells) > 0))
+        where = f": {str(cells[text[0]])!r} on data row {text[0] + 1}" if text.size else ""
+        raise MeasurementError(f"{source}: channel {channel} ({column}) holds text, not numbers{where}")
     values = values.astype(float) * factor + offset
     expr = channel if factor == 1 else f"{channel} {_fmt_factor(factor)}"
     if offset:

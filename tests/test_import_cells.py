@@ -1,0 +1,87 @@
+"""Rig files with the cells exporters leave: an empty cell, a line that ends with the delimiter,
+a cell of text. The files are the TTC text of tests/ttc_rig.py (and a CSV made from it with the
+csv module), edited line by line here; no vehsim writer is used."""
+
+from __future__ import annotations
+
+
+import numpy as np
+import pytest
+
+from test_import_containers import SETS, _same_import
+from ttc_rig import SI, schedule, write_ttc
+from vehsim.measurements import MeasurementError
+from vehsim.measurements.importers import import_rig_file, read_csv_channels
+
+FZ = 10            # the FZ column of ttc_rig's channel order
+RL = 5             # the RL column (an optional response channel)
+
+
+@pytest.fixture(scope="module")
+def ttc(tmp_path_factory):
+    rows, _ = schedule(combined_steps_deg=(3.0,), seed=5)
+    path = write_ttc(tmp_path_factory.mktemp("ttc") / "run.dat", rows, SI)
+    return path.read_text().splitlines(), import_rig_file(path, "ttc", SETS)
+
+
+def _edited(tmp_path, lines, name, edit):
+    lines = list(lines)
+    edit(lines)
+    path = tmp_path / name
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _set_cell(lines, row, column, value):          # row: data row, 1 = the line after the unit line
+    fields = lines[2 + row].split("\t")
+    fields[column] = value
+    lines[2 + row] = "\t".join(fields)
+
+
+@pytest.mark.parametrize("column", [FZ, RL])
+def test_an_empty_cell_is_a_missing_value_as_nan_is(ttc, tmp_path, column):
+    lines, _ = ttc
+    empty = import_rig_file(_edited(tmp_path, lines, "empty.dat", lambda ls: _set_cell(ls, 301, column, "")), "ttc",
+                            SETS)
+    nan = import_rig_file(_edited(tmp_path, lines, "nan.dat", lambda ls: _set_cell(ls, 301, column, "NaN")), "ttc",
+                          SETS)
+    _same_import(empty, nan)
+    assert list(empty.conversions[1:]) == list(nan.conversions[1:])
+    if column == FZ:            # a missing load: the row is dropped and named, as for NaN
+        assert "dropped 1 rows with a missing speed, load or slip (rows 301)" in empty.conversions
+
+
+@pytest.mark.parametrize("header_too", [False, True])
+def test_lines_ending_with_the_delimiter_read_as_the_plain_file(ttc, tmp_path, header_too):
+    lines, plain = ttc
+
+    def edit(ls):
+        for k in range(1 if header_too else 3, len(ls)):
+            ls[k] += "\t"
+
+    result = import_rig_file(_edited(tmp_path, lines, "trailing.dat", edit), "ttc", SETS)
+    _same_import(result, plain)
+    assert "every data line ends with the delimiter: its empty last field ignored" in result.conversions
+    # the CSV layout: the same rows through the csv module, each row ending with a comma
+    names = lines[1].split("\t")
+    body = [ln.split("\t") for ln in lines[3:]]
+    for trailing, name in (("", "plain.csv"), (",", "trailing.csv")):
+        with open(tmp_path / name, "w", newline="") as f:
+            f.write(",".join(names) + trailing + "\n")
+            for row in body:
+                f.write(",".join(row) + trailing + "\n")
+    a, b = read_csv_channels(tmp_path / "plain.csv"), read_csv_channels(tmp_path / "trailing.csv")
+    assert list(a.values) == list(b.values) == names
+    for n in names:
+        np.testing.assert_array_equal(a.values[n], b.values[n], err_msg=n)
+    assert b.notes == ("every row ends with the delimiter: its empty last field ignored",)
+
+
+def test_a_text_cell_is_named_with_its_row(ttc, tmp_path):
+    lines, _ = ttc
+    path = _edited(tmp_path, lines, "text.dat", lambda ls: _set_cell(ls, 301, FZ, "n/a"))
+    with pytest.raises(MeasurementError, match=r"channel FZ \(Fz_N\) holds text, not numbers: 'n/a' on data row 301"):
+        import_rig_file(path, "ttc", SETS)
+    ragged = _edited(tmp_path, lines, "ragged.dat", lambda ls: ls.__setitem__(53, ls[53] + "\t"))
+    with pytest.raises(MeasurementError, match=r"lines \[54\] have a different number of fields"):
+        import_rig_file(ragged, "ttc", SETS)          # one line's extra field is not a trailing delimiter
