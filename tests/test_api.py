@@ -134,3 +134,21 @@ def test_example_script_uses_only_top_level_names_and_names_the_hidden_effect():
                          text=True, check=True, cwd=ROOT).stdout
     # snow_braking_D7.csv is the double model plus a hidden snow braking effect (its README)
     assert "missing effect: snow_braking" in out
+
+
+def test_measurements_answer_in_and_iterate_their_columns():
+    """``"ax_mps2" in test`` and ``for name in data`` (as a pandas DataFrame answers them: ``len``
+    counts rows, ``in`` and iteration go over the columns) used to fall back on ``__getitem__(0)``
+    and raise KeyError (vehicle tests) or TypeError (rig measurements)."""
+    from pathlib import Path
+
+    from vehsim.measurements import read_measurements
+    from vehsim.measurements.vehicle_tests import read_vehicle_test
+
+    data = Path(__file__).resolve().parents[1] / "src" / "vehsim" / "data" / "measurements"
+    test = read_vehicle_test(data / "vt_brake_25mm.csv").data
+    rig = read_measurements(data / "snow_braking_D7.csv")
+    for table, present in ((test, "time_s"), (rig, "Fz_N")):
+        assert present in table and "no_such_column" not in table and 0 not in table
+        assert list(table) == list(table.columns)
+        assert len(table) == len(table[present]) != len(list(table))

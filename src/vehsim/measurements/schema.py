@@ -191,8 +191,15 @@ class TireMeasurements:
         try:
             return self.columns[name]
         except KeyError:
-            raise KeyError(f"no column {name!r}{_suggest(name, list(self.columns))}; "
+            raise KeyError(f"no column {name!r}{_suggest(str(name), list(self.columns))}; "
                            f"columns are {list(self.columns)}") from None
+
+    def __contains__(self, name) -> bool:
+        return name in self.columns
+
+    def __iter__(self):
+        """The column names (as a pandas DataFrame: ``len`` counts rows, iteration and ``in`` columns)."""
+        return iter(self.columns)
 
     @property
     def extra_columns(self) -> tuple[str, ...]:

@@ -78,6 +78,13 @@ class VehicleMeasurements:
     def __len__(self):
         return len(self.columns["time_s"])
 
+    def __contains__(self, name):
+        return name in self.columns
+
+    def __iter__(self):
+        """The column names (as a pandas DataFrame: ``len`` counts rows, iteration and ``in`` columns)."""
+        return iter(self.columns)
+
     @property
     def compared(self) -> list[str]:
         """The columns a replay is compared on (:data:`~vehsim.measurements.replay.COMPARED_SIGNALS`)."""
