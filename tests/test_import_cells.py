@@ -85,3 +85,59 @@ def test_a_text_cell_is_named_with_its_row(ttc, tmp_path):
     ragged = _edited(tmp_path, lines, "ragged.dat", lambda ls: ls.__setitem__(53, ls[53] + "\t"))
     with pytest.raises(MeasurementError, match=r"lines \[54\] have a different number of fields"):
         import_rig_file(ragged, "ttc", SETS)          # one line's extra field is not a trailing delimiter
+
+
+def _with_units_row(source, target, units, brackets=False):
+    """``source`` (a CSV) with a second header line of units, as loggers export it."""
+    lines = source.read_text().splitlines()
+    names = lines[0].split(",")
+    row = [f"[{units[n]}]" if brackets else units[n] for n in names]
+    target.write_text("\n".join([lines[0], ",".join(row), *lines[1:]]) + "\n")
+    return target
+
+
+@pytest.mark.parametrize("brackets", [False, True])
+def test_a_second_header_line_of_units_is_read_as_the_units(ttc, tmp_path, brackets):
+    # a rig CSV (the TTC rows through the csv module) with its units on line 2 imports with the
+    # shipped ttc profile turned to the csv layout (no units of its own) as the TTC text does
+    lines, plain = ttc
+    names, units = lines[1].split("\t"), lines[2].split("\t")
+    with open(tmp_path / "rig.csv", "w", newline="") as f:
+        f.write(",".join(names) + "\n")
+        for line in lines[3:]:
+            f.write(",".join(line.split("\t")) + "\n")
+    path = _with_units_row(tmp_path / "rig.csv", tmp_path / "rig_units.csv", dict(zip(names, units)), brackets)
+    from vehsim.measurements.profiles import load_profile
+
+    profile = tmp_path / "ttc_csv.toml"
+    profile.write_text(open(load_profile("ttc").source).read().replace('layout = "ttc"', 'layout = "csv"'))
+    result = import_rig_file(path, str(profile), SETS)
+    _same_import(result, plain)
+    assert "row 2 holds the channels' units (a second header line): read as their units" in result.conversions
+    quoted = tmp_path / "quoted.csv"               # a quoted cell: the csv module's path, not numpy's
+    quoted.write_text(path.read_text().replace(f"\n{lines[3].split(chr(9))[0]},", f'\n"{lines[3].split(chr(9))[0]}",', 1))
+    _same_import(import_rig_file(quoted, str(profile), SETS), plain)
+
+
+def test_a_vehicle_log_with_a_units_line_imports_as_without_it(tmp_path):
+    from test_import_containers import _vehicle_log
+    from vehsim.measurements.vehicle_import import import_vehicle_log, load_vehicle_map
+    from vehsim.measurements.vehicle_tests import read_vehicle_test
+
+    _vehicle_log(tmp_path, "mat")                  # writes brake.csv, the logger's channels at 100 Hz
+    plain = tmp_path / "brake.csv"
+    names = plain.read_text().splitlines()[0].split(",")
+    units = {"Time": "s", "VehSpd": "km/h", "SteerWhlAngle": "deg", "IMU_AccX": "m/s^2", "IMU_AccY": "m/s^2",
+             "IMU_YawRate": "deg/s", **{n: "rpm" for n in names if n.startswith("WhlSpd")},
+             **{n: "bar" for n in names if n.startswith("BrkPrs")}}
+    vmap = load_vehicle_map("example_logger")
+    a, done = import_vehicle_log(_with_units_row(plain, tmp_path / "u.csv", units), vmap, tmp_path / "a.csv")
+    b, _ = import_vehicle_log(plain, vmap, tmp_path / "b.csv")
+    assert "VehSpd: km/h (the log says km/h) -> m/s (* 0.277778): speed_mps" in done
+    ta, tb = read_vehicle_test(a).data, read_vehicle_test(b).data
+    assert list(ta) == list(tb)
+    for column in ta:
+        np.testing.assert_array_equal(ta[column], tb[column], err_msg=column)
+    wrong = _with_units_row(plain, tmp_path / "w.csv", {**units, "VehSpd": "m/s"})
+    with pytest.raises(MeasurementError, match=r"the map says VehSpd is in km/h, the log says m/s"):
+        import_vehicle_log(wrong, vmap, tmp_path / "c.csv")

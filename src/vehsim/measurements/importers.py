@@ -248,11 +248,33 @@ def read_csv_channels(path, delimiter: str | None = None, decimal: str = ".") ->
         raise MeasurementError(f"{path}: expected a header line of channel names and data rows")
     names, body, notes = _without_trailing_delimiter([h.strip() for h in rows[0]], rows[1:], "row")
     _refuse_duplicates(names, path, "the header")
-    bad = [i + 2 for i, r in enumerate(body) if len(r) != len(names)]
+    units, first_row = {n: None for n in names}, 2
+    if _is_unit_row(body[0], body[1:2]):
+        units = {n: _unit_text(u) for n, u in zip(names, body[0])}
+        body, first_row = body[1:], 3
+        notes.append("row 2 holds the channels' units (a second header line): read as their units")
+    bad = [i + first_row for i, r in enumerate(body) if len(r) != len(names)]
     if bad:
         raise MeasurementError(f"{path}: rows {bad[:12]} have a different number of fields than the header")
     values = {n: _numeric_or_text([r[j] for r in body], decimal, n, str(path)) for j, n in enumerate(names)}
-    return RigChannels(values, {n: None for n in names}, str(path), tuple(notes))
+    return RigChannels(values, units, str(path), tuple(notes))
+
+
+def _is_unit_row(row, following) -> bool:
+    """Whether ``row`` (the first below the header) names units, not values: none of its cells is a
+    number, one at least is not empty, and the row after it holds a number (as loggers export a
+    second header line: ``s,km/h,deg``)."""
+    cells = [c.strip() for c in row]
+    return (any(cells) and not any(_is_number(c.replace(",", ".")) for c in cells if c)
+            and bool(following) and any(_is_number(c.strip().replace(",", ".")) for c in following[0]))
+
+
+def _unit_text(cell: str):
+    """A units-row cell as a unit (``[km/h]`` and ``(km/h)`` as ``km/h``; empty: None)."""
+    text = cell.strip()
+    if len(text) > 2 and text[0] + text[-1] in ("[]", "()"):
+        text = text[1:-1].strip()
+    return text or None
 
 
 def _csv_numbers_only(text: str, path: Path, delimiter: str):
@@ -267,10 +289,18 @@ def _csv_numbers_only(text: str, path: Path, delimiter: str):
     names = [h.strip() for h in next(csv.reader(head, delimiter=delimiter))]
     if len(set(names)) != len(names):
         return None
+    units, notes = {n: None for n in names}, ()
+    two, after = _first_lines(text, 3)
+    if len(two) == 3:
+        second, third = (next(csv.reader([line], delimiter=delimiter)) for line in two[1:])
+        if len(second) == len(names) and _is_unit_row(second, [third]):
+            units = {n: _unit_text(u) for n, u in zip(names, second)}
+            start = _first_lines(text, 2)[1]
+            notes = ("row 2 holds the channels' units (a second header line): read as their units",)
     numbers = _numbers_only(text, start, delimiter, len(names))
     if numbers is None:
         return None
-    return RigChannels({n: numbers[:, j] for j, n in enumerate(names)}, {n: None for n in names}, str(path))
+    return RigChannels({n: numbers[:, j] for j, n in enumerate(names)}, units, str(path), notes)
 
 
 def read_rig_file(path, profile: Profile) -> RigChannels:

@@ -37,8 +37,8 @@ import numpy as np
 from .containers import binary_problem, container_kind, read_container_channels
 from .decimals import check_separators
 from .importers import read_csv_channels
-from .profiles import unit_conversion
 from .helpers import parse_numeric
+from .profiles import unit_conversion
 from .schema import MeasurementError, _suggest
 from .vehicle import OPTIONAL_VEHICLE_COLUMNS, TORQUE_COLUMNS, VEHICLE_COLUMNS
 from .vehicle_tests import (BRAKE_PRESSURE_COLUMNS, CONDITION_KEYS, WHEEL_SPEED_COLUMNS, parse_conditions,
@@ -259,14 +259,15 @@ def _timed(rig, path, time_channel):
 
     The time column is seconds (or the container's own unit), or text time stamps
     (:func:`_timestamps`); it must not go backwards (a logger's clock reset: the message names
-    the rows). A channel with empty cells (a multi-rate log written on the fastest channel's
-    rows) keeps the rows it has a value on; a channel of text is skipped; both are noted."""
+    the rows). A channel without a value on some rows (an empty cell, as a multi-rate log written
+    on the fastest channel's rows leaves them, or NaN) keeps the rows it has one on; a channel of
+    text is skipped; both are noted."""
     names = list(rig.values)
     time_channel = time_channel or next((n for n in names if n.lower() in ("time", "time_s", "t")), None)
     if time_channel not in rig.values:
         raise MeasurementError(f"{path}: no time column {time_channel!r}{_suggest(str(time_channel), names)}; map "
-                               f"time_s = {{channel = \"{time_channel}\", unit = \"s\"}}")
-    notes = []
+                               f"time_s = {{channel = \"NAME\", unit = \"s\"}}")
+    notes = list(getattr(rig, "notes", ()))
     raw = np.asarray(rig.values[time_channel])
     if raw.dtype.kind in "fiu":
         t = raw.astype(float)
