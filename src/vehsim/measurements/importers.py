@@ -50,8 +50,10 @@ def _numeric_or_text(values, decimal: str = ".", name: str = "", where: str = ""
     """A column of cells as numbers (an empty cell is a missing value, NaN, which the validation
     then names with its row: fix it or ``--exclude-invalid``), or as text if a cell is text."""
     values = decimal_point(values, decimal, name, where)
+    numeric, bad = _parse_numeric(np.asarray(values, dtype=str))
+    if not bad.any():                        # the common case: numbers only, one pass
+        return numeric
     text = np.char.strip(np.asarray(values, dtype=str))
-    numeric, bad = _parse_numeric(text)
     return numeric if not (bad & (np.char.str_len(text) > 0)).any() else text
 
 
