@@ -115,7 +115,8 @@ def test_a_second_header_line_of_units_is_read_as_the_units(ttc, tmp_path, brack
     _same_import(result, plain)
     assert "row 2 holds the channels' units (a second header line): read as their units" in result.conversions
     quoted = tmp_path / "quoted.csv"               # a quoted cell: the csv module's path, not numpy's
-    quoted.write_text(path.read_text().replace(f"\n{lines[3].split(chr(9))[0]},", f'\n"{lines[3].split(chr(9))[0]}",', 1))
+    first = lines[3].split("\t")[0]
+    quoted.write_text(path.read_text().replace(f"\n{first},", f'\n"{first}",', 1))
     _same_import(import_rig_file(quoted, str(profile), SETS), plain)
 
 

@@ -145,8 +145,8 @@ def as_record(record):
     that the compiled code sees one type per field."""
     if not (isinstance(record, tuple) and hasattr(record, "_fields")):
         raise TypeError(f"kernel parameters must be a typing.NamedTuple, got {type(record).__name__}")
-    if all(type(v) is float or (type(v) is np.ndarray and v.dtype == np.float64 and v.ndim >= 1 and v.flags.c_contiguous)
-           for v in record):
+    if all(type(v) is float or (type(v) is np.ndarray and v.dtype == np.float64 and v.ndim >= 1
+                                and v.flags.c_contiguous) for v in record):
         return record              # converted already (a record is immutable: the same one serves)
     values = []
     for name, value in zip(record._fields, record):

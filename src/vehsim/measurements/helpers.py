@@ -15,7 +15,8 @@ from typing import Sequence
 
 import numpy as np
 
-__all__ = ["MeasurementError", "suggest", "rows_text", "level_ids", "parse_numeric", "lines_from", "text_encoding", "MAX_ROWS_LISTED"]
+__all__ = ["MeasurementError", "suggest", "rows_text", "level_ids", "parse_numeric", "lines_from", "text_encoding",
+           "MAX_ROWS_LISTED"]
 
 #: Rows listed in an error message before "... and N more".
 MAX_ROWS_LISTED = 12

@@ -373,7 +373,8 @@ def import_vehicle_log(path, vmap: VehicleMap, out, settings: dict | None = None
     if stop <= start:
         raise MeasurementError(f"{path}: the mapped channels do not overlap in time")
     t_out = start + step * np.arange(int(np.floor((stop - start) / step + 1e-9)) + 1)
-    done.append(f"resampled onto one time base: {rate:g} Hz, t = {start:.10g} .. {t_out[-1]:.10g} s ({len(t_out)} samples)")
+    done.append(f"resampled onto one time base: {rate:g} Hz, t = {start:.10g} .. {t_out[-1]:.10g} s "
+                f"({len(t_out)} samples)")
     columns = {"time_s": t_out - t_out[0]}
     for column, (name, t, values) in picked.items():
         columns[column], how = resample(t, values, t_out, step)

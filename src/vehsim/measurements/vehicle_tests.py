@@ -48,8 +48,8 @@ from ..snow import get_snow
 from ..tires.params import TIRE_TYPES
 from ..vehicle import VehicleParams, load_vehicle
 from .condition import Condition
-from .replay import ReplayInputs
 from .helpers import text_encoding
+from .replay import ReplayInputs
 from .schema import MeasurementError
 from .vehicle import (BRAKE_PRESSURE_COLUMNS, HDF5_GROUP, TORQUE_COLUMNS, VehicleMeasurements, WHEEL_SPEED_COLUMNS,
                       initial_speed, read_vehicle_measurements, replayed_steer_deg, sensor_noise,
