@@ -477,8 +477,9 @@ class LazyBodySignals(Mapping):
         signals are not evaluated, the right-hand side is evaluated near the peak only.
 
         Each inner sample's value is estimated from the states' central differences over the
-        samples (:func:`~vehsim.vehicle.peak_search.peak_candidates`, compiled). The right-hand side is evaluated at the first and last
-        sample and at the candidates: the samples whose estimate, plus four times the largest second
+        samples (:func:`~vehsim.vehicle.peak_search.peak_candidates`, compiled). The right-hand
+        side is evaluated at the first and last sample and at the candidates: the samples whose
+        estimate, plus four times the largest second
         difference of the estimates around it (large where a derivative jumps, e.g. at a steer
         step), is within :attr:`PEAK_MARGIN` of the largest estimate. The peak is the largest exact
         value among them. Every candidate's estimate must be within a quarter of the margin of its
