@@ -82,3 +82,26 @@ def test_a_utf16_vehicle_log_and_measurement_csv_read_as_their_twins(ttc_twin, t
     vt = read_vehicle_test(recoded_test)
     assert vt.conditions == vb.conditions
     np.testing.assert_array_equal(vt.data["speed_mps"], vb.data["speed_mps"])
+
+
+def test_a_latin1_file_is_a_measurement_error_naming_its_byte_at_every_reader(ttc_twin, tmp_path):
+    """A Latin-1 file (a degree sign in the unit line) gave Python callers a raw UnicodeDecodeError
+    without the file's name from the rig importer, the vehicle-log importer and read_measurements
+    (only the command line named the byte); each now raises the MeasurementError that says which
+    byte on which line, and how to convert the file."""
+    from vehsim.measurements import MeasurementError
+
+    twin, _ = ttc_twin
+    text = twin.read_text(encoding="utf-8").splitlines()
+    text[2] = text[2].replace("deg", "\u00b0", 1)
+    latin1 = tmp_path / "latin1.dat"
+    latin1.write_bytes("\n".join(text).encode("latin-1") + b"\n")
+    want = r"latin1.dat: not UTF-8 text: byte 0xb0 on line 3 .*degree sign in Latin-1.*iconv -f latin1"
+    with pytest.raises(MeasurementError, match=want):
+        import_rig_file(latin1, "ttc", SETS)
+    csv_log = tmp_path / "latin1.csv"
+    csv_log.write_bytes("Time,VehSpd\n0,1\n0.01,1\n# caf\u00e9\n".encode("latin-1"))
+    with pytest.raises(MeasurementError, match=r"latin1.csv: not UTF-8 text: byte 0xe9 on line 4"):
+        import_vehicle_log(csv_log, load_vehicle_map(MAP), tmp_path / "o.csv")
+    with pytest.raises(MeasurementError, match=r"latin1.csv: not UTF-8 text: byte 0xe9 on line 4"):
+        read_measurements(csv_log)

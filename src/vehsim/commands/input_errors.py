@@ -9,31 +9,14 @@ fix it; ``None`` when no input explains the error (it is then reported as it is)
 
 from __future__ import annotations
 
-import codecs
 from pathlib import Path
 
 from ..io.hdf5 import HDF5_SIGNATURE, HDF5_SUFFIXES, is_hdf5, open_problem
 from ..measurements.containers import binary_problem
+from ..measurements.helpers import not_utf8_problem
 from .outputs import input_paths
 
 __all__ = ["explain_input_error", "HDF5_SIGNATURE"]
-
-
-def _first_non_utf8(path: Path):
-    """(offset, byte, line number) of the first byte of ``path`` that is not UTF-8, or None."""
-    decoder = codecs.getincrementaldecoder("utf-8")()
-    offset, lines = 0, 1
-    with open(path, "rb") as f:
-        while chunk := f.read(1 << 20):
-            try:
-                decoder.decode(chunk)
-            except UnicodeDecodeError as exc:
-                bad = exc.start - len(decoder.getstate()[0])   # bytes held back from the previous chunk
-                start = max(bad, 0)
-                return offset + start, chunk[start], lines + chunk[:start].count(b"\n")
-            offset += len(chunk)
-            lines += chunk.count(b"\n")
-    return None
 
 
 def explain_input_error(exc: BaseException, args) -> str | None:
@@ -47,13 +30,9 @@ def explain_input_error(exc: BaseException, args) -> str | None:
             binary = binary_problem(path, "measurements as text (CSV, TTC, TYDEX)")
             if binary:                    # an .xlsx, a TDMS file, ...: re-encoding would not help
                 return binary
-            found = _first_non_utf8(path)
-            if found:
-                offset, byte, line = found
-                hint = " (0xb0 is the degree sign in Latin-1)" if byte == 0xB0 else ""
-                return (f"{path}: not UTF-8 text: byte 0x{byte:02x} on line {line} (offset {offset}){hint}; vehsim "
-                        f"reads text files as UTF-8 and has no encoding option: save the file as UTF-8, e.g. "
-                        f"iconv -f latin1 -t utf-8 {path} > {path.with_name(path.stem + '_utf8' + path.suffix)}")
+            problem = not_utf8_problem(path)
+            if problem:
+                return problem
     if isinstance(exc, OSError) and "signature" in str(exc).lower():
         for path in paths:
             if path.suffix.lower() in HDF5_SUFFIXES and not is_hdf5(path):

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from .containers import binary_problem
-from .helpers import lines_from, text_encoding
+from .helpers import lines_from, not_utf8_problem, text_encoding
 from .schema import COLUMNS, MeasurementError
 
 __all__ = ["read_csv_arrays", "read_csv_columns"]
@@ -59,7 +59,10 @@ def _load(body: str, usecols, dtype):
 
 
 def _fast(path: Path):
-    text = path.read_text(encoding=text_encoding(path))
+    try:
+        text = path.read_text(encoding=text_encoding(path))
+    except UnicodeDecodeError:
+        return None                          # read_csv_columns says what is wrong with it
     split = _split_header(text)
     if split is None:
         return None
@@ -125,7 +128,7 @@ def read_csv_columns(path, expected=None) -> dict[str, list[str]]:
         with open(path, newline="", encoding=text_encoding(path)) as f:
             rows = [r for r in csv.reader(line for line in f if not line.lstrip().startswith("#")) if r]
     except UnicodeDecodeError as exc:
-        raise MeasurementError(binary_problem(path, "measurements as CSV text") or
+        raise MeasurementError(binary_problem(path, "measurements as CSV text") or not_utf8_problem(path) or
                                f"{path}: not a text (UTF-8) CSV file (byte {exc.start} cannot be decoded); "
                                "give a .csv or .h5 measurement file") from None
     if not rows:

@@ -10,13 +10,15 @@ or UTF-16 as Excel's "Unicode Text" export and Windows tools write it).
 
 from __future__ import annotations
 
+import codecs
 import difflib
+from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
 __all__ = ["MeasurementError", "suggest", "rows_text", "level_ids", "parse_numeric", "lines_from", "text_encoding",
-           "MAX_ROWS_LISTED"]
+           "not_utf8_problem", "MAX_ROWS_LISTED"]
 
 #: Rows listed in an error message before "... and N more".
 MAX_ROWS_LISTED = 12
@@ -42,6 +44,42 @@ def text_encoding(path) -> str:
             if zeros.count(0) >= 0.95 * len(zeros) and others.count(0) <= 0.05 * len(others):
                 return name
     return "utf-8-sig"
+
+
+def first_non_utf8(path):
+    """(offset, byte, line number) of the first byte of ``path`` that is not UTF-8, or None."""
+    decoder = codecs.getincrementaldecoder("utf-8")()
+    offset, lines = 0, 1
+    with open(path, "rb") as f:
+        while chunk := f.read(1 << 20):
+            try:
+                decoder.decode(chunk)
+            except UnicodeDecodeError as exc:
+                bad = exc.start - len(decoder.getstate()[0])   # bytes held back from the previous chunk
+                start = max(bad, 0)
+                return offset + start, chunk[start], lines + chunk[:start].count(b"\n")
+            offset += len(chunk)
+            lines += chunk.count(b"\n")
+    return None
+
+
+def not_utf8_problem(path) -> str | None:
+    """The message for a text file that is not UTF-8 (nor UTF-16, :func:`text_encoding`): its first
+    such byte and line, and how to convert it; None if the file decodes (or cannot be read)."""
+    path = Path(path)
+    try:
+        if text_encoding(path) != "utf-8-sig":
+            return None
+        found = first_non_utf8(path)
+    except OSError:
+        return None
+    if not found:
+        return None
+    offset, byte, line = found
+    hint = " (0xb0 is the degree sign in Latin-1)" if byte == 0xB0 else ""
+    return (f"{path}: not UTF-8 text: byte 0x{byte:02x} on line {line} (offset {offset}){hint}; vehsim reads text "
+            f"files as UTF-8 (or UTF-16) and has no encoding option: save the file as UTF-8, e.g. iconv -f latin1 "
+            f"-t utf-8 {path} > {path.with_name(path.stem + '_utf8' + path.suffix)}")
 
 
 class MeasurementError(ValueError):

@@ -35,7 +35,7 @@ from .channels import RigChannels
 from .containers import binary_problem, container_kind, read_container_channels
 from .conventions import get_convention, kappa_to_practical_slip
 from .decimals import decimal_point
-from .helpers import lines_from, text_encoding
+from .helpers import lines_from, not_utf8_problem, text_encoding
 from .profiles import (COLUMN_QUANTITY, Profile, SETTABLE, TARGET_UNIT, UNITS, condition_quantity, load_profile,
                        unit_conversion)
 from .schema import (REQUIRED_COLUMNS, TEST_TYPES, MeasurementError, TireMeasurements, _parse_numeric, _suggest,
@@ -320,11 +320,14 @@ def read_rig_file(path, profile: Profile) -> RigChannels:
         raise MeasurementError(f"{path}: the profile's layout is {profile.layout!r}, but the file is neither a MAT "
                                f"file nor an HDF5 file (no MATLAB header, no HDF5 signature); give the .mat or .h5 "
                                f"file, or a profile of the file's text layout (ttc, tydex, csv)")
-    if profile.layout == "ttc":
-        return read_ttc(path, profile.delimiter, profile.decimal)
-    if profile.layout == "tydex":
-        return read_tydex(path)
-    return read_csv_channels(path, profile.delimiter, profile.decimal)
+    try:
+        if profile.layout == "ttc":
+            return read_ttc(path, profile.delimiter, profile.decimal)
+        if profile.layout == "tydex":
+            return read_tydex(path)
+        return read_csv_channels(path, profile.delimiter, profile.decimal)
+    except UnicodeDecodeError:               # a Latin-1 file, say: which byte, which line, how to convert
+        raise MeasurementError(not_utf8_problem(path) or f"{path}: not UTF-8 text") from None
 
 
 @dataclass(frozen=True)

@@ -37,7 +37,7 @@ import numpy as np
 from .containers import binary_problem, container_kind, read_container_channels
 from .decimals import check_separators
 from .importers import read_csv_channels
-from .helpers import parse_numeric
+from .helpers import not_utf8_problem, parse_numeric
 from .profiles import unit_conversion
 from .schema import MeasurementError, _suggest
 from .vehicle import OPTIONAL_VEHICLE_COLUMNS, TORQUE_COLUMNS, VEHICLE_COLUMNS
@@ -187,7 +187,11 @@ def read_log_channels(path, time_channel: str | None = None, group: str = "", de
                                            f"one name")
                 out[name] = (np.asarray(sig.timestamps, float), np.asarray(sig.samples, float), str(sig.unit or ""))
         return out
-    return _timed(read_csv_channels(path, delimiter, decimal), path, time_channel)
+    try:
+        channels = read_csv_channels(path, delimiter, decimal)
+    except UnicodeDecodeError:               # a Latin-1 file, say: which byte, which line, how to convert
+        raise MeasurementError(not_utf8_problem(path) or f"{path}: not UTF-8 text") from None
+    return _timed(channels, path, time_channel)
 
 
 class LogChannels(dict):
