@@ -125,3 +125,16 @@ def test_a_clock_that_goes_backwards_is_refused_with_its_row(channels, tmp_path,
         import_vehicle_log(_write(tmp_path / "stamps.csv", stamps, ch), load_vehicle_map(MAP), tmp_path / "o.csv")
     with pytest.raises(MeasurementError, match=r"holds '12:00:00' on data row 41, among numbers of seconds"):
         import_vehicle_log(_write(tmp_path / "mixed.csv", bad, ch), load_vehicle_map(MAP), tmp_path / "o.csv")
+
+
+def test_a_log_that_fails_the_vehicle_test_checks_is_named_not_the_temporary_file(channels, tmp_path):
+    # wheel speeds three times the car's: the import's own check (read_vehicle_test on the written
+    # test) refuses it, and the message names the log the user gave, not the deleted temporary file
+    t, ch = channels
+    fast = {n: (v * 3.0 if n.startswith("WhlSpd") else v) for n, v in ch.items()}
+    path = _write(tmp_path / "wheels.csv", t, fast)
+    with pytest.raises(MeasurementError) as info:
+        import_vehicle_log(path, load_vehicle_map(MAP), tmp_path / "out.csv")
+    message = str(info.value)
+    assert message.startswith(f"{path} (as imported with map {MAP})") and ".importing" not in message
+    assert not (tmp_path / "out.csv").exists() and not list(tmp_path.glob(".*importing*"))

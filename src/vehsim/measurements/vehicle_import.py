@@ -389,7 +389,10 @@ def import_vehicle_log(path, vmap: VehicleMap, out, settings: dict | None = None
     tmp = out.with_name(f".{out.stem}.importing{out.suffix}")
     try:
         write_vehicle_test(tmp, columns, conditions, comment="\n".join(f"imported: {d}" for d in done))
-        test = read_vehicle_test(tmp, convention=vmap.convention)   # signs, units and time base as for any test
+        try:
+            test = read_vehicle_test(tmp, convention=vmap.convention)   # signs, units and time base as for any test
+        except MeasurementError as exc:      # name the log, not the temporary file (deleted below)
+            raise MeasurementError(str(exc).replace(str(tmp), f"{path} (as imported with map {vmap.name})")) from None
         os.replace(tmp, out)
         done.append(f"conditions: {' '.join(f'{k}={v}' for k, v in conditions.items())}")
         done.append(f"checked as a vehicle test (time base, torque signs, wheel speeds; read_vehicle_test): "
