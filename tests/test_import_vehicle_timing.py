@@ -55,16 +55,30 @@ def twin(channels, tmp_path_factory):
     return _import(_write(folder / "seconds.csv", t, ch), folder)[0]
 
 
-@pytest.mark.parametrize("form", ["T", "space", "Z", "clock", "midnight"])
+def _local(stamp, switch):
+    """A UTC stamp as a European clock shows it around the October change: +02:00, then +01:00."""
+    zone = dt.timezone(dt.timedelta(hours=2 if stamp < switch else 1))
+    return stamp.replace(tzinfo=dt.timezone.utc).astimezone(zone).isoformat(timespec="milliseconds")
+
+
+@pytest.mark.filterwarnings("error")      # numpy's "no explicit representation of timezones" included
+@pytest.mark.parametrize("form", ["T", "space", "Z", "offset", "dst", "clock", "midnight"])
 def test_time_stamps_read_as_seconds_from_the_first(channels, twin, tmp_path, form):
     t, ch = channels
     start = dt.datetime(2026, 12, 22, 23, 59, 58, 500000) if form == "midnight" else dt.datetime(2026, 12, 22, 10)
+    if form == "dst":                       # the local clock goes back an hour 1.5 s into the run
+        start = dt.datetime(2026, 10, 25, 0, 59, 58, 500000)
     stamps = [start + dt.timedelta(milliseconds=round(1000 * x)) for x in t]
+    switch = dt.datetime(2026, 10, 25, 1)
     text = {"T": [s.isoformat(timespec="milliseconds") for s in stamps],
             "space": [s.isoformat(sep=" ", timespec="milliseconds") for s in stamps],
             "Z": [s.isoformat(timespec="milliseconds") + "Z" for s in stamps],
+            "offset": [s.isoformat(timespec="milliseconds") + "+01:00" for s in stamps],
+            "dst": [_local(s, switch) for s in stamps],
             "clock": [s.time().isoformat(timespec="milliseconds") for s in stamps],
             "midnight": [s.time().isoformat(timespec="milliseconds") for s in stamps]}[form]
+    if form == "dst":
+        assert text[0].endswith("+02:00") and text[-1].endswith("+01:00") and text[-1] < text[0]
     test, done = _import(_write(tmp_path / f"{form}.csv", text, ch), tmp_path)
     assert any(line.startswith("Time: ") and "-> seconds from the first" in line for line in done)
     # the stamps are whole milliseconds, the twin's seconds k * 0.01 in binary: the time bases agree to

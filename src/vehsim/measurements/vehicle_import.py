@@ -27,6 +27,7 @@ variable or dataset per channel (at the top level or in ``[map] group``), one ti
 from __future__ import annotations
 
 import os
+import re
 import tomllib
 from dataclasses import dataclass, field
 from importlib.resources import files
@@ -217,7 +218,8 @@ def _row_spans(rows) -> str:
 
 def _timestamps(cells, path, name):
     """Seconds from the first sample of a time column of text: ISO 8601 date-times
-    (``2026-12-22T10:00:00.125``, a space for the ``T``, a trailing ``Z``) or times of day
+    (``2026-12-22T10:00:00.125``, a space for the ``T``, a UTC offset ``Z`` or ``+01:00``: each
+    stamp taken to UTC, so a change of offset, as at a daylight-saving change, is no jump) or times of day
     (``10:00:00.125``, a day added where one passes midnight); ``(seconds, note)``. A MeasurementError
     names the first cell that is neither."""
     text = np.char.strip(np.asarray(cells, dtype=str))
@@ -230,7 +232,13 @@ def _timestamps(cells, path, name):
                                f"among numbers of seconds; every row needs its time as a number (or every row "
                                f"an ISO 8601 time stamp)")
     clock = bool(np.char.count(text[:1], "-")[0] == 0 and np.char.count(text[:1], ":")[0] >= 1)
-    parsed = np.char.rstrip(np.char.replace(text, " ", "T"), "Z")
+    parsed = np.char.replace(text, " ", "T")
+    zones = None
+    if not clock and _ZONE.search(str(parsed[0])):   # a UTC offset (Z, +01:00): each stamp to UTC
+        found = [_ZONE.search(v) for v in parsed.tolist()]
+        if all(found):
+            zones = np.array([_zone_seconds(m.group(0)) for m in found])
+            parsed = np.array([v[:m.start()] for v, m in zip(parsed.tolist(), found)])
     if clock:
         parsed = np.char.add("1970-01-01T", parsed)
     try:
@@ -248,7 +256,22 @@ def _timestamps(cells, path, name):
         wraps = np.cumsum(np.r_[0.0, np.diff(seconds) < -43200.0]) * 86400.0
         seconds = seconds + wraps
     form = "times of day" if clock else "ISO 8601 time stamps"
+    if zones is not None:                      # local time minus its offset: UTC, across a change of offset
+        seconds = seconds - (zones - zones[0])
+        form += " (to UTC by their offsets)" if np.any(zones != zones[0]) else ""
     return seconds, f"{name}: {form} ({text[0]} .. {text[-1]}) -> seconds from the first"
+
+
+#: A time stamp's UTC offset at its end: ``Z``, ``+01:00``, ``-0500``.
+_ZONE = re.compile(r"(?:Z|[+-]\d\d:?\d\d)$")
+
+
+def _zone_seconds(zone: str) -> float:
+    if zone == "Z":
+        return 0.0
+    sign = -1.0 if zone[0] == "-" else 1.0
+    digits = zone[1:].replace(":", "")
+    return sign * (3600.0 * int(digits[:2]) + 60.0 * int(digits[2:]))
 
 
 def _is_timestamp(value) -> bool:
