@@ -4,6 +4,8 @@ csv module), edited line by line here; no vehsim writer is used."""
 
 from __future__ import annotations
 
+import re
+
 
 import numpy as np
 import pytest
@@ -142,3 +144,28 @@ def test_a_vehicle_log_with_a_units_line_imports_as_without_it(tmp_path):
     wrong = _with_units_row(plain, tmp_path / "w.csv", {**units, "VehSpd": "m/s"})
     with pytest.raises(MeasurementError, match=r"the map says VehSpd is in km/h, the log says m/s"):
         import_vehicle_log(wrong, vmap, tmp_path / "c.csv")
+
+
+@pytest.mark.parametrize("delimiter, shown", [(";", '";"'), ("\t", '"\\t"')])
+def test_a_log_with_another_delimiter_names_the_delimiter_to_set(tmp_path, delimiter, shown):
+    # a European (;) or tab-separated export read with the map's default comma: the message says
+    # which delimiter to set (it said 'no time column' or 'rows have a different number of fields')
+    from test_import_containers import _vehicle_log
+    from vehsim.measurements.vehicle_import import import_vehicle_log, load_vehicle_map
+    from vehsim.measurements.vehicle_tests import read_vehicle_test
+
+    _vehicle_log(tmp_path, "mat")
+    plain = tmp_path / "brake.csv"
+    other = tmp_path / "other.csv"
+    other.write_text(plain.read_text().replace(",", delimiter))
+    vmap = load_vehicle_map("example_logger")
+    want = re.escape(f"looks {shown}-separated, not ','-separated: set delimiter = {shown}")
+    with pytest.raises(MeasurementError, match=want):
+        import_vehicle_log(other, vmap, tmp_path / "o.csv")
+    fixed = tmp_path / "map.toml"                # the fix the message gives
+    fixed.write_text(open(vmap.source).read().replace("[map]", f"[map]\ndelimiter = {shown}", 1))
+    a, _ = import_vehicle_log(other, load_vehicle_map(fixed), tmp_path / "a.csv")
+    b, _ = import_vehicle_log(plain, vmap, tmp_path / "b.csv")
+    ta, tb = read_vehicle_test(a).data, read_vehicle_test(b).data
+    for column in tb:
+        np.testing.assert_array_equal(ta[column], tb[column], err_msg=column)

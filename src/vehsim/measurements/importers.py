@@ -249,6 +249,7 @@ def read_csv_channels(path, delimiter: str | None = None, decimal: str = ".") ->
     if len(rows) < 2:
         raise MeasurementError(f"{path}: expected a header line of channel names and data rows")
     names, body, notes = _without_trailing_delimiter([h.strip() for h in rows[0]], rows[1:], "row")
+    _refuse_another_delimiter(names, delimiter or ",", path)
     _refuse_duplicates(names, path, "the header")
     units, first_row = {n: None for n in names}, 2
     if _is_unit_row(body[0], body[1:2]):
@@ -260,6 +261,19 @@ def read_csv_channels(path, delimiter: str | None = None, decimal: str = ".") ->
         raise MeasurementError(f"{path}: rows {bad[:12]} have a different number of fields than the header")
     values = {n: _numeric_or_text([r[j] for r in body], decimal, n, str(path)) for j, n in enumerate(names)}
     return RigChannels(values, units, str(path), tuple(notes))
+
+
+def _refuse_another_delimiter(names, delimiter: str, path) -> None:
+    """A header of one field that another delimiter splits (``Time;VehSpd;...`` read with ``,``)
+    names the delimiter to set, instead of the missing channel or the ragged rows it leads to."""
+    if len(names) != 1:
+        return
+    for other, shown in ((";", '";"'), ("\t", '"\\t"'), ("|", '"|"')):
+        if other != delimiter and len(names[0].split(other)) >= 2:
+            raise MeasurementError(f"{path}: the header line is one field ({names[0][:60]!r}); the file looks "
+                                   f"{shown}-separated, not {delimiter!r}-separated: set delimiter = {shown} in the "
+                                   f"[map] (a vehicle log) or the [profile] (a rig file), and decimal = \",\" if its "
+                                   f"numbers are written 1,5")
 
 
 def _is_unit_row(row, following) -> bool:
