@@ -2,7 +2,7 @@
 
 :class:`MeasurementError` is the one error of bad measurement data (tire rig, vehicle tests,
 imported rig files); :func:`suggest` names the nearest valid word, :func:`rows_text` lists row
-numbers, :func:`level_ids` clusters a nominal load or speed into levels and
+numbers and :func:`row_ranges` their runs (``3-5, 9``), :func:`level_ids` clusters a nominal load or speed into levels and
 :func:`parse_numeric` reads a column of text as numbers; :func:`lines_from` hands a text's lines
 to numpy's C reader one at a time; :func:`text_encoding` says how a text file is encoded (UTF-8,
 or UTF-16 as Excel's "Unicode Text" export and Windows tools write it).
@@ -17,7 +17,7 @@ from typing import Sequence
 
 import numpy as np
 
-__all__ = ["MeasurementError", "suggest", "rows_text", "level_ids", "parse_numeric", "lines_from", "text_encoding",
+__all__ = ["MeasurementError", "suggest", "rows_text", "row_ranges", "level_ids", "parse_numeric", "lines_from", "text_encoding",
            "not_utf8_problem", "MAX_ROWS_LISTED"]
 
 #: Rows listed in an error message before "... and N more".
@@ -100,6 +100,19 @@ def rows_text(rows) -> str:
     shown = ", ".join(str(r) for r in rows[:MAX_ROWS_LISTED])
     more = f" and {len(rows) - MAX_ROWS_LISTED} more" if len(rows) > MAX_ROWS_LISTED else ""
     return shown + more
+
+
+def row_ranges(rows) -> str:
+    """``[3, 4, 5, 9]`` -> ``"3-5, 9"`` (1-based data rows): the first ``MAX_ROWS_LISTED`` runs, then
+    ``and N more``."""
+    rows = np.asarray(rows, dtype=int)
+    if rows.size == 0:
+        return ""
+    breaks = np.flatnonzero(np.diff(rows) != 1)
+    starts, stops = np.r_[rows[0], rows[breaks + 1]], np.r_[rows[breaks], rows[-1]]
+    parts = [f"{a}" if a == b else f"{a}-{b}" for a, b in zip(starts, stops)]
+    more = f" and {len(parts) - MAX_ROWS_LISTED} more" if len(parts) > MAX_ROWS_LISTED else ""
+    return ", ".join(parts[:MAX_ROWS_LISTED]) + more
 
 
 def level_ids(values: np.ndarray, rel_gap: float = 0.05, abs_gap: float = 1e-9) -> np.ndarray:

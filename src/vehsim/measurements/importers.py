@@ -35,7 +35,7 @@ from .channels import RigChannels
 from .containers import binary_problem, container_kind, read_container_channels
 from .conventions import get_convention, kappa_to_practical_slip
 from .decimals import decimal_point
-from .helpers import lines_from, not_utf8_problem, text_encoding
+from .helpers import lines_from, not_utf8_problem, row_ranges, text_encoding
 from .profiles import (COLUMN_QUANTITY, Profile, SETTABLE, TARGET_UNIT, UNITS, condition_quantity, load_profile,
                        unit_conversion)
 from .schema import (REQUIRED_COLUMNS, TEST_TYPES, MeasurementError, TireMeasurements, _parse_numeric, _suggest,
@@ -366,17 +366,6 @@ def _fmt_factor(factor: float) -> str:
     return f"* {factor:.10g}"
 
 
-def _row_ranges(rows) -> str:
-    """``[3, 4, 5, 9]`` -> ``"3-5, 9"`` (1-based data rows)."""
-    rows = np.asarray(rows, dtype=int)
-    if rows.size == 0:
-        return ""
-    breaks = np.flatnonzero(np.diff(rows) != 1)
-    starts, stops = np.r_[rows[0], rows[breaks + 1]], np.r_[rows[breaks], rows[-1]]
-    parts = [f"{a}" if a == b else f"{a}-{b}" for a, b in zip(starts, stops)]
-    return ", ".join(parts[:12]) + (f" and {len(parts) - 12} more" if len(parts) > 12 else "")
-
-
 #: Axis sign of a condition column under a convention (moments about z flip with z).
 _CONDITION_SIGN = {"Mz_Nm": "fz_sign"}
 
@@ -540,13 +529,13 @@ def import_rig_file(path, profile: Profile, settings: dict | None = None) -> Imp
     finite = np.all([np.isfinite(cols[c]) for c in ("vx_mps", "Fz_N", "slip_ratio", "slip_angle_deg")], axis=0)
     if (~finite).any():
         done.append(f"dropped {int((~finite).sum())} rows with a missing speed, load or slip "
-                    f"(rows {_row_ranges(np.flatnonzero(~finite) + 1)})")
+                    f"(rows {row_ranges(np.flatnonzero(~finite) + 1)})")
         keep &= finite
     with np.errstate(invalid="ignore"):
         standstill = keep & (np.abs(cols["vx_mps"]) < profile.min_speed_mps)
     if standstill.any():
         done.append(f"dropped {int(standstill.sum())} rows with |V| < {profile.min_speed_mps:g} m/s (standstill): "
-                    f"rows {_row_ranges(np.flatnonzero(standstill) + 1)}")
+                    f"rows {row_ranges(np.flatnonzero(standstill) + 1)}")
         keep &= ~standstill
     if not keep.any():
         raise MeasurementError(f"{source}: no rows left after dropping standstill and incomplete rows")
@@ -585,7 +574,7 @@ def import_rig_file(path, profile: Profile, settings: dict | None = None) -> Imp
     if excluded:
         done.append(f"excluded {n_excluded} row(s) outside every sweep:")
         for e in excluded:
-            done.append(f"  rows {_row_ranges(kept_rows[e.start:e.stop] + 1)}: {e.reason}")
+            done.append(f"  rows {row_ranges(kept_rows[e.start:e.stop] + 1)}: {e.reason}")
     if not sweeps:
         raise MeasurementError(f"{source}: no sweep found: no stretch of >= {profile.min_sweep_rows} rows in which one "
                                f"slip ramps while load, speed and the other slip hold (see the excluded rows above; "

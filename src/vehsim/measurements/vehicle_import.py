@@ -38,7 +38,7 @@ import numpy as np
 from .containers import binary_problem, container_kind, read_container_channels
 from .decimals import check_separators
 from .importers import read_csv_channels
-from .helpers import not_utf8_problem, parse_numeric
+from .helpers import not_utf8_problem, parse_numeric, row_ranges
 from .profiles import unit_conversion
 from .schema import MeasurementError, _suggest
 from .vehicle import OPTIONAL_VEHICLE_COLUMNS, TORQUE_COLUMNS, VEHICLE_COLUMNS
@@ -205,17 +205,6 @@ class LogChannels(dict):
         self.notes = list(notes)
 
 
-def _row_spans(rows) -> str:
-    """Data rows (1 = the first below the header) as ``"101-110, 250"``, the first few spans."""
-    rows = np.asarray(rows)
-    if not rows.size:
-        return ""
-    breaks = np.flatnonzero(np.diff(rows) != 1)
-    starts, stops = rows[np.r_[0, breaks + 1]], rows[np.r_[breaks, rows.size - 1]]
-    spans = [f"{a}" if a == b else f"{a}-{b}" for a, b in zip(starts, stops)]
-    return ", ".join(spans[:6]) + (f" and {len(spans) - 6} more" if len(spans) > 6 else "")
-
-
 def _timestamps(cells, path, name):
     """Seconds from the first sample of a time column of text: ISO 8601 date-times
     (``2026-12-22T10:00:00.125``, a space for the ``T``, a UTC offset ``Z`` or ``+01:00``: each
@@ -307,7 +296,7 @@ def _timed(rig, path, time_channel):
     finite = np.isfinite(t)
     if not finite.all():
         raise MeasurementError(f"{path}: the time column {time_channel!r} is not a number on data row(s) "
-                               f"{_row_spans(np.flatnonzero(~finite) + 1)}; a log needs a time on every row")
+                               f"{row_ranges(np.flatnonzero(~finite) + 1)}; a log needs a time on every row")
     back = np.flatnonzero(np.diff(t) < 0.0)
     if back.size:
         k = int(back[0])
@@ -338,7 +327,7 @@ def _timed(rig, path, time_channel):
             notes.append(f"{name}: {int(kept.sum())} value(s) in {values.size} rows: skipped")
             continue
         notes.append(f"{name}: no value on {int(missing.sum())} row(s) (empty or not finite; data rows "
-                     f"{_row_spans(np.flatnonzero(missing) + 1)}): its samples are the {int(kept.sum())} rows that "
+                     f"{row_ranges(np.flatnonzero(missing) + 1)}): its samples are the {int(kept.sum())} rows that "
                      f"have one")
         out[name] = (t[kept], numbers[kept], rig.units.get(name) or "")
     return out
