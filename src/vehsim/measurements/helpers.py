@@ -17,7 +17,7 @@ from typing import Sequence
 
 import numpy as np
 
-__all__ = ["MeasurementError", "suggest", "rows_text", "row_ranges", "level_ids", "parse_numeric", "lines_from", "text_encoding",
+__all__ = ["MeasurementError", "suggest", "rows_text", "row_ranges", "level_ids", "parse_numeric", "first_text_cell", "lines_from", "text_encoding",
            "not_utf8_problem", "MAX_ROWS_LISTED"]
 
 #: Rows listed in an error message before "... and N more".
@@ -148,6 +148,14 @@ def parse_numeric(values) -> tuple[np.ndarray, np.ndarray]:
         except (TypeError, ValueError):
             bad[i] = True
     return out, bad
+
+
+def first_text_cell(values) -> tuple[int, str] | None:
+    """``(index, text)`` of the first cell of ``values`` that is neither empty nor a number (what
+    makes a column text), or None."""
+    cells = np.char.strip(np.asarray(values, dtype=str))
+    text = np.flatnonzero(parse_numeric(cells)[1] & (np.char.str_len(cells) > 0))
+    return (int(text[0]), str(cells[text[0]])) if text.size else None
 
 
 def lines_from(text: str, start: int = 0):

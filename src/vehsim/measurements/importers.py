@@ -35,7 +35,7 @@ from .channels import RigChannels
 from .containers import binary_problem, container_kind, read_container_channels
 from .conventions import get_convention, kappa_to_practical_slip
 from .decimals import decimal_point
-from .helpers import lines_from, not_utf8_problem, row_ranges, text_encoding
+from .helpers import first_text_cell, lines_from, not_utf8_problem, row_ranges, text_encoding
 from .profiles import (COLUMN_QUANTITY, Profile, SETTABLE, TARGET_UNIT, UNITS, condition_quantity, load_profile,
                        unit_conversion)
 from .schema import (REQUIRED_COLUMNS, TEST_TYPES, MeasurementError, TireMeasurements, _parse_numeric, _suggest,
@@ -414,9 +414,8 @@ def _convert_channel(rig, spec, quantity, column, source, layout=None):
                                f"[channels] {column} = {{channel = \"{channel}\", unit = \"...\"}}") from None
     values = np.asarray(rig.values[channel])
     if values.dtype.kind not in "fiu":
-        cells = np.char.strip(values.astype(str))
-        text = np.flatnonzero(_parse_numeric(cells)[1] & (np.char.str_len(cells) > 0))
-        where = f": {str(cells[text[0]])!r} on data row {text[0] + 1}" if text.size else ""
+        text = first_text_cell(values)
+        where = f": {text[1]!r} on data row {text[0] + 1}" if text else ""
         raise MeasurementError(f"{source}: channel {channel} ({column}) holds text, not numbers{where}")
     values = values.astype(float) * factor + offset
     expr = channel if factor == 1 else f"{channel} {_fmt_factor(factor)}"

@@ -38,7 +38,7 @@ import numpy as np
 from .containers import binary_problem, container_kind, read_container_channels
 from .decimals import check_separators
 from .importers import read_csv_channels
-from .helpers import not_utf8_problem, parse_numeric, row_ranges
+from .helpers import first_text_cell, not_utf8_problem, parse_numeric, row_ranges
 from .profiles import unit_conversion
 from .schema import MeasurementError, _suggest
 from .vehicle import OPTIONAL_VEHICLE_COLUMNS, TORQUE_COLUMNS, VEHICLE_COLUMNS
@@ -202,7 +202,7 @@ class LogChannels(dict):
 
     def __init__(self, channels=(), notes=()):
         super().__init__(channels)
-        self.notes = list(notes)
+        self.notes = tuple(notes)
 
 
 def _timestamps(cells, path, name):
@@ -283,7 +283,7 @@ def _timed(rig, path, time_channel):
     if time_channel not in rig.values:
         raise MeasurementError(f"{path}: no time column {time_channel!r}{_suggest(str(time_channel), names)}; map "
                                f"time_s = {{channel = \"NAME\", unit = \"s\"}}")
-    notes = list(getattr(rig, "notes", ()))
+    notes = list(rig.notes)
     raw = np.asarray(rig.values[time_channel])
     if raw.dtype.kind in "fiu":
         t = raw.astype(float)
@@ -303,22 +303,18 @@ def _timed(rig, path, time_channel):
         raise MeasurementError(f"{path}: the time column {time_channel!r} goes backwards at data row {k + 2} "
                                f"({t[k]:.6g} -> {t[k + 1]:.6g} s) and {back.size - 1} more time(s); a log's time must "
                                f"not decrease (a logger's clock reset or two recordings joined: split the log there)")
-    out = LogChannels()
-    out.notes = notes                        # the same list: the channels' notes follow
+    out = {}
     for name, values in rig.values.items():
         if name == time_channel:
             continue
         values = np.asarray(values)
-        if values.dtype.kind in "fiu":
-            numbers, missing = values.astype(float), np.zeros(values.shape, bool)
-        else:
-            numbers, bad = parse_numeric(values)
-            missing = np.char.str_len(np.char.strip(np.asarray(values, dtype=str))) == 0
-            if (bad & ~missing).any():
-                first = np.asarray(values, dtype=str)[np.flatnonzero(bad & ~missing)[0]]
-                notes.append(f"{name}: text, not a number ({first.strip()!r}, ...): skipped")
+        if values.dtype.kind not in "fiu":   # (the CSV reader gives an empty cell as NaN already)
+            text = first_text_cell(values)
+            if text:
+                notes.append(f"{name}: text, not a number ({text[1]!r}, ...): skipped")
                 continue
-        missing |= ~np.isfinite(numbers)      # a logger's NaN for a sample it does not have
+        numbers = parse_numeric(values)[0]
+        missing = ~np.isfinite(numbers)      # an empty cell, or a logger's NaN for a sample it does not have
         if not missing.any():
             out[name] = (t, numbers, rig.units.get(name) or "")
             continue
@@ -330,7 +326,7 @@ def _timed(rig, path, time_channel):
                      f"{row_ranges(np.flatnonzero(missing) + 1)}): its samples are the {int(kept.sum())} rows that "
                      f"have one")
         out[name] = (t[kept], numbers[kept], rig.units.get(name) or "")
-    return out
+    return LogChannels(out, notes)
 
 
 def resample(t_in, x_in, t_out, step) -> tuple[np.ndarray, str]:
@@ -354,7 +350,7 @@ def import_vehicle_log(path, vmap: VehicleMap, out, settings: dict | None = None
     kind = _log_kind(path)                   # MDF4 channels carry their own time stamps
     log = read_log_channels(path, time_spec[0][0] if time_spec and kind != "MDF4" else None, vmap.group,
                             vmap.delimiter, vmap.decimal)
-    done = [f"read {path} ({kind}, {len(log)} channels) with map {vmap.name}", *getattr(log, "notes", ())]
+    done = [f"read {path} ({kind}, {len(log)} channels) with map {vmap.name}", *log.notes]
     picked = {}
     for column, (names, unit, optional) in vmap.channels.items():
         if column == "time_s":
