@@ -115,10 +115,10 @@ def read_ttc(path, delimiter: str | None = None, decimal: str = ".") -> RigChann
     return RigChannels(values, dict(zip(names, units)), str(path), tuple(notes))
 
 
-def _first_lines(text: str, count: int) -> tuple[list[str], int]:
-    """The first ``count`` non-empty lines of ``text`` (line ends stripped) and where the text after
-    them starts (an index: a large file's body is not copied)."""
-    lines, pos = [], 0
+def _first_lines(text: str, count: int, start: int = 0) -> tuple[list[str], int]:
+    """The first ``count`` non-empty lines of ``text`` from index ``start`` (line ends stripped) and
+    where the text after them starts (an index: a large file's body is not copied)."""
+    lines, pos = [], start
     while len(lines) < count and pos < len(text):
         end = text.find("\n", pos)
         end = len(text) if end < 0 else end
@@ -251,11 +251,11 @@ def read_csv_channels(path, delimiter: str | None = None, decimal: str = ".") ->
     names, body, notes = _without_trailing_delimiter([h.strip() for h in rows[0]], rows[1:], "row")
     _refuse_another_delimiter(names, delimiter or ",", path)
     _refuse_duplicates(names, path, "the header")
-    units, first_row = {n: None for n in names}, 2
-    if _is_unit_row(body[0], body[1:2]):
-        units = {n: _unit_text(u) for n, u in zip(names, body[0])}
+    units, unit_note = _unit_row(names, body[0], body[1:2])
+    first_row = 2
+    if unit_note:
         body, first_row = body[1:], 3
-        notes.append("row 2 holds the channels' units (a second header line): read as their units")
+        notes.append(unit_note)
     bad = [i + first_row for i, r in enumerate(body) if len(r) != len(names)]
     if bad:
         raise MeasurementError(f"{path}: rows {bad[:12]} have a different number of fields than the header")
@@ -276,13 +276,16 @@ def _refuse_another_delimiter(names, delimiter: str, path) -> None:
                                    f"numbers are written 1,5")
 
 
-def _is_unit_row(row, following) -> bool:
-    """Whether ``row`` (the first below the header) names units, not values: none of its cells is a
-    number, one at least is not empty, and the row after it holds a number (as loggers export a
-    second header line: ``s,km/h,deg``)."""
+def _unit_row(names, row, following) -> tuple[dict, str]:
+    """``(units, note)`` of a CSV whose first row below the header ``row`` names units, not values
+    (none of its cells a number, one at least not empty, and the row after it holding a number: the
+    second header line loggers export, ``s,km/h,deg``); else no units and no note."""
     cells = [c.strip() for c in row]
-    return (any(cells) and not any(_is_number(c.replace(",", ".")) for c in cells if c)
-            and bool(following) and any(_is_number(c.strip().replace(",", ".")) for c in following[0]))
+    if (any(cells) and not any(_is_number(c.replace(",", ".")) for c in cells if c)
+            and bool(following) and any(_is_number(c.strip().replace(",", ".")) for c in following[0])):
+        return ({n: _unit_text(u) for n, u in zip(names, cells)},
+                "row 2 holds the channels' units (a second header line): read as their units")
+    return {n: None for n in names}, ""
 
 
 def _unit_text(cell: str):
@@ -305,18 +308,18 @@ def _csv_numbers_only(text: str, path: Path, delimiter: str):
     names = [h.strip() for h in next(csv.reader(head, delimiter=delimiter))]
     if len(set(names)) != len(names):
         return None
-    units, notes = {n: None for n in names}, ()
-    two, after = _first_lines(text, 3)
-    if len(two) == 3:
-        second, third = (next(csv.reader([line], delimiter=delimiter)) for line in two[1:])
-        if len(second) == len(names) and _is_unit_row(second, [third]):
-            units = {n: _unit_text(u) for n, u in zip(names, second)}
-            start = _first_lines(text, 2)[1]
-            notes = ("row 2 holds the channels' units (a second header line): read as their units",)
+    second, after_second = _first_lines(text, 1, start)      # a units line below the header?
+    third, _ = _first_lines(text, 1, after_second)
+    row = next(csv.reader(second, delimiter=delimiter)) if second else []
+    following = [next(csv.reader(third, delimiter=delimiter))] if third else []
+    units, unit_note = _unit_row(names, row, following) if len(row) == len(names) else ({n: None for n in names}, "")
+    if unit_note:
+        start = after_second
     numbers = _numbers_only(text, start, delimiter, len(names))
     if numbers is None:
         return None
-    return RigChannels({n: numbers[:, j] for j, n in enumerate(names)}, units, str(path), notes)
+    return RigChannels({n: numbers[:, j] for j, n in enumerate(names)}, units, str(path),
+                       (unit_note,) if unit_note else ())
 
 
 def read_rig_file(path, profile: Profile) -> RigChannels:
