@@ -35,7 +35,7 @@ import numpy as np
 
 from ..io.hdf5 import read_hdf5
 from .channels import RigChannels
-from .helpers import text_encoding
+from .helpers import encoding_of
 from .schema import MeasurementError, _suggest
 
 __all__ = ["container_kind", "read_container_channels", "foreign_container", "binary_kind", "binary_problem"]
@@ -127,7 +127,7 @@ def binary_kind(path) -> str | None:
             head = f.read(8192)
     except OSError:
         return None
-    if container_kind(path) is not None or text_encoding(path) != "utf-8-sig":
+    if container_kind(path) is not None or encoding_of(head) != "utf-8-sig":
         return None                          # a container, or UTF-16 text (its NULs are not binary)
     for signature, name in _BINARY_SIGNATURES:
         if head.startswith(signature):

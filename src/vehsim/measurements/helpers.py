@@ -17,7 +17,7 @@ from typing import Sequence
 
 import numpy as np
 
-__all__ = ["MeasurementError", "suggest", "rows_text", "row_ranges", "level_ids", "parse_numeric", "first_text_cell", "lines_from", "text_encoding",
+__all__ = ["MeasurementError", "suggest", "rows_text", "row_ranges", "level_ids", "parse_numeric", "first_text_cell", "lines_from", "text_encoding", "encoding_of",
            "not_utf8_problem", "MAX_ROWS_LISTED"]
 
 #: Rows listed in an error message before "... and N more".
@@ -35,6 +35,12 @@ def text_encoding(path) -> str:
             head = f.read(4096)
     except OSError:
         return "utf-8-sig"
+    return encoding_of(head)
+
+
+def encoding_of(head: bytes) -> str:
+    """:func:`text_encoding` of a file's first bytes (4 KiB or more)."""
+    head = head[:4096]
     if head.startswith((b"\xff\xfe", b"\xfe\xff")) and not head.startswith(b"\xff\xfe\x00\x00"):
         return "utf-16"
     head = head[:len(head) // 2 * 2]
