@@ -2,10 +2,12 @@
 
 :class:`MeasurementError` is the one error of bad measurement data (tire rig, vehicle tests,
 imported rig files); :func:`suggest` names the nearest valid word, :func:`rows_text` lists row
-numbers and :func:`row_ranges` their runs (``3-5, 9``), :func:`level_ids` clusters a nominal load or speed into levels and
-:func:`parse_numeric` reads a column of text as numbers; :func:`lines_from` hands a text's lines
-to numpy's C reader one at a time; :func:`text_encoding` says how a text file is encoded (UTF-8,
-or UTF-16 as Excel's "Unicode Text" export and Windows tools write it).
+numbers and :func:`row_ranges` their runs (``3-5, 9``); :func:`level_ids` clusters a nominal load
+or speed into levels; :func:`parse_numeric` reads a column of text as numbers and
+:func:`first_text_cell` finds what makes it text; :func:`lines_from` hands a text's lines to
+numpy's C reader one at a time; :func:`text_encoding` says how a text file is encoded (UTF-8, or
+UTF-16 as Excel's "Unicode Text" export and Windows tools write it) and :func:`not_utf8_problem`
+what is wrong with one that is neither.
 """
 
 from __future__ import annotations
@@ -17,8 +19,8 @@ from typing import Sequence
 
 import numpy as np
 
-__all__ = ["MeasurementError", "suggest", "rows_text", "row_ranges", "level_ids", "parse_numeric", "first_text_cell", "lines_from", "text_encoding", "encoding_of",
-           "not_utf8_problem", "MAX_ROWS_LISTED"]
+__all__ = ["MeasurementError", "suggest", "rows_text", "row_ranges", "level_ids", "parse_numeric", "first_text_cell",
+           "lines_from", "text_encoding", "encoding_of", "not_utf8_problem", "MAX_ROWS_LISTED"]
 
 #: Rows listed in an error message before "... and N more".
 MAX_ROWS_LISTED = 12
